@@ -1,0 +1,35 @@
+import numpy as np
+import pytest
+import warp as wp
+
+wp.config.quiet = True
+wp.init()
+
+import warpboard as wb  # noqa: E402
+
+A4 = (0.210, 0.297)
+
+
+def devices():
+    """Warp's cpu device, and cuda:0 when present (tests are written for both)."""
+    out = ["cpu"]
+    if wp.is_cuda_available():
+        out.append("cuda:0")
+    return out
+
+
+@pytest.fixture(params=devices())
+def device(request):
+    return request.param
+
+
+def hanging_board(device="cpu", config=None, **kw):
+    """A board with one A4 flier pinned at its two top corners, at rest."""
+    board = wb.Board(config=config or wb.SimConfig(**kw), device=device)
+    f = board.add_flier(A4, (512, 512), center=(1.0, 0.7), pins=[(0.0, 1.0), (1.0, 1.0)])
+    return board, f
+
+
+def assert_finite(board):
+    for f in board.fliers:
+        assert np.isfinite(board.positions(f)).all(), f"{f} has non-finite positions"

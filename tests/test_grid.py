@@ -1,0 +1,70 @@
+"""Particle grids and constraint sets: counts against the seed's rule and the closed forms."""
+
+import numpy as np
+import pytest
+
+import warpboard as wb
+from warpboard import grid
+
+
+@pytest.mark.parametrize("px, n", [(0, 4), (511, 7), (512, 7), (1023, 10), (1024, 11), (2048, 18), (4096, 32)])
+def test_particles_per_edge(px, n):
+    assert grid.particles_per_edge(px) == n
+
+
+def test_non_square_texture_shape_is_per_axis():
+    # (width, height) pixels -> (ny, nx) particles
+    assert wb.grid_shape((1024, 512)) == (7, 11)
+    assert wb.grid_shape((0, 4096)) == (32, 4)
+
+
+@pytest.mark.parametrize("nx, ny", [(4, 4), (7, 7), (11, 7), (4, 32), (18, 18)])
+def test_constraint_counts_match_closed_forms(nx, ny):
+    i, j, kind = grid.build_constraints(nx, ny)
+    counts = wb.constraint_counts(nx, ny)
+    assert np.sum(np.isin(kind, grid.STRUCTURAL_KINDS)) == counts["structural"] == nx * (ny - 1) + ny * (nx - 1)
+    assert np.sum(np.isin(kind, grid.SHEAR_KINDS)) == counts["shear"] == 2 * (nx - 1) * (ny - 1)
+    assert np.sum(np.isin(kind, grid.BENDING_KINDS)) == counts["bending"] == nx * (ny - 2) + ny * (nx - 2)
+    # no pair twice, no self-constraint
+    pairs = {tuple(sorted(p)) for p in zip(i.tolist(), j.tolist())}
+    assert len(pairs) == len(i)
+    assert np.all(i != j)
+
+
+def test_7x7_flier_has_226_constraints():
+    i, _, _ = grid.build_constraints(7, 7)
+    assert len(i) == 226
+
+
+@pytest.mark.parametrize("nx, ny", [(7, 7), (11, 4)])
+def test_constraint_offsets_match_their_kind(nx, ny):
+    i, j, kind = grid.build_constraints(nx, ny)
+    dc = np.abs(j % nx - i % nx)
+    dr = np.abs(j // nx - i // nx)
+    offsets = np.array(grid.KIND_OFFSETS)
+    np.testing.assert_array_equal(dc, offsets[kind, 0])
+    np.testing.assert_array_equal(dr, offsets[kind, 1])
+
+
+def test_mass_weights_sum_to_area():
+    w = grid.mass_weights(7, 5)
+    assert w.sum() == pytest.approx(6 * 4)
+
+
+def test_board_flier_shape_and_masses():
+    board = wb.Board(device="cpu")
+    f = board.add_flier((0.21, 0.297), (1024, 512), center=(0.5, 0.5))
+    assert f.shape == (7, 11)
+    assert board.positions(f).shape == (7, 11, 3)
+    # 80 g/m^2 A4 sheet weighs 4.99 g
+    assert board.masses(f).sum() == pytest.approx(0.080 * 0.21 * 0.297, rel=1e-6)
+
+
+def test_fliers_of_different_sizes_share_a_board():
+    board = wb.Board(device="cpu")
+    fs = [board.add_flier((0.2, 0.2), (px, px), center=(0.2 + 0.3 * k, 0.6)) for k, px in enumerate((0, 512, 1024, 512))]
+    assert [f.shape for f in fs] == [(4, 4), (7, 7), (11, 11), (7, 7)]
+    assert len(board._groups) == 3  # one group (and one launch per frame) per grid shape
+    board.step(5)
+    for f in fs:
+        assert np.isfinite(board.positions(f)).all()

@@ -1,0 +1,187 @@
+"""Physical behaviour of the core solver: rest, swing, release, fall, wind, determinism."""
+
+import math
+
+import numpy as np
+import pytest
+
+import warpboard as wb
+from conftest import A4, assert_finite, hanging_board
+
+
+def centre_of_mass(board, f):
+    m = board.masses(f).ravel()
+    p = board.positions(f).reshape(-1, 3).astype(np.float64)
+    return (m[:, None] * p).sum(axis=0) / m.sum()
+
+
+def test_pinned_flier_rests_flat_with_small_stretch(device):
+    board, f = hanging_board(device)
+    board.step(240)  # 4 s
+    p = board.positions(f)
+    assert np.abs(p[..., 2]).max() < 1e-3
+    s = wb.stretch(board)
+    # measured 2026-12-13 on cpu, seed settings (15 iterations, approximate sqrt, 1 substep):
+    # max 0.0178, rms 0.0046 -- a flier hanging from two corners sags most next to the pins.
+    assert s["max"] < 0.025
+    assert s["rms"] < 0.006
+    # at rest: nothing moves any more
+    assert np.abs(board.velocities(f)).max() < 1e-3
+    assert_finite(board)
+
+
+def _swing(config, tex=(512, 512), frames=600):
+    """A4 flier pinned at its top-left corner, released 10 degrees from equilibrium."""
+    board = wb.Board(config=config, device="cpu")
+    w, h = A4
+    pivot = np.array([1.0, 1.0])
+    theta = -math.pi / 2 + math.atan2(h, w) + math.radians(10.0)
+    c = pivot + np.array([math.cos(theta) * w / 2 + math.sin(theta) * h / 2,
+                          math.sin(theta) * w / 2 - math.cos(theta) * h / 2])
+    f = board.add_flier(A4, tex, center=tuple(c), angle=theta, pins=[(0.0, 1.0)])
+    p0 = board.positions(f).reshape(-1, 3)
+    pin = p0[(f.shape[0] - 1) * f.shape[1]]
+    period = wb.compound_pendulum_period(board.masses(f), p0, pin, gravity=9.81)
+    t, ang = [], []
+    for _ in range(frames):
+        board.step()
+        d = centre_of_mass(board, f)[:2] - pin[:2]
+        t.append(board.time)
+        ang.append(math.atan2(d[0], -d[1]))
+    t, ang = np.array(t), np.array(ang)
+    up = np.nonzero((ang[:-1] < 0) & (ang[1:] >= 0))[0]
+    crossings = t[up] - ang[up] * (t[up + 1] - t[up]) / (ang[up + 1] - ang[up])
+    return period, np.diff(crossings), board, f
+
+
+@pytest.mark.parametrize("sqrt", ["approx", "exact"])
+def test_in_plane_swing_period_matches_compound_pendulum(sqrt):
+    cfg = wb.SimConfig(damping=0.0, push=0.0, sqrt=sqrt)
+    period, measured, board, f = _swing(cfg)
+    assert len(measured) >= 8
+    # finite amplitude (10 deg) lengthens the period by ~0.2 %; 3 % is the issue's bound
+    assert abs(measured.mean() / period - 1.0) < 0.03
+    assert np.abs(board.positions(f)[..., 2]).max() == 0.0  # stays in the board's plane
+    assert_finite(board)
+
+
+def test_release_after_grab_swings_back_under_the_pins(device):
+    board, f = hanging_board(device)
+    board.step(60)
+    rest = centre_of_mass(board, f)
+    p = board.positions(f)
+    bottom_mid = p[0, 3, :2]
+    g = board.grab(tuple(bottom_mid))
+    assert g is not None and g.flier is f
+    for k in range(30):  # drag the bottom edge 15 cm to the right and a little up
+        board.move_grab(g, (bottom_mid[0] + 0.005 * (k + 1), bottom_mid[1] + 0.002 * (k + 1)))
+        board.step()
+    lifted = board.positions(f)[0, 3]
+    assert lifted[2] == pytest.approx(board.config.lift, abs=1e-6)  # the finger lifts it
+    displaced = centre_of_mass(board, f)
+    assert displaced[0] - rest[0] > 0.03
+    board.release(g)
+    xs = []
+    for _ in range(360):
+        board.step()
+        xs.append(centre_of_mass(board, f)[0])
+    xs = np.array(xs) - rest[0]
+    assert xs.min() < -0.005  # it swings through to the other side
+    assert abs(xs[-1]) < 2e-3  # and settles back under its pins
+    assert np.abs(board.positions(f)[..., 2]).max() < 1e-3
+    assert_finite(board)
+
+
+def test_unpinning_every_pin_makes_it_fall_onto_the_ledge(device):
+    board, f = hanging_board(device)
+    board.step(30)
+    y0 = centre_of_mass(board, f)[1]
+    for pin in board.pins:
+        board.unpin(pin)
+    assert board.pins == []
+    board.step(10)
+    assert centre_of_mass(board, f)[1] < y0 - 0.01
+    board.step(600)
+    p = board.positions(f)
+    assert p[..., 1].min() == pytest.approx(0.0, abs=1e-4)  # resting on the ledge
+    assert p[..., 1].max() < y0  # nothing bounced back up
+    assert (p[..., 2] >= 0).all()
+    assert np.abs(board.velocities(f)).max() < 0.05
+    assert_finite(board)
+
+
+def test_wind_riffles_a_pinned_flier_and_no_wind_keeps_it_flat():
+    cfg = wb.SimConfig(wind=wb.Wind(velocity=(3.0, 0.0, 0.5), gust=0.8, seed=3))
+    windy, f = hanging_board(config=cfg)
+    calm, g = hanging_board()
+    zs = []
+    for _ in range(120):
+        windy.step()
+        calm.step()
+        zs.append(np.abs(windy.positions(f)[..., 2]).max())
+    assert max(zs) > 0.005  # lifted off the board by the gusts
+    assert np.std(zs[60:]) > 1e-4  # and it keeps moving
+    assert np.abs(calm.positions(g)[..., 2]).max() == 0.0
+    assert_finite(windy)
+
+
+def test_set_wind_none_stops_wind_work():
+    board, f = hanging_board(config=wb.SimConfig(wind=wb.Wind(velocity=(2.0, 0.0, 1.0))))
+    board.step(30)
+    board.set_wind(None)
+    assert board.config.wind is None
+    board.step(400)
+    assert np.abs(board.positions(f)[..., 2]).max() < 1e-3
+
+
+def _scripted_scene(device):
+    board = wb.Board(config=wb.SimConfig(wind=wb.Wind(velocity=(2.0, 0.5, 0.3), seed=7)), device=device)
+    a = board.add_flier(A4, (512, 512), center=(0.5, 0.6), angle=0.1, pins=[(0.5, 1.0)])
+    board.add_flier((0.3, 0.2), (1024, 700), center=(1.2, 0.5), pins=[(0, 1), (1, 1)])
+    board.step(20)
+    g = board.grab((0.5, 0.5))
+    for k in range(20):
+        board.move_grab(g, (0.5 + 0.01 * k, 0.5 + 0.005 * k))
+        board.step()
+    board.release(g)
+    board.step(40)
+    return np.concatenate([board.positions(f).ravel() for f in board.fliers])
+
+
+def test_same_scene_gives_identical_bits(device):
+    first = _scripted_scene(device)
+    second = _scripted_scene(device)
+    assert first.tobytes() == second.tobytes()
+
+
+def test_grammage_sets_particle_mass():
+    board = wb.Board(config=wb.SimConfig(grammage=0.2), device="cpu")
+    f = board.add_flier((0.5, 0.4), (512, 512), center=(1.0, 0.5))
+    m = board.masses(f)
+    assert m.sum() == pytest.approx(0.2 * 0.5 * 0.4, rel=1e-6)
+    assert m[0, 0] == pytest.approx(m[3, 3] / 4, rel=1e-6)  # corners own a quarter cell
+
+
+def test_damping_is_per_second_not_per_step():
+    """A flier falling under damping alone reaches nearly the same speed with 1 or 4 substeps."""
+    speeds = []
+    for substeps in (1, 4):
+        cfg = wb.SimConfig(damping=2.0, push=0.0, substeps=substeps)
+        board = wb.Board(size=(2.0, 30.0), config=cfg, device="cpu")
+        f = board.add_flier((0.2, 0.2), (0, 0), center=(1.0, 29.0))
+        board.step(30)
+        speeds.append(np.linalg.norm(board.velocities(f), axis=-1).mean())
+    # terminal speed g / damping = 4.9 m/s; after 0.5 s: 4.9 * (1 - e^-1) = 3.10 m/s
+    assert speeds[0] == pytest.approx(speeds[1], rel=0.03)
+    assert speeds[1] == pytest.approx(9.81 / 2.0 * (1 - math.exp(-1.0)), rel=0.03)
+
+
+def test_nothing_goes_behind_the_board_or_off_it():
+    cfg = wb.SimConfig(wind=wb.Wind(velocity=(8.0, -3.0, -4.0), gust=1.0))
+    board = wb.Board(config=cfg, device="cpu")
+    f = board.add_flier(A4, (512, 512), center=(1.8, 0.3))
+    board.step(300)
+    p = board.positions(f)
+    assert (p[..., 2] >= 0).all()
+    assert (p[..., 0] >= 0).all() and (p[..., 0] <= 2.0).all()
+    assert (p[..., 1] >= 0).all() and (p[..., 1] <= 1.2).all()

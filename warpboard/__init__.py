@@ -1,0 +1,33 @@
+"""warpboard: paper fliers on a digital bulletin board, simulated with NVIDIA Warp.
+
+Quick start::
+
+    import warpboard as wb
+    board = wb.Board(device="cpu")
+    f = board.add_flier((0.210, 0.297), (512, 512), center=(0.5, 0.6), pins=[(0, 1), (1, 1)])
+    board.step(60)
+    print(board.positions(f).shape, wb.stretch(board))
+"""
+
+from .config import SimConfig, Wind
+from .grid import constraint_counts, grid_shape
+from .metrics import compound_pendulum_period, energy, flier_stretch, stretch
+from .scene import Board, Flier, Grab, Hit, Pin
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "Board",
+    "Flier",
+    "Grab",
+    "Hit",
+    "Pin",
+    "SimConfig",
+    "Wind",
+    "compound_pendulum_period",
+    "constraint_counts",
+    "energy",
+    "flier_stretch",
+    "grid_shape",
+    "stretch",
+]

@@ -1,0 +1,124 @@
+"""Simulation settings: :class:`SimConfig` and :class:`Wind` (plain, validated dataclasses)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from numbers import Real
+
+SQRT_MODES = ("approx", "exact")
+
+
+def check_real(name: str, value, *, low=None, high=None, low_open=False, integer=False):
+    """Return ``value`` as a float (or int) or raise a TypeError/ValueError naming it."""
+    if isinstance(value, bool) or not isinstance(value, Real):
+        raise TypeError(f"{name} must be a {'integer' if integer else 'number'}, got {value!r}")
+    if integer:
+        if int(value) != value:
+            raise ValueError(f"{name} must be an integer, got {value!r}")
+        value = int(value)
+    else:
+        value = float(value)
+    if not math.isfinite(value):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    if low is not None and (value <= low if low_open else value < low):
+        raise ValueError(f"{name} must be {'>' if low_open else '>='} {low}, got {value!r}")
+    if high is not None and value > high:
+        raise ValueError(f"{name} must be <= {high}, got {value!r}")
+    return value
+
+
+def check_vector(name: str, value, n: int, **limits) -> tuple[float, ...]:
+    """Return ``value`` as a tuple of ``n`` finite floats or raise naming it."""
+    try:
+        items = tuple(value)
+    except TypeError:
+        raise TypeError(f"{name} must be a sequence of {n} numbers, got {value!r}") from None
+    if len(items) != n:
+        raise ValueError(f"{name} must have {n} components, got {value!r}")
+    return tuple(check_real(f"{name}[{k}]", v, **limits) for k, v in enumerate(items))
+
+
+@dataclass(frozen=True)
+class Wind:
+    """A steady wind with seeded, deterministic gusts.
+
+    The air velocity at board point ``x`` and time ``t`` is
+    ``velocity + |velocity| * gust * g(x, t)``, where each component of ``g`` is a sum of four
+    travelling sine waves of wavelength about ``gust_length`` and period about ``gust_period``
+    with phases drawn from ``seed``. The force on each triangle is the drag of the air's
+    velocity relative to the triangle along its normal:
+    ``F = 0.5 * air_density * drag * area * (v_rel . n) |v_rel . n| n``.
+    """
+
+    velocity: tuple[float, float, float] = (1.0, 0.0, 0.0)  #: steady air velocity, m/s
+    gust: float = 0.5  #: gust amplitude relative to ``|velocity|`` (0 = steady)
+    gust_length: float = 0.6  #: gust wavelength, m
+    gust_period: float = 1.5  #: gust period, s
+    seed: int = 0  #: seed of the gust phases
+    air_density: float = 1.2  #: kg/m^3
+    drag: float = 1.0  #: drag coefficient of a sheet along its normal
+
+    def __post_init__(self):
+        object.__setattr__(self, "velocity", check_vector("wind.velocity", self.velocity, 3))
+        object.__setattr__(self, "gust", check_real("wind.gust", self.gust, low=0.0, high=10.0))
+        object.__setattr__(
+            self, "gust_length", check_real("wind.gust_length", self.gust_length, low=0.0, low_open=True)
+        )
+        object.__setattr__(
+            self, "gust_period", check_real("wind.gust_period", self.gust_period, low=0.0, low_open=True)
+        )
+        object.__setattr__(self, "seed", check_real("wind.seed", self.seed, low=0, integer=True))
+        object.__setattr__(self, "air_density", check_real("wind.air_density", self.air_density, low=0.0))
+        object.__setattr__(self, "drag", check_real("wind.drag", self.drag, low=0.0))
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """Solver and scene settings of a :class:`~warpboard.Board`. Units: metres, seconds, kg.
+
+    Every field is checked on construction; a bad value raises a ValueError or TypeError that
+    names it.
+    """
+
+    dt: float = 1.0 / 60.0  #: time of one frame, s
+    substeps: int = 1  #: Verlet steps per frame
+    iterations: int = 15  #: constraint-relaxation sweeps per substep (the seed uses 15)
+    sqrt: str = "approx"  #: "approx" (Jakobsen 2001's first-order projection) or "exact"
+    gravity: tuple[float, float, float] = (0.0, -9.81, 0.0)  #: m/s^2
+    damping: float = 0.5  #: velocity decay rate, 1/s (velocity scales by exp(-damping * t))
+    push: float = 0.5  #: acceleration pressing every particle toward the board (-z), m/s^2
+    grammage: float = 0.080  #: paper areal density, kg/m^2 (80 g/m^2 office paper)
+    thickness: float = 1e-4  #: paper thickness, m: stacked fliers rest this far apart in z
+    lift: float = 0.02  #: height a grabbed particle is lifted above its rest height, m
+    grab_radius: float = 0.02  #: particles within this distance of a touch are grabbed, m
+    depth: float = 0.25  #: particles are kept within z in [0, depth] (the glass), m
+    max_speed: float = 30.0  #: particles move at most this fast, m/s (a guard against violent input)
+    wind: Wind | None = None  #: None: no wind, and no wind work in the kernels
+
+    def __post_init__(self):
+        object.__setattr__(self, "dt", check_real("dt", self.dt, low=0.0, low_open=True, high=1.0))
+        object.__setattr__(self, "substeps", check_real("substeps", self.substeps, low=1, high=1000, integer=True))
+        object.__setattr__(
+            self, "iterations", check_real("iterations", self.iterations, low=1, high=10000, integer=True)
+        )
+        if self.sqrt not in SQRT_MODES:
+            raise ValueError(f"sqrt must be one of {SQRT_MODES}, got {self.sqrt!r}")
+        object.__setattr__(self, "gravity", check_vector("gravity", self.gravity, 3))
+        object.__setattr__(self, "damping", check_real("damping", self.damping, low=0.0))
+        object.__setattr__(self, "push", check_real("push", self.push, low=0.0))
+        object.__setattr__(self, "grammage", check_real("grammage", self.grammage, low=0.0, low_open=True))
+        object.__setattr__(self, "thickness", check_real("thickness", self.thickness, low=0.0))
+        object.__setattr__(self, "lift", check_real("lift", self.lift, low=0.0))
+        object.__setattr__(self, "grab_radius", check_real("grab_radius", self.grab_radius, low=0.0))
+        object.__setattr__(self, "depth", check_real("depth", self.depth, low=0.0, low_open=True))
+        object.__setattr__(self, "max_speed", check_real("max_speed", self.max_speed, low=0.0, low_open=True))
+        if self.wind is not None and not isinstance(self.wind, Wind):
+            raise TypeError(f"wind must be a Wind or None, got {self.wind!r}")
+        if self.lift >= self.depth:
+            raise ValueError(f"lift must be smaller than depth={self.depth}, got {self.lift!r}")
+
+    @property
+    def substep_dt(self) -> float:
+        """Time of one substep, s."""
+        return self.dt / self.substeps

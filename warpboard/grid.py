@@ -1,0 +1,133 @@
+"""Host-side (NumPy) construction of a flier's particle grid.
+
+A flier of ``texture_size = (px_w, px_h)`` pixels is a grid of ``nx * ny`` particles, with
+``nx = (px_w * 7) // 1024 + 4`` and ``ny = (px_h * 7) // 1024 + 4`` (the seed's rule:
+512 px -> 7 particles, 1024 -> 11, 0 -> 4). Particle ``p = r * nx + c`` sits at texture
+coordinate ``u = c / (nx - 1)``, ``v = r / (ny - 1)``: ``u`` along the flier's local x (left to
+right), ``v`` along its local y (bottom to top), so row ``r = 0`` is the bottom edge.
+
+Constraints follow Provot (1995): structural (grid neighbours), shear (both diagonals of each
+cell) and bending (two apart along rows and columns). Their rest length is a function of the
+constraint's *kind* and the flier's cell size only, so fliers of one grid shape share one
+constraint list and store five rest lengths each (see :data:`KIND_OFFSETS`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: Grid offsets (dc, dr) of each constraint kind; the rest length of kind k for a flier of
+#: cell size (dx, dy) is ``hypot(dc * dx, dr * dy)``. Kind 2 covers both diagonals.
+KIND_OFFSETS = ((1, 0), (0, 1), (1, 1), (2, 0), (0, 2))
+KIND_COUNT = len(KIND_OFFSETS)
+STRUCTURAL_KINDS = (0, 1)
+SHEAR_KINDS = (2,)
+BENDING_KINDS = (3, 4)
+
+
+def particles_per_edge(px: int) -> int:
+    """Particles along an edge of ``px`` pixels: ``(px * 7) // 1024 + 4``."""
+    return (int(px) * 7) // 1024 + 4
+
+
+def grid_shape(texture_size: tuple[int, int]) -> tuple[int, int]:
+    """``(ny, nx)`` particle grid of a texture of ``(width, height)`` pixels."""
+    return particles_per_edge(texture_size[1]), particles_per_edge(texture_size[0])
+
+
+def constraint_counts(nx: int, ny: int) -> dict[str, int]:
+    """Constraint counts per family for an ``nx * ny`` grid (closed forms of the issue)."""
+    return {
+        "structural": nx * (ny - 1) + ny * (nx - 1),
+        "shear": 2 * (nx - 1) * (ny - 1),
+        "bending": nx * max(ny - 2, 0) + ny * max(nx - 2, 0),
+    }
+
+
+def build_constraints(nx: int, ny: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Constraint list ``(i, j, kind)`` (int32 arrays) in Gauss-Seidel order.
+
+    Order: horizontal structural, vertical structural, shear (both diagonals), horizontal and
+    vertical bending. Indices are particle indices ``r * nx + c``.
+    """
+    idx = np.arange(nx * ny, dtype=np.int32).reshape(ny, nx)
+    pairs = []
+    kinds = []
+
+    def add(a: np.ndarray, b: np.ndarray, kind: int) -> None:
+        pairs.append(np.stack([a.ravel(), b.ravel()], axis=1))
+        kinds.append(np.full(a.size, kind, dtype=np.int32))
+
+    add(idx[:, :-1], idx[:, 1:], 0)  # structural, along rows
+    add(idx[:-1, :], idx[1:, :], 1)  # structural, along columns
+    # shear: both diagonals of each cell, interleaved cell by cell
+    d1 = np.stack([idx[:-1, :-1].ravel(), idx[1:, 1:].ravel()], axis=1)
+    d2 = np.stack([idx[:-1, 1:].ravel(), idx[1:, :-1].ravel()], axis=1)
+    shear = np.empty((2 * d1.shape[0], 2), dtype=np.int32)
+    shear[0::2] = d1
+    shear[1::2] = d2
+    pairs.append(shear)
+    kinds.append(np.full(shear.shape[0], 2, dtype=np.int32))
+    add(idx[:, :-2], idx[:, 2:], 3)  # bending, along rows
+    add(idx[:-2, :], idx[2:, :], 4)  # bending, along columns
+    ij = np.concatenate(pairs).astype(np.int32)
+    return ij[:, 0].copy(), ij[:, 1].copy(), np.concatenate(kinds)
+
+
+def rest_lengths(dx: np.ndarray, dy: np.ndarray) -> np.ndarray:
+    """Rest length of each constraint kind, shape ``(KIND_COUNT, n)``, metres."""
+    dx = np.asarray(dx, dtype=np.float64)
+    dy = np.asarray(dy, dtype=np.float64)
+    return np.stack([np.hypot(dc * dx, dr * dy) for dc, dr in KIND_OFFSETS])
+
+
+def mass_weights(nx: int, ny: int) -> np.ndarray:
+    """Lumped-area weights of each particle, shape ``(nx * ny,)``, in units of one cell's area.
+
+    Interior particles own one cell, edge particles half, corners a quarter; the weights sum
+    to ``(nx - 1) * (ny - 1)``.
+    """
+    wc = np.ones(nx)
+    wc[[0, -1]] = 0.5
+    wr = np.ones(ny)
+    wr[[0, -1]] = 0.5
+    return np.outer(wr, wc).ravel()
+
+
+def uv_grid(nx: int, ny: int) -> np.ndarray:
+    """Texture coordinates of each particle, shape ``(ny, nx, 2)``."""
+    u = np.linspace(0.0, 1.0, nx)
+    v = np.linspace(0.0, 1.0, ny)
+    uu, vv = np.meshgrid(u, v)
+    return np.stack([uu, vv], axis=-1)
+
+
+def rest_positions(nx: int, ny: int, size, center, angle: float, z: float) -> np.ndarray:
+    """World positions of a flat flier, shape ``(ny, nx, 3)``, metres.
+
+    ``size = (width, height)`` in metres, ``center = (x, y)`` on the board, ``angle`` in
+    radians counter-clockwise, ``z`` the height above the board.
+    """
+    uv = uv_grid(nx, ny)
+    lx = (uv[..., 0] - 0.5) * size[0]
+    ly = (uv[..., 1] - 0.5) * size[1]
+    ca, sa = np.cos(angle), np.sin(angle)
+    out = np.empty((ny, nx, 3))
+    out[..., 0] = center[0] + ca * lx - sa * ly
+    out[..., 1] = center[1] + sa * lx + ca * ly
+    out[..., 2] = z
+    return out
+
+
+def triangles(nx: int, ny: int) -> np.ndarray:
+    """Triangle vertex indices, shape ``(2 * (nx - 1) * (ny - 1), 3)``, counter-clockwise seen
+    from +z when the flier is flat and unfolded (front face toward the viewer)."""
+    idx = np.arange(nx * ny, dtype=np.int32).reshape(ny, nx)
+    a = idx[:-1, :-1].ravel()
+    b = idx[:-1, 1:].ravel()
+    c = idx[1:, 1:].ravel()
+    d = idx[1:, :-1].ravel()
+    tris = np.empty((2 * a.size, 3), dtype=np.int32)
+    tris[0::2] = np.stack([a, b, c], axis=1)
+    tris[1::2] = np.stack([a, c, d], axis=1)
+    return tris

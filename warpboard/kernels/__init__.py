@@ -1,0 +1,10 @@
+"""Warp kernels of warpboard, grouped by stage.
+
+- :mod:`.integrate`: Verlet integration (Jakobsen 2001).
+- :mod:`.constraints`: distance-constraint projection (Jakobsen 2001; Provot 1995).
+- :mod:`.board_contact`: the board, its ledge, its frame and its glass.
+- :mod:`.wind`: drag of a gusty wind on each triangle.
+- :mod:`.grab`: kinematic particles held by fingers and pins.
+- :mod:`.edit`: writing fliers into, and reading them out of, the device arrays.
+- :mod:`.step`: one frame of every flier, the stages fused into one launch per grid shape.
+"""

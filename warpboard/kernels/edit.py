@@ -1,0 +1,46 @@
+# Writing fliers into, and reading them out of, a group's device arrays (particle-major,
+# flier-minor: array[p, f] is particle p of the flier in slot f).
+import warp as wp
+
+
+@wp.kernel
+def write_fliers(
+    slots: wp.array(dtype=int),
+    pos_in: wp.array2d(dtype=wp.vec3),
+    inv_mass_in: wp.array2d(dtype=float),
+    pos: wp.array2d(dtype=wp.vec3),
+    prev: wp.array2d(dtype=wp.vec3),
+    inv_mass: wp.array2d(dtype=float),
+):
+    """Write new fliers' particles (at rest) into their slots. ``*_in`` have shape (P, k)."""
+    p, k = wp.tid()
+    f = slots[k]
+    pos[p, f] = pos_in[p, k]
+    prev[p, f] = pos_in[p, k]
+    inv_mass[p, f] = inv_mass_in[p, k]
+
+
+@wp.kernel
+def write_flier_params(
+    slots: wp.array(dtype=int),
+    rest_in: wp.array2d(dtype=float),
+    z_floor_in: wp.array(dtype=float),
+    active_in: wp.array(dtype=int),
+    rest: wp.array2d(dtype=float),
+    z_floor: wp.array(dtype=float),
+    active: wp.array(dtype=int),
+):
+    """Write per-flier data into slots: rest lengths (KIND_COUNT, k), stacking height, activity."""
+    k = wp.tid()
+    f = slots[k]
+    for c in range(rest_in.shape[0]):
+        rest[c, f] = rest_in[c, k]
+    z_floor[f] = z_floor_in[k]
+    active[f] = active_in[k]
+
+
+@wp.kernel
+def gather_flier(slot: int, pos: wp.array2d(dtype=wp.vec3), out: wp.array(dtype=wp.vec3)):
+    """Copy the particles of the flier in ``slot`` into ``out`` (P,)."""
+    p = wp.tid()
+    out[p] = pos[p, slot]

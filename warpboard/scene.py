@@ -1,0 +1,756 @@
+"""The public API: a :class:`Board` of paper fliers, their pushpins and the fingers grabbing them.
+
+Coordinates are metres on the board: its plane is z = 0 with the lower-left corner at the
+origin, x to the right, y up and z toward the viewer. Time is in seconds. A flier's texture
+coordinates (u, v) run along its own x (left to right) and y (bottom to top), both in [0, 1].
+
+Fliers of the same particle-grid shape live together in one group of device arrays, laid out
+particle-major and flier-minor (``pos[p, slot]``) so that the threads of one warp, one flier
+each, read neighbouring memory. Every frame runs one fused launch per group.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+from numbers import Integral
+from typing import Iterable, Sequence
+
+import numpy as np
+import warp as wp
+
+from . import grid
+from .config import SimConfig, Wind, check_real, check_vector
+from .kernels import edit, grab as grab_kernels
+from .kernels.step import step_kernel
+from .kernels.wind import GUST_MODES
+
+MAX_TEXTURE_PX = 16384
+_FRONT, _BACK = "front", "back"
+
+
+class Flier:
+    """Handle of a flier on a board (returned by :meth:`Board.add_flier`).
+
+    Attributes: ``id`` (int, unique on its board), ``shape`` ((ny, nx) particles), ``size``
+    ((width, height) m), ``texture_size`` ((width, height) px), ``center`` ((x, y) m, as added),
+    ``angle`` (rad, as added), ``image`` (path or array given at creation, or None), ``layer``
+    (stacking order: higher is on top), ``alive`` (False once removed).
+    """
+
+    __slots__ = ("board", "id", "shape", "size", "texture_size", "center", "angle", "image", "layer",
+                 "_group", "_slot", "_alive")
+
+    def __init__(self, board, fid, shape, size, texture_size, center, angle, image, layer, group, slot):
+        self.board = board
+        self.id = fid
+        self.shape = shape
+        self.size = size
+        self.texture_size = texture_size
+        self.center = center
+        self.angle = angle
+        self.image = image
+        self.layer = layer
+        self._group = group
+        self._slot = slot
+        self._alive = True
+
+    @property
+    def alive(self) -> bool:
+        return self._alive
+
+    @property
+    def particle_count(self) -> int:
+        return self.shape[0] * self.shape[1]
+
+    def __repr__(self):
+        state = "" if self._alive else ", removed"
+        return f"Flier(id={self.id}, shape={self.shape}, size={self.size}{state})"
+
+
+class Pin:
+    """A pushpin holding particle ``particle = (row, col)`` of ``flier`` at texture coordinate ``uv``."""
+
+    __slots__ = ("board", "flier", "uv", "particle", "_alive")
+
+    def __init__(self, board, flier, uv, particle):
+        self.board = board
+        self.flier = flier
+        self.uv = uv
+        self.particle = particle
+        self._alive = True
+
+    @property
+    def alive(self) -> bool:
+        return self._alive
+
+    def __repr__(self):
+        return f"Pin(flier={self.flier.id}, uv={self.uv}, particle={self.particle})"
+
+
+class Grab:
+    """A finger holding particles of ``flier``; ``point`` is the finger's (x, y) on the board, m."""
+
+    __slots__ = ("board", "flier", "particles", "offsets", "point", "_alive")
+
+    def __init__(self, board, flier, particles, offsets, point):
+        self.board = board
+        self.flier = flier
+        self.particles = particles  # flat particle indices, int32 array
+        self.offsets = offsets  # (k, 2) particle xy minus finger xy at grab time, m
+        self.point = point
+        self._alive = True
+
+    @property
+    def alive(self) -> bool:
+        return self._alive
+
+    def __repr__(self):
+        return f"Grab(flier={self.flier.id}, particles={len(self.particles)}, point={self.point})"
+
+
+@dataclasses.dataclass(frozen=True)
+class Hit:
+    """Result of :meth:`Board.pick`: the topmost flier under a point."""
+
+    flier: Flier
+    uv: tuple[float, float]  #: texture coordinate at the hit
+    point: tuple[float, float, float]  #: hit position, m
+    side: str  #: "front" (the printed side faces the viewer) or "back" (a folded-over part)
+
+
+class _FlierGroup:
+    """Device arrays of all fliers of one grid shape (nx, ny): the model and state of a group."""
+
+    def __init__(self, nx: int, ny: int, device, capacity: int = 8):
+        self.nx, self.ny = nx, ny
+        self.n = nx * ny
+        self.device = device
+        ci, cj, ck = grid.build_constraints(nx, ny)
+        self.con_i_np, self.con_j_np, self.con_kind_np = ci, cj, ck
+        self.con_i = wp.array(ci, dtype=int, device=device)
+        self.con_j = wp.array(cj, dtype=int, device=device)
+        self.con_kind = wp.array(ck, dtype=int, device=device)
+        self.mass_weights = grid.mass_weights(nx, ny)
+        self.capacity = 0
+        self.slots: list[Flier | None] = []
+        self.free: list[int] = []
+        self.count = 0
+        # host mirrors of static per-flier data
+        self.base_inv_mass = np.zeros((self.n, 0), dtype=np.float32)
+        self.hold_count = np.zeros((self.n, 0), dtype=np.int32)  # pins + grabs on each particle
+        self.pin_count = np.zeros((self.n, 0), dtype=np.int32)
+        self.rest_np = np.zeros((grid.KIND_COUNT, 0), dtype=np.float32)
+        self.z_floor_np = np.zeros(0, dtype=np.float32)
+        self._alloc(capacity)
+
+    def _alloc(self, capacity: int) -> None:
+        """(Re)allocate the device arrays for ``capacity`` slots, keeping existing fliers."""
+        old = self.capacity
+        d = self.device
+        new = {
+            "pos": wp.zeros((self.n, capacity), dtype=wp.vec3, device=d),
+            "prev": wp.zeros((self.n, capacity), dtype=wp.vec3, device=d),
+            "inv_mass": wp.zeros((self.n, capacity), dtype=float, device=d),
+            "rest": wp.zeros((grid.KIND_COUNT, capacity), dtype=float, device=d),
+            "z_floor": wp.zeros(capacity, dtype=float, device=d),
+            "active": wp.zeros(capacity, dtype=int, device=d),
+        }
+        if old:
+            for name, arr in new.items():
+                src = getattr(self, name).numpy()
+                host = arr.numpy()
+                host[..., :old] = src
+                arr.assign(host)
+        for name, arr in new.items():
+            setattr(self, name, arr)
+
+        def pad(a):
+            out = np.zeros(a.shape[:-1] + (capacity,), dtype=a.dtype)
+            out[..., :old] = a
+            return out
+
+        self.base_inv_mass = pad(self.base_inv_mass)
+        self.hold_count = pad(self.hold_count)
+        self.pin_count = pad(self.pin_count)
+        self.rest_np = pad(self.rest_np)
+        self.z_floor_np = pad(self.z_floor_np)
+        self.slots.extend([None] * (capacity - old))
+        self.free.extend(range(capacity - 1, old - 1, -1))
+        self.capacity = capacity
+
+    def take_slots(self, k: int) -> list[int]:
+        if len(self.free) < k:
+            self._alloc(max(2 * self.capacity, self.capacity + k))
+        return [self.free.pop() for _ in range(k)]
+
+    def active_slots(self) -> np.ndarray:
+        return np.array([s for s, f in enumerate(self.slots) if f is not None], dtype=np.int64)
+
+
+def _check_pair(name, value, **limits):
+    return check_vector(name, value, 2, **limits)
+
+
+def _check_texture_size(value) -> tuple[int, int]:
+    try:
+        items = tuple(value)
+    except TypeError:
+        raise TypeError(f"texture_size must be (width, height) pixels, got {value!r}") from None
+    if len(items) != 2:
+        raise ValueError(f"texture_size must be (width, height) pixels, got {value!r}")
+    for v in items:
+        if isinstance(v, bool) or not isinstance(v, Integral):
+            raise TypeError(f"texture_size must hold integers, got {value!r}")
+        if not 0 <= v <= MAX_TEXTURE_PX:
+            raise ValueError(f"texture_size must be within [0, {MAX_TEXTURE_PX}] px, got {value!r}")
+    return int(items[0]), int(items[1])
+
+
+def _check_uv(value) -> tuple[float, float]:
+    uv = _check_pair("uv", value)
+    if not all(0.0 <= c <= 1.0 for c in uv):
+        raise ValueError(f"uv must be within [0, 1] x [0, 1], got {value!r}")
+    return uv
+
+
+def _check_image(image):
+    if image is None:
+        return None
+    if isinstance(image, (str, os.PathLike)):
+        path = os.fspath(image)
+        if not os.path.isfile(path):
+            raise ValueError(f"image file does not exist: {path!r}")
+        return path
+    if isinstance(image, np.ndarray):
+        if image.ndim not in (2, 3) or (image.ndim == 3 and image.shape[2] not in (3, 4)) or image.size == 0:
+            raise ValueError(f"image array must be (H, W), (H, W, 3) or (H, W, 4), got shape {image.shape}")
+        if image.dtype != np.uint8:
+            raise TypeError(f"image array must be uint8, got {image.dtype}")
+        return image.copy()
+    raise TypeError(f"image must be a file path, a uint8 array or None, got {type(image).__name__}")
+
+
+class _LayerMap:
+    """Stacking order: a new flier goes on top of every flier whose footprint it overlaps.
+
+    A coarse grid over the board keeps, per cell, the highest layer covering it, so placing a
+    flier costs O(cells it covers) rather than O(fliers on the board).
+    """
+
+    def __init__(self, width: float, height: float):
+        self.cell = max(0.01, math.sqrt(width * height / 1.0e6))
+        self.top = np.full((int(height / self.cell) + 1, int(width / self.cell) + 1), -1, dtype=np.int32)
+
+    def _cells(self, lo, hi):
+        c0, r0 = (np.asarray(lo) / self.cell).astype(int)
+        c1, r1 = (np.asarray(hi) / self.cell).astype(int)
+        ny, nx = self.top.shape
+        return slice(max(r0, 0), min(r1, ny - 1) + 1), slice(max(c0, 0), min(c1, nx - 1) + 1)
+
+    def place(self, lo, hi) -> int:
+        region = self._cells(lo, hi)
+        layer = int(self.top[region].max(initial=-1)) + 1
+        self.top[region] = layer
+        return layer
+
+
+class Board:
+    """A bulletin board of paper fliers simulated with Warp.
+
+    Args:
+        size: (width, height) of the board, m. Its lower-left corner is the origin and a ledge
+            runs along its bottom edge (y = 0), on which falling fliers come to rest.
+        config: solver and scene settings (:class:`SimConfig`); defaults to ``SimConfig()``.
+        device: Warp device ("cpu", "cuda:0", ...); Warp's default device when None.
+
+    Every method validates its arguments first and raises a ValueError or TypeError naming the
+    bad one, leaving the board unchanged.
+    """
+
+    def __init__(self, size: Sequence[float] = (2.0, 1.2), config: SimConfig | None = None, *, device=None):
+        self.size = _check_pair("size", size, low=0.0, low_open=True)
+        if config is None:
+            config = SimConfig()
+        if not isinstance(config, SimConfig):
+            raise TypeError(f"config must be a SimConfig, got {type(config).__name__}")
+        self._config = config
+        self.device = wp.get_device(device)
+        self.time = 0.0  #: simulated time, s
+        self.frame = 0  #: frames stepped
+        self._groups: dict[tuple[int, int], _FlierGroup] = {}
+        self._fliers: dict[int, Flier] = {}
+        self._next_id = 0
+        self._pins: list[Pin] = []
+        self._grabs: list[Grab] = []
+        self._held: dict[tuple[int, int], tuple] = {}  # group key -> (slots, particles, targets) on device
+        self._layers = _LayerMap(*self.size)
+        self._wind_arrays = None
+        self._set_wind_arrays(config.wind)
+
+    # ----------------------------------------------------------------------------- properties
+    @property
+    def config(self) -> SimConfig:
+        return self._config
+
+    @property
+    def fliers(self) -> list[Flier]:
+        """The fliers on the board, in the order they were added."""
+        return list(self._fliers.values())
+
+    @property
+    def flier_count(self) -> int:
+        return len(self._fliers)
+
+    @property
+    def pins(self) -> list[Pin]:
+        return list(self._pins)
+
+    @property
+    def grabs(self) -> list[Grab]:
+        return list(self._grabs)
+
+    @property
+    def particle_count(self) -> int:
+        return sum(f.particle_count for f in self._fliers.values())
+
+    # ----------------------------------------------------------------------------- validation
+    def _check_flier(self, flier, name="flier") -> Flier:
+        if not isinstance(flier, Flier):
+            raise TypeError(f"{name} must be a Flier, got {type(flier).__name__}")
+        if flier.board is not self:
+            raise ValueError(f"{name} {flier!r} belongs to another board")
+        if not flier._alive:
+            raise ValueError(f"{name} {flier!r} has been removed")
+        return flier
+
+    def _check_point(self, point) -> tuple[float, float]:
+        return _check_pair("point", point)
+
+    def _check_handle(self, handle, cls, name):
+        if not isinstance(handle, cls):
+            raise TypeError(f"{name} must be a {cls.__name__}, got {type(handle).__name__}")
+        if handle.board is not self:
+            raise ValueError(f"{name} {handle!r} belongs to another board")
+        if not handle._alive:
+            raise ValueError(f"{name} {handle!r} is no longer active")
+        return handle
+
+    # ----------------------------------------------------------------------------- fliers
+    def add_flier(
+        self,
+        size: Sequence[float],
+        texture_size: Sequence[int],
+        center: Sequence[float],
+        angle: float = 0.0,
+        pins: Iterable[Sequence[float]] = (),
+        *,
+        image=None,
+    ) -> Flier:
+        """Add a flat flier at rest, on top of the fliers it overlaps.
+
+        Args:
+            size: (width, height), m (A4 is (0.210, 0.297)).
+            texture_size: (width, height) of its content, px; sets its particle grid
+                (see :func:`warpboard.grid.grid_shape`).
+            center: (x, y) of its centre on the board, m. The whole flier must lie on the board.
+            angle: rotation counter-clockwise, rad.
+            pins: texture coordinates (u, v) at which to pin it (see :meth:`pin`).
+            image: its picture, a file path or a uint8 array (H, W[, 3 or 4]), used by exports.
+        """
+        return self.add_fliers([size], texture_size, [center], [angle], [pins], images=[image])[0]
+
+    def add_fliers(
+        self,
+        sizes: Sequence[Sequence[float]],
+        texture_size: Sequence[int],
+        centers: Sequence[Sequence[float]],
+        angles: Sequence[float] | None = None,
+        pins: Sequence[Iterable[Sequence[float]]] | None = None,
+        *,
+        images: Sequence | None = None,
+    ) -> list[Flier]:
+        """Add many fliers of one texture size at once (one upload); arguments as :meth:`add_flier`,
+        one entry per flier. Returns their handles in order."""
+        tex = _check_texture_size(texture_size)
+        sizes = np.asarray(sizes, dtype=object)
+        k = len(sizes)
+        angles = [0.0] * k if angles is None else list(angles)
+        pins = [()] * k if pins is None else list(pins)
+        images = [None] * k if images is None else list(images)
+        if not (len(centers) == len(angles) == len(pins) == len(images) == k):
+            raise ValueError(
+                f"add_fliers needs one centre, angle, pin list and image per size: got {k} sizes, "
+                f"{len(centers)} centres, {len(angles)} angles, {len(pins)} pin lists, {len(images)} images"
+            )
+        ny, nx = grid.grid_shape(tex)
+        checked = []
+        for s, c, a, pl, im in zip(sizes, centers, angles, pins, images):
+            s = _check_pair("size", s, low=0.0, low_open=True)
+            c = _check_pair("center", c)
+            a = check_real("angle", a)
+            uvs = [_check_uv(uv) for uv in pl]
+            corners = grid.rest_positions(2, 2, s, c, a, 0.0).reshape(4, 3)[:, :2]
+            if corners.min(axis=0).min() < -1e-9 or np.any(corners.max(axis=0) > np.array(self.size) + 1e-9):
+                raise ValueError(
+                    f"flier of size {s} at center {c} with angle {a} does not fit on the board of size {self.size}"
+                )
+            checked.append((s, c, a, uvs, _check_image(im), corners))
+        if k == 0:
+            return []
+
+        # -- commit: nothing below can fail on user input
+        key = (ny, nx)
+        group = self._groups.get(key)
+        if group is None:
+            group = self._groups[key] = _FlierGroup(nx, ny, self.device)
+        slots = group.take_slots(k)
+        cfg = self._config
+        pos_in = np.empty((group.n, k, 3), dtype=np.float32)
+        inv_in = np.empty((group.n, k), dtype=np.float32)
+        rest_in = np.empty((grid.KIND_COUNT, k), dtype=np.float32)
+        zf_in = np.empty(k, dtype=np.float32)
+        new = []
+        for col, (slot, (s, c, a, uvs, im, corners)) in enumerate(zip(slots, checked)):
+            layer = self._layers.place(corners.min(axis=0), corners.max(axis=0))
+            z0 = min(layer * cfg.thickness, 0.5 * (cfg.depth - cfg.lift))
+            dx, dy = s[0] / (nx - 1), s[1] / (ny - 1)
+            pos_in[:, col] = grid.rest_positions(nx, ny, s, c, a, z0).reshape(-1, 3)
+            inv_in[:, col] = 1.0 / (cfg.grammage * dx * dy * group.mass_weights)
+            rest_in[:, col] = grid.rest_lengths(dx, dy)
+            zf_in[col] = z0
+            f = Flier(self, self._next_id, (ny, nx), s, tex, c, a, im, layer, group, slot)
+            self._next_id += 1
+            new.append(f)
+        sl = np.asarray(slots, dtype=np.int32)
+        group.base_inv_mass[:, sl] = inv_in
+        group.hold_count[:, sl] = 0
+        group.pin_count[:, sl] = 0
+        group.rest_np[:, sl] = rest_in
+        group.z_floor_np[sl] = zf_in
+        d = self.device
+        slots_d = wp.array(sl, dtype=int, device=d)
+        wp.launch(edit.write_fliers, dim=(group.n, k), device=d,
+                  inputs=[slots_d, wp.array(pos_in, dtype=wp.vec3, device=d), wp.array(inv_in, dtype=float, device=d)],
+                  outputs=[group.pos, group.prev, group.inv_mass])
+        wp.launch(edit.write_flier_params, dim=k, device=d,
+                  inputs=[slots_d, wp.array(rest_in, dtype=float, device=d), wp.array(zf_in, dtype=float, device=d),
+                          wp.array(np.ones(k, dtype=np.int32), dtype=int, device=d)],
+                  outputs=[group.rest, group.z_floor, group.active])
+        for f, slot in zip(new, slots):
+            group.slots[slot] = f
+            group.count += 1
+            self._fliers[f.id] = f
+        for f, (_, _, _, uvs, _, _) in zip(new, checked):
+            for uv in uvs:
+                self._add_pin(f, uv)
+        return new
+
+    def remove_flier(self, flier: Flier) -> None:
+        """Remove a flier, with its pins and the grabs holding it."""
+        self._check_flier(flier)
+        for g in [g for g in self._grabs if g.flier is flier]:
+            self._drop_grab(g, restore=False)
+        for p in [p for p in self._pins if p.flier is flier]:
+            p._alive = False
+            self._pins.remove(p)
+        group, slot = flier._group, flier._slot
+        d = self.device
+        sl = wp.array([slot], dtype=int, device=d)
+        wp.launch(edit.write_flier_params, dim=1, device=d,
+                  inputs=[sl, wp.zeros((grid.KIND_COUNT, 1), dtype=float, device=d), wp.zeros(1, dtype=float, device=d),
+                          wp.zeros(1, dtype=int, device=d)],
+                  outputs=[group.rest, group.z_floor, group.active])
+        group.slots[slot] = None
+        group.free.append(slot)
+        group.count -= 1
+        flier._alive = False
+        del self._fliers[flier.id]
+
+    # ----------------------------------------------------------------------------- pins
+    def pin(self, flier: Flier, uv: Sequence[float]) -> Pin:
+        """Pin ``flier`` to the board at texture coordinate ``uv``: the nearest particle is fixed
+        to the board where it is. Returns the pin's handle."""
+        self._check_flier(flier)
+        uv = _check_uv(uv)
+        ny, nx = flier.shape
+        p = round(uv[1] * (ny - 1)) * nx + round(uv[0] * (nx - 1))
+        if any(p in g.particles for g in self._grabs if g.flier is flier):
+            raise ValueError(f"uv {uv} of {flier!r} is held by a grab; release it before pinning there")
+        return self._add_pin(flier, uv)
+
+    def _add_pin(self, flier: Flier, uv) -> Pin:
+        ny, nx = flier.shape
+        r, c = round(uv[1] * (ny - 1)), round(uv[0] * (nx - 1))
+        p = r * nx + c
+        group, slot = flier._group, flier._slot
+        group.pin_count[p, slot] += 1
+        group.hold_count[p, slot] += 1
+        self._set_kinematic(group, [slot], [p], [0.0], press=True)
+        pin = Pin(self, flier, uv, (r, c))
+        self._pins.append(pin)
+        return pin
+
+    def unpin(self, pin: Pin) -> None:
+        """Remove a pushpin; its particle is free again unless another pin or a grab holds it."""
+        self._check_handle(pin, Pin, "pin")
+        group, slot = pin.flier._group, pin.flier._slot
+        r, c = pin.particle
+        p = r * pin.flier.shape[1] + c
+        group.pin_count[p, slot] -= 1
+        group.hold_count[p, slot] -= 1
+        if group.hold_count[p, slot] == 0:
+            self._set_kinematic(group, [slot], [p], [group.base_inv_mass[p, slot]], press=False)
+        pin._alive = False
+        self._pins.remove(pin)
+
+    def _set_kinematic(self, group, slots, particles, inv_masses, *, press: bool) -> None:
+        d = self.device
+        k = len(slots)
+        wp.launch(grab_kernels.set_kinematic, dim=k, device=d,
+                  inputs=[wp.array(np.asarray(slots, dtype=np.int32), dtype=int, device=d),
+                          wp.array(np.asarray(particles, dtype=np.int32), dtype=int, device=d),
+                          wp.array(np.asarray(inv_masses, dtype=np.float32), dtype=float, device=d),
+                          wp.array(np.full(k, int(press), dtype=np.int32), dtype=int, device=d),
+                          group.z_floor],
+                  outputs=[group.inv_mass, group.pos, group.prev])
+
+    # ----------------------------------------------------------------------------- touch
+    def pick(self, point: Sequence[float]) -> Hit | None:
+        """The topmost flier under board point ``(x, y)`` (m), by casting a ray from the viewer
+        along -z against every flier's current triangles; None when nothing is there."""
+        x, y = self._check_point(point)
+        best = None
+        for group in self._groups.values():
+            if group.count == 0:
+                continue
+            slots = group.active_slots()
+            pos = group.pos.numpy()[:, slots]  # (P, k, 3)
+            lo = pos[..., :2].min(axis=0)
+            hi = pos[..., :2].max(axis=0)
+            cand = np.nonzero((lo[:, 0] <= x) & (x <= hi[:, 0]) & (lo[:, 1] <= y) & (y <= hi[:, 1]))[0]
+            if cand.size == 0:
+                continue
+            tris = grid.triangles(group.nx, group.ny)
+            uvs = grid.uv_grid(group.nx, group.ny).reshape(-1, 2)
+            for k in cand:
+                hit = _ray_down(pos[:, k], tris, uvs, x, y)
+                if hit is None:
+                    continue
+                flier = group.slots[slots[k]]
+                rank = (hit[1][2], flier.layer, flier.id)
+                if best is None or rank > best[0]:
+                    best = (rank, flier, hit)
+        if best is None:
+            return None
+        _, flier, (uv, point3, side) = best
+        return Hit(flier, uv, point3, side)
+
+    def grab(self, point: Sequence[float]) -> Grab | None:
+        """Touch the board at ``(x, y)`` (m) and hold the topmost flier there.
+
+        The particles of that flier within ``config.grab_radius`` of the touch (at least the
+        closest one) follow the finger: their inverse mass and velocity are zero and they are
+        lifted by ``config.lift``. Pinned particles are not grabbed. Returns None when there is
+        no flier under the point, or only pinned particles near it.
+        """
+        point = self._check_point(point)
+        hit = self.pick(point)
+        if hit is None:
+            return None
+        flier = hit.flier
+        group, slot = flier._group, flier._slot
+        pos = self.positions(flier).reshape(-1, 3)
+        free = group.pin_count[:, slot] == 0
+        taken = np.zeros(group.n, dtype=bool)
+        for g in self._grabs:
+            if g.flier is flier:
+                taken[g.particles] = True
+        free &= ~taken
+        if not free.any():
+            return None
+        dist = np.hypot(pos[:, 0] - hit.point[0], pos[:, 1] - hit.point[1])
+        dist[~free] = np.inf
+        chosen = np.nonzero(dist <= self._config.grab_radius)[0]
+        if chosen.size == 0:
+            chosen = np.array([int(np.argmin(dist))])
+        chosen = chosen.astype(np.int32)
+        offsets = pos[chosen, :2] - np.array(point, dtype=np.float32)
+        group.hold_count[chosen, slot] += 1
+        self._set_kinematic(group, [slot] * len(chosen), chosen, np.zeros(len(chosen)), press=False)
+        g = Grab(self, flier, chosen, offsets, point)
+        self._grabs.append(g)
+        self._update_held(group)
+        return g
+
+    def move_grab(self, grab: Grab, point: Sequence[float]) -> None:
+        """Move a grabbing finger to board point ``(x, y)``, m. Points off the board are clamped
+        to its edge."""
+        self._check_handle(grab, Grab, "grab")
+        point = self._check_point(point)
+        grab.point = (min(max(point[0], 0.0), self.size[0]), min(max(point[1], 0.0), self.size[1]))
+        self._update_held(grab.flier._group)
+
+    def release(self, grab: Grab) -> None:
+        """Let go: the held particles get their mass back, at rest, and the flier swings free."""
+        self._check_handle(grab, Grab, "grab")
+        self._drop_grab(grab, restore=True)
+
+    def _drop_grab(self, grab: Grab, *, restore: bool) -> None:
+        group, slot = grab.flier._group, grab.flier._slot
+        group.hold_count[grab.particles, slot] -= 1
+        if restore:
+            free = grab.particles[group.hold_count[grab.particles, slot] == 0]
+            if free.size:
+                self._set_kinematic(group, [slot] * len(free), free, group.base_inv_mass[free, slot], press=False)
+        grab._alive = False
+        self._grabs.remove(grab)
+        self._update_held(group)
+
+    def _update_held(self, group: _FlierGroup) -> None:
+        """Rebuild the device list of grabbed particles and their targets for ``group``."""
+        key = (group.ny, group.nx)
+        grabs = [g for g in self._grabs if g.flier._group is group]
+        if not grabs:
+            self._held.pop(key, None)
+            return
+        slots, parts, targets = [], [], []
+        cfg = self._config
+        for g in grabs:
+            slot = g.flier._slot
+            z = min(group.z_floor_np[slot] + cfg.lift, cfg.depth)
+            xy = np.asarray(g.point, dtype=np.float64) + g.offsets
+            xy = np.clip(xy, 0.0, np.asarray(self.size))
+            slots.append(np.full(len(g.particles), slot, dtype=np.int32))
+            parts.append(g.particles)
+            targets.append(np.column_stack([xy, np.full(len(g.particles), z)]))
+        d = self.device
+        self._held[key] = (
+            wp.array(np.concatenate(slots), dtype=int, device=d),
+            wp.array(np.concatenate(parts), dtype=int, device=d),
+            wp.array(np.concatenate(targets).astype(np.float32), dtype=wp.vec3, device=d),
+        )
+
+    # ----------------------------------------------------------------------------- wind
+    def set_wind(self, wind: Wind | None) -> None:
+        """Change the wind (None: no wind, and no wind work in the kernels)."""
+        if wind is not None and not isinstance(wind, Wind):
+            raise TypeError(f"wind must be a Wind or None, got {type(wind).__name__}")
+        self._set_wind_arrays(wind)
+        self._config = dataclasses.replace(self._config, wind=wind)
+
+    def _set_wind_arrays(self, wind: Wind | None) -> None:
+        d = self.device
+        if wind is None:
+            self._wind_arrays = (wp.vec3(0.0, 0.0, 0.0), 0.0, 0.0, wp.zeros(3 * GUST_MODES, dtype=wp.vec4, device=d))
+            return
+        rng = np.random.default_rng(wind.seed)
+        m = 3 * GUST_MODES
+        theta = rng.uniform(0.0, 2.0 * np.pi, m)
+        k = 2.0 * np.pi / (wind.gust_length * rng.uniform(0.7, 1.4, m))
+        omega = 2.0 * np.pi / (wind.gust_period * rng.uniform(0.7, 1.4, m))
+        phase = rng.uniform(0.0, 2.0 * np.pi, m)
+        modes = np.stack([k * np.cos(theta), k * np.sin(theta), omega, phase], axis=1).astype(np.float32)
+        v0 = np.asarray(wind.velocity, dtype=np.float32)
+        self._wind_arrays = (
+            wp.vec3(*v0),
+            float(np.linalg.norm(v0) * wind.gust),
+            0.5 * wind.air_density * wind.drag,
+            wp.array(modes, dtype=wp.vec4, device=d),
+        )
+
+    # ----------------------------------------------------------------------------- stepping
+    def step(self, frames: int = 1) -> None:
+        """Advance the simulation by ``frames`` frames of ``config.dt`` seconds each."""
+        frames = check_real("frames", frames, low=0, integer=True)
+        cfg = self._config
+        h = cfg.substep_dt
+        kernel = step_kernel(cfg.wind is not None, cfg.sqrt == "exact")
+        g = cfg.gravity
+        accel_h2 = wp.vec3(g[0] * h * h, g[1] * h * h, (g[2] - cfg.push) * h * h)
+        damp = math.exp(-cfg.damping * h)
+        max_move = cfg.max_speed * h
+        bounds = wp.vec3(self.size[0], self.size[1], cfg.depth)
+        v0, amp, coef, modes = self._wind_arrays
+        for _ in range(frames):
+            for key, group in self._groups.items():
+                if group.count == 0:
+                    continue
+                held = self._held.get(key)
+                if held is not None:
+                    grab_kernels.launch_hold(*held, group.pos, group.prev)
+                wp.launch(
+                    kernel,
+                    dim=group.capacity,
+                    device=self.device,
+                    inputs=[group.nx, group.ny, group.con_i, group.con_j, group.con_kind, group.rest, group.z_floor,
+                            bounds, cfg.substeps, cfg.iterations, h, damp, accel_h2, max_move,
+                            self.time, v0, amp, coef, modes],
+                    outputs=[group.active, group.inv_mass, group.pos, group.prev],
+                )
+            self.frame += 1
+            self.time = self.frame * cfg.dt
+
+    # ----------------------------------------------------------------------------- read back
+    def positions(self, flier: Flier) -> np.ndarray:
+        """Current particle positions of ``flier``, shape ``(ny, nx, 3)``, float32, m.
+
+        ``positions(f)[r, c]`` is the particle at texture coordinate (c / (nx-1), r / (ny-1)).
+        """
+        self._check_flier(flier)
+        group = flier._group
+        out = wp.empty(group.n, dtype=wp.vec3, device=self.device)
+        wp.launch(edit.gather_flier, dim=group.n, inputs=[flier._slot, group.pos, out], device=self.device)
+        return out.numpy().reshape(group.ny, group.nx, 3)
+
+    def velocities(self, flier: Flier) -> np.ndarray:
+        """Particle velocities of ``flier`` over the last substep, shape ``(ny, nx, 3)``, m/s."""
+        self._check_flier(flier)
+        group = flier._group
+        pos = group.pos.numpy()[:, flier._slot]
+        prev = group.prev.numpy()[:, flier._slot]
+        return ((pos - prev) / self._config.substep_dt).reshape(group.ny, group.nx, 3)
+
+    def masses(self, flier: Flier) -> np.ndarray:
+        """Particle masses of ``flier`` (ignoring pins and grabs), shape ``(ny, nx)``, kg."""
+        self._check_flier(flier)
+        group = flier._group
+        return (1.0 / group.base_inv_mass[:, flier._slot].astype(np.float64)).reshape(group.ny, group.nx)
+
+    def _group_arrays(self):
+        """Yield ``(group, slots, pos, prev)`` per non-empty group: host copies of active fliers,
+        ``pos``/``prev`` of shape (P, k, 3)."""
+        for group in self._groups.values():
+            if group.count == 0:
+                continue
+            slots = group.active_slots()
+            yield group, slots, group.pos.numpy()[:, slots], group.prev.numpy()[:, slots]
+
+
+def _ray_down(pos: np.ndarray, tris: np.ndarray, uvs: np.ndarray, x: float, y: float):
+    """Cast a ray along -z through (x, y) at the triangles of one flier (``pos`` (P, 3)).
+
+    Returns ``(uv, point, side)`` of the highest hit, or None.
+    """
+    a, b, c = pos[tris[:, 0]], pos[tris[:, 1]], pos[tris[:, 2]]
+    e1 = b[:, :2] - a[:, :2]
+    e2 = c[:, :2] - a[:, :2]
+    det = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
+    ok = np.abs(det) > 1e-14
+    safe = np.where(ok, det, 1.0)
+    px, py = x - a[:, 0], y - a[:, 1]
+    l1 = (px * e2[:, 1] - py * e2[:, 0]) / safe
+    l2 = (e1[:, 0] * py - e1[:, 1] * px) / safe
+    l0 = 1.0 - l1 - l2
+    eps = -1e-7
+    inside = ok & (l0 >= eps) & (l1 >= eps) & (l2 >= eps)
+    if not inside.any():
+        return None
+    z = l0 * a[:, 2] + l1 * b[:, 2] + l2 * c[:, 2]
+    z = np.where(inside, z, -np.inf)
+    t = int(np.argmax(z))
+    w = np.array([l0[t], l1[t], l2[t]])
+    uv = w @ uvs[tris[t]]
+    side = _FRONT if det[t] > 0 else _BACK
+    return (float(uv[0]), float(uv[1])), (float(x), float(y), float(z[t])), side
