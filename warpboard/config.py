@@ -30,6 +30,8 @@ def check_real(name: str, value, *, low=None, high=None, low_open=False, integer
 
 def check_vector(name: str, value, n: int, **limits) -> tuple[float, ...]:
     """Return ``value`` as a tuple of ``n`` finite floats or raise naming it."""
+    if isinstance(value, (str, bytes)):
+        raise TypeError(f"{name} must be a sequence of {n} numbers, got {value!r}")
     try:
         items = tuple(value)
     except TypeError:

@@ -161,7 +161,8 @@ class _FlierGroup:
             for name, arr in new.items():
                 src = getattr(self, name).numpy()
                 host = arr.numpy()
-                host[..., :old] = src
+                cols = (slice(None),) * (arr.ndim - 1) + (slice(0, old),)  # the slot axis is the last Warp axis
+                host[cols] = src
                 arr.assign(host)
         for name, arr in new.items():
             setattr(self, name, arr)

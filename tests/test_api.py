@@ -1,0 +1,192 @@
+"""Bad input: a clear error naming the bad value, and the board left exactly as it was."""
+
+import math
+
+import numpy as np
+import pytest
+
+import warpboard as wb
+from conftest import A4, hanging_board
+
+
+def snapshot(board):
+    """Everything observable about a board's state."""
+    return (
+        board.time,
+        board.frame,
+        [f.id for f in board.fliers],
+        [(p.flier.id, p.uv) for p in board.pins],
+        [(g.flier.id, tuple(g.particles), g.point) for g in board.grabs],
+        b"".join(board.positions(f).tobytes() for f in board.fliers),
+        b"".join(g.inv_mass.numpy().tobytes() + g.prev.numpy().tobytes() for g in board._groups.values()),
+    )
+
+
+@pytest.fixture
+def scene():
+    board, f = hanging_board()
+    board.step(5)
+    g = board.grab(tuple(board.positions(f)[0, 3, :2]))
+    board.step(2)
+    other = wb.Board(device="cpu")
+    foreign = other.add_flier(A4, (512, 512), center=(0.5, 0.5))
+    removed = board.add_flier(A4, (256, 256), center=(0.4, 0.4))
+    board.remove_flier(removed)
+    return board, f, g, foreign, removed
+
+
+NAN = float("nan")
+INF = float("inf")
+
+
+def cases(board, f, g, foreign, removed):
+    pin = board.pins[0]
+    return [
+        (lambda: board.add_flier((-0.1, 0.2), (512, 512), (0.5, 0.5)), ValueError, "size"),
+        (lambda: board.add_flier((NAN, 0.2), (512, 512), (0.5, 0.5)), ValueError, "nan"),
+        (lambda: board.add_flier((0.2, INF), (512, 512), (0.5, 0.5)), ValueError, "inf"),
+        (lambda: board.add_flier((0.2, 0.2), (512, -3), (0.5, 0.5)), ValueError, "-3"),
+        (lambda: board.add_flier((0.2, 0.2), (512.5, 512), (0.5, 0.5)), TypeError, "512.5"),
+        (lambda: board.add_flier((0.2, 0.2), (512, 512), (NAN, 0.5)), ValueError, "center"),
+        (lambda: board.add_flier((0.2, 0.2), (512, 512), (1.95, 0.5)), ValueError, "does not fit"),
+        (lambda: board.add_flier((0.2, 0.2), (512, 512), (0.5, 0.5), angle=NAN), ValueError, "angle"),
+        (lambda: board.add_flier((0.2, 0.2), (512, 512), (0.5, 0.5), pins=[(0.5, 1.5)]), ValueError, "1.5"),
+        (lambda: board.add_flier((0.2, 0.2), (512, 512), (0.5, 0.5), image="/no/such.png"), ValueError, "such.png"),
+        (lambda: board.add_flier("A4", (512, 512), (0.5, 0.5)), TypeError, "'A4'"),
+        (lambda: board.pin(f, (1.2, 0.5)), ValueError, "1.2"),
+        (lambda: board.pin(f, (-0.1, 0.5)), ValueError, "-0.1"),
+        (lambda: board.pin(f, (NAN, 0.5)), ValueError, "nan"),
+        (lambda: board.pin(removed, (0.5, 0.5)), ValueError, "removed"),
+        (lambda: board.pin(foreign, (0.5, 0.5)), ValueError, "another board"),
+        (lambda: board.pin("flier", (0.5, 0.5)), TypeError, "str"),
+        (lambda: board.remove_flier(removed), ValueError, "removed"),
+        (lambda: board.positions(removed), ValueError, "removed"),
+        (lambda: board.unpin(g), TypeError, "Grab"),
+        (lambda: board.grab((NAN, 0.5)), ValueError, "point"),
+        (lambda: board.grab((0.5,)), ValueError, "point"),
+        (lambda: board.move_grab(g, (0.5, INF)), ValueError, "inf"),
+        (lambda: board.move_grab(pin, (0.5, 0.5)), TypeError, "Pin"),
+        (lambda: board.release(pin), TypeError, "Pin"),
+        (lambda: board.step(-1), ValueError, "-1"),
+        (lambda: board.step(1.5), ValueError, "1.5"),
+        (lambda: board.step("1"), TypeError, "'1'"),
+        (lambda: board.set_wind("strong"), TypeError, "str"),
+    ]
+
+
+def test_bad_input_raises_naming_the_value_and_changes_nothing(scene):
+    board = scene[0]
+    for call, exc, text in cases(*scene):
+        before = snapshot(board)
+        with pytest.raises(exc) as info:
+            call()
+        assert text.lower() in str(info.value).lower(), (str(info.value), text)
+        assert snapshot(board) == before, f"{info.value} changed the board"
+
+
+def test_released_grab_and_unpinned_pin_are_stale_handles(scene):
+    board, f, g, _, _ = scene
+    board.release(g)
+    with pytest.raises(ValueError, match="no longer active"):
+        board.release(g)
+    pin = board.pins[0]
+    board.unpin(pin)
+    with pytest.raises(ValueError, match="no longer active"):
+        board.unpin(pin)
+
+
+@pytest.mark.parametrize(
+    "kwargs, text",
+    [
+        ({"dt": 0.0}, "dt"),
+        ({"dt": -0.01}, "-0.01"),
+        ({"dt": NAN}, "nan"),
+        ({"iterations": 0}, "iterations"),
+        ({"iterations": 2.5}, "2.5"),
+        ({"substeps": 0}, "substeps"),
+        ({"sqrt": "fast"}, "fast"),
+        ({"gravity": (0, -9.81)}, "gravity"),
+        ({"damping": -1.0}, "damping"),
+        ({"grammage": 0.0}, "grammage"),
+        ({"lift": 1.0}, "lift"),
+    ],
+)
+def test_bad_config_is_refused(kwargs, text):
+    with pytest.raises((ValueError, TypeError)) as info:
+        wb.SimConfig(**kwargs)
+    assert text.lower() in str(info.value).lower()
+
+
+@pytest.mark.parametrize(
+    "kwargs, text",
+    [({"velocity": (1.0, NAN, 0.0)}, "velocity"), ({"gust": -1.0}, "gust"), ({"gust_length": 0.0}, "gust_length")],
+)
+def test_bad_wind_is_refused(kwargs, text):
+    with pytest.raises(ValueError, match=text):
+        wb.Wind(**kwargs)
+
+
+def test_bad_board_arguments():
+    with pytest.raises(ValueError, match="size"):
+        wb.Board(size=(0.0, 1.0), device="cpu")
+    with pytest.raises(TypeError, match="SimConfig"):
+        wb.Board(config={"dt": 0.01}, device="cpu")
+
+
+def test_grab_on_empty_board_space_returns_none():
+    board, f = hanging_board()
+    assert board.grab((0.05, 0.05)) is None
+    assert board.pick((0.05, 0.05)) is None
+
+
+def test_pick_returns_uv_of_a_flat_flier():
+    board = wb.Board(device="cpu")
+    f = board.add_flier((0.4, 0.2), (512, 512), center=(1.0, 0.5))
+    hit = board.pick((1.0 + 0.1, 0.5 - 0.05))
+    assert hit.flier is f and hit.side == "front"
+    np.testing.assert_allclose(hit.uv, (0.75, 0.25), atol=1e-5)
+
+
+def test_topmost_flier_is_picked_and_grabbed():
+    board = wb.Board(device="cpu")
+    below = board.add_flier((0.4, 0.4), (512, 512), center=(1.0, 0.5))
+    above = board.add_flier((0.4, 0.4), (512, 512), center=(1.1, 0.5), angle=math.radians(20))
+    assert above.layer > below.layer
+    assert board.pick((1.05, 0.5)).flier is above
+    assert board.pick((0.85, 0.5)).flier is below
+    g = board.grab((1.05, 0.5))
+    assert g.flier is above
+
+
+def test_grabbing_only_pinned_particles_returns_none():
+    board = wb.Board(config=wb.SimConfig(grab_radius=0.0), device="cpu")
+    f = board.add_flier((0.2, 0.2), (0, 0), center=(1.0, 0.5), pins=[(u / 3, v / 3) for u in range(4) for v in range(4)])
+    assert board.grab((1.0, 0.5)) is None
+
+
+def test_remove_flier_drops_its_pins_and_grabs():
+    board, f = hanging_board()
+    g = board.grab(tuple(board.positions(f)[0, 3, :2]))
+    board.remove_flier(f)
+    assert board.flier_count == 0 and board.pins == [] and board.grabs == []
+    assert not f.alive and not g.alive
+    board.step(3)  # an empty board steps
+    # its slot is reused by the next flier of that shape
+    f2 = board.add_flier(A4, (512, 512), center=(0.5, 0.5))
+    assert f2._slot == f._slot
+    board.step(3)
+    assert np.isfinite(board.positions(f2)).all()
+
+
+def test_groups_grow_past_their_capacity():
+    board = wb.Board(size=(4.0, 4.0), device="cpu")
+    fs = board.add_fliers([(0.1, 0.1)] * 20, (0, 0), [(0.2 + 0.15 * (k % 20), 2.0 + 0.0 * k) for k in range(20)],
+                          pins=[[(0.0, 1.0)]] * 20)
+    more = [board.add_flier((0.1, 0.1), (0, 0), center=(0.3 + 0.15 * k, 1.0), pins=[(0, 1)]) for k in range(5)]
+    board.step(10)
+    assert board._groups[(4, 4)].capacity >= 25
+    # pinned corners have not moved through the reallocation
+    for f in fs + more:
+        p = board.positions(f)
+        assert p[-1, 0, 2] == pytest.approx(f.layer * board.config.thickness, abs=1e-9)
+        assert np.isfinite(p).all()

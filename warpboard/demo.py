@@ -1,0 +1,100 @@
+"""The demo: about 20 fliers of different texture sizes, pinned in different ways, in a gusty
+wind, with a scripted grab, lift and release. Prints frames/s and the fliers' stretch.
+
+    python -m warpboard [--device cpu] [--seconds 6] [--usd board.usda]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import warp as wp
+
+from .config import SimConfig, Wind
+from .metrics import stretch
+from .scene import Board
+
+# (size m, texture px, pins as uv)
+_PAPERS = [
+    ((0.210, 0.297), (512, 512), [(0.0, 1.0), (1.0, 1.0)]),  # A4, two top corners
+    ((0.148, 0.210), (1024, 1024), [(0.5, 1.0)]),  # A5, one pin at the top centre
+    ((0.105, 0.148), (256, 256), [(0.0, 1.0)]),  # A6, one corner: hangs diagonally
+    ((0.200, 0.200), (2048, 2048), [(0, 0), (0, 1), (1, 0), (1, 1)]),  # square, four corners
+    ((0.300, 0.150), (1024, 512), [(0.2, 1.0), (0.8, 1.0)]),  # wide banner
+]
+
+
+def build_board(device=None, wind: bool = True) -> Board:
+    """The demo board: 4 rows of 5 fliers; the last flier of each row has no pin and falls."""
+    cfg = SimConfig(wind=Wind(velocity=(1.5, 0.0, 0.3), gust=0.8, seed=1) if wind else None)
+    board = Board(size=(2.0, 1.2), config=cfg, device=device)
+    rows = [1.0, 0.72, 0.46, 0.2]
+    for r, y in enumerate(rows):
+        for c in range(5):
+            size, tex, pins = _PAPERS[(r + c) % len(_PAPERS)]
+            if c == 4 and r % 2 == 1:
+                pins = []  # nothing holds it: it falls onto the ledge
+            x = 0.2 + 0.4 * c
+            angle = 0.08 * ((r * 5 + c) % 3 - 1)
+            board.add_flier(size, tex, center=(x, y), angle=angle, pins=pins)
+    return board
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(prog="warpboard", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--device", default=None, help="Warp device, e.g. cpu or cuda:0 (default: Warp's)")
+    ap.add_argument("--seconds", type=float, default=6.0, help="simulated time, s")
+    ap.add_argument("--usd", default=None, help="also record the run to this USD file (.usd, .usda, .usdc)")
+    args = ap.parse_args(argv)
+    wp.config.quiet = True
+    board = build_board(args.device)
+    cfg = board.config
+    recorder = None
+    if args.usd:
+        from .export_usd import UsdRecorder
+
+        recorder = UsdRecorder(board, args.usd, fps=round(1.0 / cfg.dt))
+    print(f"warpboard demo: {board.flier_count} fliers, {board.particle_count} particles, "
+          f"{len(board.pins)} pins on {board.device}; {cfg.iterations} iterations, sqrt={cfg.sqrt}")
+    t0 = time.perf_counter()
+    board.step(1)  # compiles (or loads) the kernels
+    wp.synchronize_device(board.device)
+    compile_s = time.perf_counter() - t0
+
+    target = board.fliers[0]
+    frames = int(round(args.seconds / cfg.dt))
+    grab = None
+    t0 = time.perf_counter()
+    for k in range(1, frames):
+        t = k * cfg.dt
+        if grab is None and 1.0 <= t < 1.1:
+            corner = board.positions(target)[0, -1, :2]  # its bottom-right corner
+            grab = board.grab(tuple(corner))
+            start = corner
+        elif grab is not None and t < 2.5:
+            s = min((t - 1.0) / 1.0, 1.0)  # drag up and across the flier for one second
+            board.move_grab(grab, (start[0] - 0.12 * s, start[1] + 0.16 * s))
+        elif grab is not None and grab.alive:
+            board.release(grab)
+        board.step(1)
+        if recorder is not None:
+            recorder.record()
+        if k % int(round(1.0 / cfg.dt)) == 0:
+            s = stretch(board)
+            print(f"  t={board.time:4.1f} s  stretch max {100 * s['max']:.2f} %  rms {100 * s['rms']:.3f} %")
+    wp.synchronize_device(board.device)
+    run_s = time.perf_counter() - t0
+    s = stretch(board)
+    fps = (frames - 1) / run_s
+    print(f"first frame (kernel compile/load) {compile_s:.2f} s")
+    print(f"{frames - 1} frames in {run_s:.2f} s: {fps:.0f} frames/s, "
+          f"{fps * board.flier_count / 1e3:.1f} k flier-steps/s (including Python and read-backs)")
+    print(f"stretch at the end: max {100 * s['max']:.2f} %, rms {100 * s['rms']:.3f} %")
+    if recorder is not None:
+        recorder.save()
+        print(f"wrote {args.usd}")
+
+
+if __name__ == "__main__":
+    main()

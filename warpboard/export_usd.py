@@ -1,0 +1,1 @@
+"""USD export of animated boards (see the USD issue). Not implemented yet."""
