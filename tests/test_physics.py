@@ -185,3 +185,21 @@ def test_nothing_goes_behind_the_board_or_off_it():
     assert (p[..., 2] >= 0).all()
     assert (p[..., 0] >= 0).all() and (p[..., 0] <= 2.0).all()
     assert (p[..., 1] >= 0).all() and (p[..., 1] <= 1.2).all()
+
+
+@pytest.mark.parametrize("sqrt", ["approx", "exact"])
+def test_warp_kernel_matches_numpy_reference(sqrt):
+    """The fused Warp kernel (float32) against the plain NumPy scheme (float64), same settings."""
+    from warpboard.reference import NumpyFliers
+
+    cfg = wb.SimConfig(sqrt=sqrt, substeps=2, iterations=6)
+    board = wb.Board(config=cfg, device="cpu")
+    board.add_flier(A4, (512, 512), center=(0.6, 0.7), angle=0.3, pins=[(0.0, 1.0)])
+    board.add_flier(A4, (512, 512), center=(1.3, 0.6), angle=-0.2, pins=[(0.0, 1.0), (1.0, 1.0)])
+    ref = NumpyFliers.from_board(board)
+    start = ref.pos.copy()
+    board.step(30)
+    ref.step(30)
+    warp_pos = np.stack([board.positions(f).reshape(-1, 3) for f in board.fliers], axis=1)
+    assert np.abs(ref.pos - start).max() > 0.02  # the fliers swung by centimetres
+    np.testing.assert_allclose(warp_pos, ref.pos, atol=2e-5)

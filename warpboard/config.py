@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 from numbers import Real
 
 SQRT_MODES = ("approx", "exact")
+SOLVERS = ("gauss-seidel", "colored", "jacobi")
 
 
 def check_real(name: str, value, *, low=None, high=None, low_open=False, integer=False):
@@ -87,6 +88,11 @@ class SimConfig:
     substeps: int = 1  #: Verlet steps per frame
     iterations: int = 15  #: constraint-relaxation sweeps per substep (the seed uses 15)
     sqrt: str = "approx"  #: "approx" (Jakobsen 2001's first-order projection) or "exact"
+    solver: str = "gauss-seidel"  #: "gauss-seidel" (grid order), "colored" (by colour groups) or "jacobi"
+    relaxation: float = 1.0  #: Jacobi over-relaxation factor omega (1 = plain averaging)
+    compliance: float = 0.0  #: XPBD compliance of structural and shear constraints, m/N (0: rigid)
+    bending_compliance: float = 0.0  #: XPBD compliance of bending constraints, m/N
+    long_range: bool = False  #: long-range attachments to pins and grabs (Kim et al. 2012)
     gravity: tuple[float, float, float] = (0.0, -9.81, 0.0)  #: m/s^2
     damping: float = 0.5  #: velocity decay rate, 1/s (velocity scales by exp(-damping * t))
     push: float = 0.5  #: acceleration pressing every particle toward the board (-z), m/s^2
@@ -106,6 +112,15 @@ class SimConfig:
         )
         if self.sqrt not in SQRT_MODES:
             raise ValueError(f"sqrt must be one of {SQRT_MODES}, got {self.sqrt!r}")
+        if self.solver not in SOLVERS:
+            raise ValueError(f"solver must be one of {SOLVERS}, got {self.solver!r}")
+        object.__setattr__(self, "relaxation", check_real("relaxation", self.relaxation, low=0.0, low_open=True, high=2.0))
+        object.__setattr__(self, "compliance", check_real("compliance", self.compliance, low=0.0))
+        object.__setattr__(self, "bending_compliance", check_real("bending_compliance", self.bending_compliance, low=0.0))
+        if not isinstance(self.long_range, bool):
+            raise TypeError(f"long_range must be a bool, got {self.long_range!r}")
+        if self.solver == "jacobi" and (self.compliance or self.bending_compliance):
+            raise ValueError("XPBD compliance needs a Gauss-Seidel solver, got solver='jacobi'")
         object.__setattr__(self, "gravity", check_vector("gravity", self.gravity, 3))
         object.__setattr__(self, "damping", check_real("damping", self.damping, low=0.0))
         object.__setattr__(self, "push", check_real("push", self.push, low=0.0))
@@ -119,6 +134,11 @@ class SimConfig:
             raise TypeError(f"wind must be a Wind or None, got {self.wind!r}")
         if self.lift >= self.depth:
             raise ValueError(f"lift must be smaller than depth={self.depth}, got {self.lift!r}")
+
+    @property
+    def xpbd(self) -> bool:
+        """Whether the XPBD multipliers are used (any compliance > 0)."""
+        return self.compliance > 0.0 or self.bending_compliance > 0.0
 
     @property
     def substep_dt(self) -> float:

@@ -131,3 +131,42 @@ def triangles(nx: int, ny: int) -> np.ndarray:
     tris[0::2] = np.stack([a, b, c], axis=1)
     tris[1::2] = np.stack([a, c, d], axis=1)
     return tris
+
+
+def constraint_colors(nx: int, ny: int) -> np.ndarray:
+    """A colour per constraint (in :func:`build_constraints` order) such that no two constraints
+    of one colour share a particle, so a colour can be projected in parallel (Gauss-Seidel by
+    colour groups). Uses 20 colours at most: 2 per structural direction, 8 for shear, 4 per
+    bending direction."""
+    i, j, kind = build_constraints(nx, ny)
+    r, c = i // nx, i % nx
+    colors = np.empty(len(i), dtype=np.int32)
+    base = 0
+    for k, ncol in ((0, 2), (1, 2), (2, 8), (3, 4), (4, 4)):
+        sel = kind == k
+        rr, cc, jj = r[sel], c[sel], j[sel]
+        if k == 0:
+            col = cc % 2
+        elif k == 1:
+            col = rr % 2
+        elif k == 2:  # the second diagonal of a cell starts at its lower-right corner
+            second = (jj % nx) < cc
+            col = (rr % 2) * 2 + (np.where(second, cc - 1, cc) % 2) + 4 * second
+        elif k == 3:
+            col = cc % 4
+        else:
+            col = rr % 4
+        colors[sel] = base + col
+        base += ncol
+    return colors
+
+
+def colored_order(nx: int, ny: int) -> np.ndarray:
+    """Permutation of :func:`build_constraints` that sorts constraints by colour (stable)."""
+    return np.argsort(constraint_colors(nx, ny), kind="stable")
+
+
+def particle_degree(nx: int, ny: int) -> np.ndarray:
+    """Number of constraints touching each particle, shape (nx * ny,) (Jacobi averaging)."""
+    i, j, _ = build_constraints(nx, ny)
+    return np.bincount(np.concatenate([i, j]), minlength=nx * ny).astype(np.float32)

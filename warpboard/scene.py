@@ -23,7 +23,7 @@ import warp as wp
 from . import grid
 from .config import SimConfig, Wind, check_real, check_vector
 from .kernels import edit, grab as grab_kernels
-from .kernels.step import step_kernel
+from .kernels.step import MAX_ATTACH, StepFlags, step_kernel
 from .kernels.wind import GUST_MODES
 
 MAX_TEXTURE_PX = 16384
@@ -123,11 +123,19 @@ class Hit:
 class _FlierGroup:
     """Device arrays of all fliers of one grid shape (nx, ny): the model and state of a group."""
 
-    def __init__(self, nx: int, ny: int, device, capacity: int = 8):
+    def __init__(self, nx: int, ny: int, device, config: SimConfig, capacity: int = 8):
         self.nx, self.ny = nx, ny
         self.n = nx * ny
         self.device = device
         ci, cj, ck = grid.build_constraints(nx, ny)
+        if config.solver == "colored":
+            order = grid.colored_order(nx, ny)
+            ci, cj, ck = ci[order], cj[order], ck[order]
+        self.n_con = len(ci)
+        self.uses_jacobi = config.solver == "jacobi"
+        self.uses_xpbd = config.xpbd
+        self.uses_attach = config.long_range
+        self.degree = wp.array(grid.particle_degree(nx, ny), dtype=float, device=device)
         self.con_i_np, self.con_j_np, self.con_kind_np = ci, cj, ck
         self.con_i = wp.array(ci, dtype=int, device=device)
         self.con_j = wp.array(cj, dtype=int, device=device)
@@ -143,6 +151,7 @@ class _FlierGroup:
         self.pin_count = np.zeros((self.n, 0), dtype=np.int32)
         self.rest_np = np.zeros((grid.KIND_COUNT, 0), dtype=np.float32)
         self.z_floor_np = np.zeros(0, dtype=np.float32)
+        self.attach_np = np.zeros((MAX_ATTACH, 0), dtype=np.int32)
         self._alloc(capacity)
 
     def _alloc(self, capacity: int) -> None:
@@ -156,9 +165,15 @@ class _FlierGroup:
             "rest": wp.zeros((grid.KIND_COUNT, capacity), dtype=float, device=d),
             "z_floor": wp.zeros(capacity, dtype=float, device=d),
             "active": wp.zeros(capacity, dtype=int, device=d),
+            # scratch and anchors only for the variants that use them; a (1, 1) stand-in otherwise
+            "delta": wp.zeros((self.n, capacity) if self.uses_jacobi else (1, 1), dtype=wp.vec3, device=d),
+            "lam": wp.zeros((self.n_con, capacity) if self.uses_xpbd else (1, 1), dtype=float, device=d),
+            "attach": wp.full((MAX_ATTACH, capacity) if self.uses_attach else (1, 1), -1, dtype=int, device=d),
         }
         if old:
             for name, arr in new.items():
+                if arr.shape[-1] != capacity:
+                    continue
                 src = getattr(self, name).numpy()
                 host = arr.numpy()
                 cols = (slice(None),) * (arr.ndim - 1) + (slice(0, old),)  # the slot axis is the last Warp axis
@@ -167,8 +182,8 @@ class _FlierGroup:
         for name, arr in new.items():
             setattr(self, name, arr)
 
-        def pad(a):
-            out = np.zeros(a.shape[:-1] + (capacity,), dtype=a.dtype)
+        def pad(a, fill=0):
+            out = np.full(a.shape[:-1] + (capacity,), fill, dtype=a.dtype)
             out[..., :old] = a
             return out
 
@@ -177,6 +192,7 @@ class _FlierGroup:
         self.pin_count = pad(self.pin_count)
         self.rest_np = pad(self.rest_np)
         self.z_floor_np = pad(self.z_floor_np)
+        self.attach_np = pad(self.attach_np, -1)
         self.slots.extend([None] * (capacity - old))
         self.free.extend(range(capacity - 1, old - 1, -1))
         self.capacity = capacity
@@ -405,7 +421,7 @@ class Board:
         key = (ny, nx)
         group = self._groups.get(key)
         if group is None:
-            group = self._groups[key] = _FlierGroup(nx, ny, self.device)
+            group = self._groups[key] = _FlierGroup(nx, ny, self.device, self._config)
         slots = group.take_slots(k)
         cfg = self._config
         pos_in = np.empty((group.n, k, 3), dtype=np.float32)
@@ -439,6 +455,7 @@ class Board:
                   inputs=[slots_d, wp.array(rest_in, dtype=float, device=d), wp.array(zf_in, dtype=float, device=d),
                           wp.array(np.ones(k, dtype=np.int32), dtype=int, device=d)],
                   outputs=[group.rest, group.z_floor, group.active])
+        self._refresh_anchors(group, sl)
         for f, slot in zip(new, slots):
             group.slots[slot] = f
             group.count += 1
@@ -506,7 +523,25 @@ class Board:
         pin._alive = False
         self._pins.remove(pin)
 
+    def _refresh_anchors(self, group: _FlierGroup, slots) -> None:
+        """Long-range anchors of fliers in ``slots``: their first MAX_ATTACH held particles."""
+        if not group.uses_attach:
+            return
+        slots = np.unique(np.asarray(slots, dtype=np.int32))
+        cols = np.full((MAX_ATTACH, len(slots)), -1, dtype=np.int32)
+        for k, slot in enumerate(slots):
+            held = np.nonzero(group.hold_count[:, slot] > 0)[0][:MAX_ATTACH]
+            cols[: len(held), k] = held
+        if np.array_equal(group.attach_np[:, slots], cols):
+            return
+        group.attach_np[:, slots] = cols
+        d = self.device
+        wp.launch(edit.write_columns, dim=len(slots), device=d,
+                  inputs=[wp.array(slots, dtype=int, device=d), wp.array(cols, dtype=int, device=d)],
+                  outputs=[group.attach])
+
     def _set_kinematic(self, group, slots, particles, inv_masses, *, press: bool) -> None:
+        self._refresh_anchors(group, slots)
         d = self.device
         k = len(slots)
         wp.launch(grab_kernels.set_kinematic, dim=k, device=d,
@@ -667,7 +702,15 @@ class Board:
         frames = check_real("frames", frames, low=0, integer=True)
         cfg = self._config
         h = cfg.substep_dt
-        kernel = step_kernel(cfg.wind is not None, cfg.sqrt == "exact")
+        flags = StepFlags(
+            has_wind=cfg.wind is not None,
+            exact_sqrt=cfg.sqrt == "exact",
+            jacobi=cfg.solver == "jacobi",
+            xpbd=cfg.xpbd,
+            long_range=cfg.long_range,
+        )
+        kernel = step_kernel(flags)
+        compliance_h2 = wp.vec2(cfg.compliance / (h * h), cfg.bending_compliance / (h * h))
         g = cfg.gravity
         accel_h2 = wp.vec3(g[0] * h * h, g[1] * h * h, (g[2] - cfg.push) * h * h)
         damp = math.exp(-cfg.damping * h)
@@ -685,10 +728,10 @@ class Board:
                     kernel,
                     dim=group.capacity,
                     device=self.device,
-                    inputs=[group.nx, group.ny, group.con_i, group.con_j, group.con_kind, group.rest, group.z_floor,
-                            bounds, cfg.substeps, cfg.iterations, h, damp, accel_h2, max_move,
-                            self.time, v0, amp, coef, modes],
-                    outputs=[group.active, group.inv_mass, group.pos, group.prev],
+                    inputs=[group.nx, group.ny, group.con_i, group.con_j, group.con_kind, group.degree, group.rest,
+                            group.z_floor, bounds, cfg.substeps, cfg.iterations, h, damp, accel_h2, max_move,
+                            cfg.relaxation, compliance_h2, self.time, v0, amp, coef, modes, group.attach],
+                    outputs=[group.active, group.inv_mass, group.pos, group.prev, group.delta, group.lam],
                 )
             self.frame += 1
             self.time = self.frame * cfg.dt

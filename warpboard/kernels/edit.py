@@ -44,3 +44,12 @@ def gather_flier(slot: int, pos: wp.array2d(dtype=wp.vec3), out: wp.array(dtype=
     """Copy the particles of the flier in ``slot`` into ``out`` (P,)."""
     p = wp.tid()
     out[p] = pos[p, slot]
+
+
+@wp.kernel
+def write_columns(slots: wp.array(dtype=int), values: wp.array2d(dtype=int), out: wp.array2d(dtype=int)):
+    """``out[:, slots[k]] = values[:, k]`` for an int array of shape (rows, flier slots)."""
+    k = wp.tid()
+    f = slots[k]
+    for r in range(values.shape[0]):
+        out[r, f] = values[r, k]

@@ -1,22 +1,78 @@
 # One frame of every flier of a grid shape, in one launch: one thread per flier runs all its
-# substeps (wind, Verlet, `iterations` Gauss-Seidel sweeps of its constraints, board contact).
-# The launch count per frame is one per grid shape, whatever the substep and iteration counts.
-# Features a scene does not use (wind) and the square-root mode are compiled out through a
-# cached kernel factory keyed by those flags (wp.static), so they cost nothing when off.
+# substeps (wind, Verlet, `iterations` sweeps of its constraints, board contact). The launch
+# count per frame is one per grid shape, whatever the substep and iteration counts.
+#
+# Solver variants, each compiled only when a scene asks for it (cached kernel factory keyed by
+# the flags, wp.static inside):
+# - Gauss-Seidel in the group's constraint order (list order, or sorted by colour groups);
+# - Jacobi: corrections accumulated from the positions at the start of the sweep, averaged by
+#   each particle's constraint count and scaled by an over-relaxation factor omega
+#   (Macklin et al. 2014, "Unified particle physics", sec. 4.2);
+# - XPBD compliance (Macklin, Mueller, Chentanez 2016): Gauss-Seidel with a Lagrange multiplier
+#   per constraint, reset each substep, giving an iteration-independent stiffness;
+# - long-range attachments (Kim, Chentanez, Mueller 2012): after every sweep, each free
+#   particle is kept within its rest distance of each pinned or grabbed particle, which removes
+#   the stretch that Gauss-Seidel leaves next to pins;
+# - the wind stage and the square-root mode.
 import functools
+from dataclasses import dataclass
 
 import warp as wp
 
 from .board_contact import board_contact
-from .constraints import constraint_projector
+from .constraints import constraint_projector, distance_scale_approx, distance_scale_exact
 from .integrate import verlet_particle
 from .wind import apply_wind
 
+MAX_ATTACH = 4  # pinned or grabbed particles per flier used as long-range anchors
+
+
+@dataclass(frozen=True)
+class StepFlags:
+    """What a scene uses; one compiled kernel per distinct value."""
+
+    has_wind: bool = False
+    exact_sqrt: bool = False
+    jacobi: bool = False
+    xpbd: bool = False
+    long_range: bool = False
+
+
+@wp.func
+def attach_particles(
+    p: int,
+    f: int,
+    nx: int,
+    dx: float,
+    dy: float,
+    attach: wp.array2d(dtype=int),
+    inv_mass: wp.array2d(dtype=float),
+    pos: wp.array2d(dtype=wp.vec3),
+):
+    """Keep particle ``p`` within its rest distance of each anchor of flier ``f`` (unilateral)."""
+    if inv_mass[p, f] > 0.0:
+        x = pos[p, f]
+        rp = p / nx
+        cp = p - rp * nx
+        for k in range(MAX_ATTACH):
+            a = attach[k, f]
+            if a >= 0:
+                ra = a / nx
+                ca = a - ra * nx
+                rest = wp.sqrt(float((cp - ca) * (cp - ca)) * dx * dx + float((rp - ra) * (rp - ra)) * dy * dy)
+                xa = pos[a, f]
+                d = x - xa
+                len2 = wp.dot(d, d)
+                if len2 > rest * rest:
+                    x = xa + d * (rest / wp.sqrt(len2))
+        pos[p, f] = x
+
 
 @functools.cache
-def step_kernel(has_wind: bool, exact_sqrt: bool):
-    """The fused step kernel specialised for a scene's features (cached per flag set)."""
-    project_constraint = constraint_projector(exact_sqrt)
+def step_kernel(flags: StepFlags):
+    """The fused step kernel specialised for ``flags`` (cached)."""
+    project_constraint = constraint_projector(flags.exact_sqrt)
+    scale = distance_scale_exact if flags.exact_sqrt else distance_scale_approx
 
     @wp.kernel(module="unique")
     def step_fliers(
@@ -26,6 +82,7 @@ def step_kernel(has_wind: bool, exact_sqrt: bool):
         con_i: wp.array(dtype=int),
         con_j: wp.array(dtype=int),
         con_kind: wp.array(dtype=int),
+        degree: wp.array(dtype=float),
         rest: wp.array2d(dtype=float),
         z_floor: wp.array(dtype=float),
         bounds: wp.vec3,
@@ -36,17 +93,23 @@ def step_kernel(has_wind: bool, exact_sqrt: bool):
         damp: float,
         accel_h2: wp.vec3,
         max_move: float,
-        # Control (wind):
+        omega: float,
+        compliance_h2: wp.vec2,
+        # Control:
         t0: float,
         wind_v0: wp.vec3,
         wind_amp: float,
         wind_coef: float,
         wind_modes: wp.array(dtype=wp.vec4),
+        attach: wp.array2d(dtype=int),
         # State in/out:
         active: wp.array(dtype=int),
         inv_mass: wp.array2d(dtype=float),
         pos: wp.array2d(dtype=wp.vec3),
         prev: wp.array2d(dtype=wp.vec3),
+        # Scratch:
+        delta: wp.array2d(dtype=wp.vec3),
+        lam: wp.array2d(dtype=float),
     ):
         f = wp.tid()
         if active[f] == 0:
@@ -55,14 +118,60 @@ def step_kernel(has_wind: bool, exact_sqrt: bool):
         n_con = con_i.shape[0]
         zf = z_floor[f]
         for s in range(substeps):
-            if wp.static(has_wind):
+            if wp.static(flags.has_wind):
                 t = t0 + float(s) * h
                 apply_wind(f, nx, ny, t, h, wind_v0, wind_amp, wind_coef, wind_modes, inv_mass, pos, prev)
             for p in range(n):
                 verlet_particle(p, f, damp, accel_h2, max_move, inv_mass, pos, prev)
-            for it in range(iterations):
+            if wp.static(flags.xpbd):
                 for c in range(n_con):
-                    wp.static(project_constraint)(con_i[c], con_j[c], f, rest[con_kind[c], f], inv_mass, pos)
+                    lam[c, f] = 0.0
+            for it in range(iterations):
+                if wp.static(flags.jacobi):
+                    for p in range(n):
+                        delta[p, f] = wp.vec3(0.0, 0.0, 0.0)
+                    for c in range(n_con):
+                        i = con_i[c]
+                        j = con_j[c]
+                        wi = inv_mass[i, f]
+                        wj = inv_mass[j, f]
+                        w_sum = wi + wj
+                        if w_sum > 0.0:
+                            d = pos[j, f] - pos[i, f]
+                            k = wp.static(scale)(d, rest[con_kind[c], f], w_sum)
+                            delta[i, f] = delta[i, f] + (wi * k) * d
+                            delta[j, f] = delta[j, f] - (wj * k) * d
+                    for p in range(n):
+                        pos[p, f] = pos[p, f] + (omega / degree[p]) * delta[p, f]
+                elif wp.static(flags.xpbd):
+                    for c in range(n_con):
+                        i = con_i[c]
+                        j = con_j[c]
+                        wi = inv_mass[i, f]
+                        wj = inv_mass[j, f]
+                        w_sum = wi + wj
+                        if w_sum > 0.0:
+                            kind = con_kind[c]
+                            alpha = compliance_h2[0]
+                            if kind >= 3:
+                                alpha = compliance_h2[1]
+                            xi = pos[i, f]
+                            xj = pos[j, f]
+                            d = xj - xi
+                            length = wp.length(d)
+                            if length > 1.0e-10:
+                                nrm = d / length
+                                dl = (length - rest[kind, f] - alpha * lam[c, f]) / (w_sum + alpha)
+                                lam[c, f] = lam[c, f] + dl
+                                pos[i, f] = xi + (wi * dl) * nrm
+                                pos[j, f] = xj - (wj * dl) * nrm
+                else:
+                    for c in range(n_con):
+                        wp.static(project_constraint)(con_i[c], con_j[c], f, rest[con_kind[c], f], inv_mass, pos)
+                if wp.static(flags.long_range):
+                    if attach[0, f] >= 0:
+                        for p in range(n):
+                            attach_particles(p, f, nx, rest[0, f], rest[1, f], attach, inv_mass, pos)
                 for p in range(n):
                     pos[p, f] = board_contact(pos[p, f], zf, bounds)
 
