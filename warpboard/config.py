@@ -8,6 +8,7 @@ from numbers import Real
 
 SQRT_MODES = ("approx", "exact")
 SOLVERS = ("gauss-seidel", "colored", "jacobi")
+PRECISIONS = ("float32", "float64")
 
 
 def check_real(name: str, value, *, low=None, high=None, low_open=False, integer=False):
@@ -93,6 +94,7 @@ class SimConfig:
     compliance: float = 0.0  #: XPBD compliance of structural and shear constraints, m/N (0: rigid)
     bending_compliance: float = 0.0  #: XPBD compliance of bending constraints, m/N
     long_range: bool = False  #: long-range attachments to pins and grabs (Kim et al. 2012)
+    precision: str = "float32"  #: "float32", or "float64" for reference runs with many small substeps
     gravity: tuple[float, float, float] = (0.0, -9.81, 0.0)  #: m/s^2
     damping: float = 0.5  #: velocity decay rate, 1/s (velocity scales by exp(-damping * t))
     push: float = 0.5  #: acceleration pressing every particle toward the board (-z), m/s^2
@@ -112,6 +114,8 @@ class SimConfig:
         )
         if self.sqrt not in SQRT_MODES:
             raise ValueError(f"sqrt must be one of {SQRT_MODES}, got {self.sqrt!r}")
+        if self.precision not in PRECISIONS:
+            raise ValueError(f"precision must be one of {PRECISIONS}, got {self.precision!r}")
         if self.solver not in SOLVERS:
             raise ValueError(f"solver must be one of {SOLVERS}, got {self.solver!r}")
         object.__setattr__(self, "relaxation", check_real("relaxation", self.relaxation, low=0.0, low_open=True, high=2.0))

@@ -24,6 +24,7 @@ from . import grid
 from .config import SimConfig, Wind, check_real, check_vector
 from .kernels import edit, grab as grab_kernels
 from .kernels.step import MAX_ATTACH, StepFlags, step_kernel
+from .kernels.types import scalar_type, vec_types
 from .kernels.wind import GUST_MODES
 
 MAX_TEXTURE_PX = 16384
@@ -132,10 +133,13 @@ class _FlierGroup:
             order = grid.colored_order(nx, ny)
             ci, cj, ck = ci[order], cj[order], ck[order]
         self.n_con = len(ci)
+        self.scalar = scalar_type(config.precision)
+        self.vec2, self.vec3, self.vec4 = vec_types(self.scalar)
+        self.np_dtype = np.float64 if config.precision == "float64" else np.float32
         self.uses_jacobi = config.solver == "jacobi"
         self.uses_xpbd = config.xpbd
         self.uses_attach = config.long_range
-        self.degree = wp.array(grid.particle_degree(nx, ny), dtype=float, device=device)
+        self.degree = wp.array(grid.particle_degree(nx, ny), dtype=self.scalar, device=device)
         self.con_i_np, self.con_j_np, self.con_kind_np = ci, cj, ck
         self.con_i = wp.array(ci, dtype=int, device=device)
         self.con_j = wp.array(cj, dtype=int, device=device)
@@ -146,11 +150,11 @@ class _FlierGroup:
         self.free: list[int] = []
         self.count = 0
         # host mirrors of static per-flier data
-        self.base_inv_mass = np.zeros((self.n, 0), dtype=np.float32)
+        self.base_inv_mass = np.zeros((self.n, 0), dtype=np.float64)
         self.hold_count = np.zeros((self.n, 0), dtype=np.int32)  # pins + grabs on each particle
         self.pin_count = np.zeros((self.n, 0), dtype=np.int32)
-        self.rest_np = np.zeros((grid.KIND_COUNT, 0), dtype=np.float32)
-        self.z_floor_np = np.zeros(0, dtype=np.float32)
+        self.rest_np = np.zeros((grid.KIND_COUNT, 0), dtype=self.np_dtype)
+        self.z_floor_np = np.zeros(0, dtype=self.np_dtype)
         self.attach_np = np.zeros((MAX_ATTACH, 0), dtype=np.int32)
         self._alloc(capacity)
 
@@ -158,16 +162,17 @@ class _FlierGroup:
         """(Re)allocate the device arrays for ``capacity`` slots, keeping existing fliers."""
         old = self.capacity
         d = self.device
+        vec3, scalar = self.vec3, self.scalar
         new = {
-            "pos": wp.zeros((self.n, capacity), dtype=wp.vec3, device=d),
-            "prev": wp.zeros((self.n, capacity), dtype=wp.vec3, device=d),
-            "inv_mass": wp.zeros((self.n, capacity), dtype=float, device=d),
-            "rest": wp.zeros((grid.KIND_COUNT, capacity), dtype=float, device=d),
-            "z_floor": wp.zeros(capacity, dtype=float, device=d),
+            "pos": wp.zeros((self.n, capacity), dtype=vec3, device=d),
+            "prev": wp.zeros((self.n, capacity), dtype=vec3, device=d),
+            "inv_mass": wp.zeros((self.n, capacity), dtype=scalar, device=d),
+            "rest": wp.zeros((grid.KIND_COUNT, capacity), dtype=scalar, device=d),
+            "z_floor": wp.zeros(capacity, dtype=scalar, device=d),
             "active": wp.zeros(capacity, dtype=int, device=d),
             # scratch and anchors only for the variants that use them; a (1, 1) stand-in otherwise
-            "delta": wp.zeros((self.n, capacity) if self.uses_jacobi else (1, 1), dtype=wp.vec3, device=d),
-            "lam": wp.zeros((self.n_con, capacity) if self.uses_xpbd else (1, 1), dtype=float, device=d),
+            "delta": wp.zeros((self.n, capacity) if self.uses_jacobi else (1, 1), dtype=vec3, device=d),
+            "lam": wp.zeros((self.n_con, capacity) if self.uses_xpbd else (1, 1), dtype=scalar, device=d),
             "attach": wp.full((MAX_ATTACH, capacity) if self.uses_attach else (1, 1), -1, dtype=int, device=d),
         }
         if old:
@@ -424,10 +429,11 @@ class Board:
             group = self._groups[key] = _FlierGroup(nx, ny, self.device, self._config)
         slots = group.take_slots(k)
         cfg = self._config
-        pos_in = np.empty((group.n, k, 3), dtype=np.float32)
-        inv_in = np.empty((group.n, k), dtype=np.float32)
-        rest_in = np.empty((grid.KIND_COUNT, k), dtype=np.float32)
-        zf_in = np.empty(k, dtype=np.float32)
+        dt = group.np_dtype
+        pos_in = np.empty((group.n, k, 3), dtype=dt)
+        inv_in = np.empty((group.n, k), dtype=dt)
+        rest_in = np.empty((grid.KIND_COUNT, k), dtype=dt)
+        zf_in = np.empty(k, dtype=dt)
         new = []
         for col, (slot, (s, c, a, uvs, im, corners)) in enumerate(zip(slots, checked)):
             layer = self._layers.place(corners.min(axis=0), corners.max(axis=0))
@@ -449,11 +455,11 @@ class Board:
         d = self.device
         slots_d = wp.array(sl, dtype=int, device=d)
         wp.launch(edit.write_fliers, dim=(group.n, k), device=d,
-                  inputs=[slots_d, wp.array(pos_in, dtype=wp.vec3, device=d), wp.array(inv_in, dtype=float, device=d)],
+                  inputs=[slots_d, wp.array(pos_in, dtype=group.vec3, device=d), wp.array(inv_in, dtype=group.scalar, device=d)],
                   outputs=[group.pos, group.prev, group.inv_mass])
         wp.launch(edit.write_flier_params, dim=k, device=d,
-                  inputs=[slots_d, wp.array(rest_in, dtype=float, device=d), wp.array(zf_in, dtype=float, device=d),
-                          wp.array(np.ones(k, dtype=np.int32), dtype=int, device=d)],
+                  inputs=[slots_d, wp.array(rest_in, dtype=group.scalar, device=d),
+                          wp.array(zf_in, dtype=group.scalar, device=d), wp.array(np.ones(k, dtype=np.int32), dtype=int, device=d)],
                   outputs=[group.rest, group.z_floor, group.active])
         self._refresh_anchors(group, sl)
         for f, slot in zip(new, slots):
@@ -477,8 +483,8 @@ class Board:
         d = self.device
         sl = wp.array([slot], dtype=int, device=d)
         wp.launch(edit.write_flier_params, dim=1, device=d,
-                  inputs=[sl, wp.zeros((grid.KIND_COUNT, 1), dtype=float, device=d), wp.zeros(1, dtype=float, device=d),
-                          wp.zeros(1, dtype=int, device=d)],
+                  inputs=[sl, wp.zeros((grid.KIND_COUNT, 1), dtype=group.scalar, device=d),
+                          wp.zeros(1, dtype=group.scalar, device=d), wp.zeros(1, dtype=int, device=d)],
                   outputs=[group.rest, group.z_floor, group.active])
         group.slots[slot] = None
         group.free.append(slot)
@@ -547,7 +553,7 @@ class Board:
         wp.launch(grab_kernels.set_kinematic, dim=k, device=d,
                   inputs=[wp.array(np.asarray(slots, dtype=np.int32), dtype=int, device=d),
                           wp.array(np.asarray(particles, dtype=np.int32), dtype=int, device=d),
-                          wp.array(np.asarray(inv_masses, dtype=np.float32), dtype=float, device=d),
+                          wp.array(np.asarray(inv_masses, dtype=group.np_dtype), dtype=group.scalar, device=d),
                           wp.array(np.full(k, int(press), dtype=np.int32), dtype=int, device=d),
                           group.z_floor],
                   outputs=[group.inv_mass, group.pos, group.prev])
@@ -665,7 +671,7 @@ class Board:
         self._held[key] = (
             wp.array(np.concatenate(slots), dtype=int, device=d),
             wp.array(np.concatenate(parts), dtype=int, device=d),
-            wp.array(np.concatenate(targets).astype(np.float32), dtype=wp.vec3, device=d),
+            wp.array(np.concatenate(targets).astype(group.np_dtype), dtype=group.vec3, device=d),
         )
 
     # ----------------------------------------------------------------------------- wind
@@ -678,8 +684,9 @@ class Board:
 
     def _set_wind_arrays(self, wind: Wind | None) -> None:
         d = self.device
+        _, vec3, vec4 = vec_types(scalar_type(self._config.precision))
         if wind is None:
-            self._wind_arrays = (wp.vec3(0.0, 0.0, 0.0), 0.0, 0.0, wp.zeros(3 * GUST_MODES, dtype=wp.vec4, device=d))
+            self._wind_arrays = (vec3(0.0, 0.0, 0.0), 0.0, 0.0, wp.zeros(3 * GUST_MODES, dtype=vec4, device=d))
             return
         rng = np.random.default_rng(wind.seed)
         m = 3 * GUST_MODES
@@ -687,13 +694,13 @@ class Board:
         k = 2.0 * np.pi / (wind.gust_length * rng.uniform(0.7, 1.4, m))
         omega = 2.0 * np.pi / (wind.gust_period * rng.uniform(0.7, 1.4, m))
         phase = rng.uniform(0.0, 2.0 * np.pi, m)
-        modes = np.stack([k * np.cos(theta), k * np.sin(theta), omega, phase], axis=1).astype(np.float32)
-        v0 = np.asarray(wind.velocity, dtype=np.float32)
+        modes = np.stack([k * np.cos(theta), k * np.sin(theta), omega, phase], axis=1)
+        v0 = np.asarray(wind.velocity, dtype=np.float64)
         self._wind_arrays = (
-            wp.vec3(*v0),
+            vec3(*v0),
             float(np.linalg.norm(v0) * wind.gust),
             0.5 * wind.air_density * wind.drag,
-            wp.array(modes, dtype=wp.vec4, device=d),
+            wp.array(modes, dtype=vec4, device=d),
         )
 
     # ----------------------------------------------------------------------------- stepping
@@ -708,14 +715,16 @@ class Board:
             jacobi=cfg.solver == "jacobi",
             xpbd=cfg.xpbd,
             long_range=cfg.long_range,
+            precision=cfg.precision,
         )
         kernel = step_kernel(flags)
-        compliance_h2 = wp.vec2(cfg.compliance / (h * h), cfg.bending_compliance / (h * h))
+        vec2, vec3, _ = vec_types(scalar_type(cfg.precision))
+        compliance_h2 = vec2(cfg.compliance / (h * h), cfg.bending_compliance / (h * h))
         g = cfg.gravity
-        accel_h2 = wp.vec3(g[0] * h * h, g[1] * h * h, (g[2] - cfg.push) * h * h)
+        accel_h2 = vec3(g[0] * h * h, g[1] * h * h, (g[2] - cfg.push) * h * h)
         damp = math.exp(-cfg.damping * h)
         max_move = cfg.max_speed * h
-        bounds = wp.vec3(self.size[0], self.size[1], cfg.depth)
+        bounds = vec3(self.size[0], self.size[1], cfg.depth)
         v0, amp, coef, modes = self._wind_arrays
         for _ in range(frames):
             for key, group in self._groups.items():
@@ -738,13 +747,14 @@ class Board:
 
     # ----------------------------------------------------------------------------- read back
     def positions(self, flier: Flier) -> np.ndarray:
-        """Current particle positions of ``flier``, shape ``(ny, nx, 3)``, float32, m.
+        """Current particle positions of ``flier``, shape ``(ny, nx, 3)``, m, in the board's precision
+        (float32 unless ``config.precision`` says otherwise).
 
         ``positions(f)[r, c]`` is the particle at texture coordinate (c / (nx-1), r / (ny-1)).
         """
         self._check_flier(flier)
         group = flier._group
-        out = wp.empty(group.n, dtype=wp.vec3, device=self.device)
+        out = wp.empty(group.n, dtype=group.vec3, device=self.device)
         wp.launch(edit.gather_flier, dim=group.n, inputs=[flier._slot, group.pos, out], device=self.device)
         return out.numpy().reshape(group.ny, group.nx, 3)
 

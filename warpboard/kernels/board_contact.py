@@ -3,14 +3,25 @@
 # keeps particles in 0 <= x <= width and y <= height, the ledge along its bottom edge stops
 # them at y = 0, and the glass at z = depth stops them leaving toward the viewer. The push
 # toward the board is an acceleration added in the integration stage.
+import functools
+
 import warp as wp
 
+from .types import vec_types
 
-@wp.func
-def board_contact(x: wp.vec3, z_floor: float, bounds: wp.vec3):
-    """Clamp ``x`` into the board's box ``[0, bounds.x] x [0, bounds.y] x [z_floor, bounds.z]``."""
-    return wp.vec3(
-        wp.clamp(x[0], 0.0, bounds[0]),
-        wp.clamp(x[1], 0.0, bounds[1]),
-        wp.clamp(x[2], z_floor, bounds[2]),
-    )
+
+@functools.cache
+def board_contact_func(scalar):
+    """``board_contact(x, z_floor, bounds)`` for ``scalar`` precision."""
+    _, vec3, _ = vec_types(scalar)
+
+    @wp.func
+    def board_contact(x: vec3, z_floor: scalar, bounds: vec3):
+        """Clamp ``x`` into the board's box ``[0, bounds.x] x [0, bounds.y] x [z_floor, bounds.z]``."""
+        return vec3(
+            wp.clamp(x[0], scalar(0.0), bounds[0]),
+            wp.clamp(x[1], scalar(0.0), bounds[1]),
+            wp.clamp(x[2], z_floor, bounds[2]),
+        )
+
+    return board_contact

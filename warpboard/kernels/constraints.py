@@ -11,46 +11,56 @@ import functools
 
 import warp as wp
 
-
-@wp.func
-def distance_scale_exact(d: wp.vec3, rest: float, w_sum: float):
-    """Scale ``k`` of the exact projection; 0 for coincident particles (no direction)."""
-    len2 = wp.dot(d, d)
-    if len2 < 1.0e-20:
-        return 0.0
-    length = wp.sqrt(len2)
-    return (length - rest) / (length * w_sum)
-
-
-@wp.func
-def distance_scale_approx(d: wp.vec3, rest: float, w_sum: float):
-    """Scale ``k`` of Jakobsen's approximate projection (no square root)."""
-    r2 = rest * rest
-    denom = wp.dot(d, d) + r2
-    if denom < 1.0e-20:
-        return 0.0
-    return (1.0 - 2.0 * r2 / denom) / w_sum
+from .types import vec_types
 
 
 @functools.cache
-def constraint_projector(exact_sqrt: bool):
+def distance_scales(scalar):
+    """``(exact, approx)`` scale functions ``k(d, rest, w_sum)`` for ``scalar`` precision."""
+    _, vec3, _ = vec_types(scalar)
+
+    @wp.func
+    def distance_scale_exact(d: vec3, rest: scalar, w_sum: scalar):
+        """Scale ``k`` of the exact projection; 0 for coincident particles (no direction)."""
+        len2 = wp.dot(d, d)
+        if len2 < scalar(1.0e-20):
+            return scalar(0.0)
+        length = wp.sqrt(len2)
+        return (length - rest) / (length * w_sum)
+
+    @wp.func
+    def distance_scale_approx(d: vec3, rest: scalar, w_sum: scalar):
+        """Scale ``k`` of Jakobsen's approximate projection (no square root)."""
+        r2 = rest * rest
+        denom = wp.dot(d, d) + r2
+        if denom < scalar(1.0e-20):
+            return scalar(0.0)
+        return (scalar(1.0) - scalar(2.0) * r2 / denom) / w_sum
+
+    return distance_scale_exact, distance_scale_approx
+
+
+@functools.cache
+def constraint_projector(exact_sqrt: bool, scalar=wp.float32):
     """The Gauss-Seidel projection of one constraint, with the square root compiled in or out."""
-    scale = distance_scale_exact if exact_sqrt else distance_scale_approx
+    _, vec3, _ = vec_types(scalar)
+    exact, approx = distance_scales(scalar)
+    scale = exact if exact_sqrt else approx
 
     @wp.func
     def project_constraint(
         i: int,
         j: int,
         f: int,
-        rest: float,
-        inv_mass: wp.array2d(dtype=float),
-        pos: wp.array2d(dtype=wp.vec3),
+        rest: scalar,
+        inv_mass: wp.array2d(dtype=scalar),
+        pos: wp.array2d(dtype=vec3),
     ):
         """Project one distance constraint of flier ``f`` in place."""
         wi = inv_mass[i, f]
         wj = inv_mass[j, f]
         w_sum = wi + wj
-        if w_sum > 0.0:
+        if w_sum > scalar(0.0):
             xi = pos[i, f]
             xj = pos[j, f]
             d = xj - xi

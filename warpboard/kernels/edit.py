@@ -1,16 +1,18 @@
 # Writing fliers into, and reading them out of, a group's device arrays (particle-major,
-# flier-minor: array[p, f] is particle p of the flier in slot f).
+# flier-minor: array[p, f] is particle p of the flier in slot f). Generic over precision.
+from typing import Any
+
 import warp as wp
 
 
 @wp.kernel
 def write_fliers(
     slots: wp.array(dtype=int),
-    pos_in: wp.array2d(dtype=wp.vec3),
-    inv_mass_in: wp.array2d(dtype=float),
-    pos: wp.array2d(dtype=wp.vec3),
-    prev: wp.array2d(dtype=wp.vec3),
-    inv_mass: wp.array2d(dtype=float),
+    pos_in: wp.array2d(dtype=Any),
+    inv_mass_in: wp.array2d(dtype=Any),
+    pos: wp.array2d(dtype=Any),
+    prev: wp.array2d(dtype=Any),
+    inv_mass: wp.array2d(dtype=Any),
 ):
     """Write new fliers' particles (at rest) into their slots. ``*_in`` have shape (P, k)."""
     p, k = wp.tid()
@@ -23,11 +25,11 @@ def write_fliers(
 @wp.kernel
 def write_flier_params(
     slots: wp.array(dtype=int),
-    rest_in: wp.array2d(dtype=float),
-    z_floor_in: wp.array(dtype=float),
+    rest_in: wp.array2d(dtype=Any),
+    z_floor_in: wp.array(dtype=Any),
     active_in: wp.array(dtype=int),
-    rest: wp.array2d(dtype=float),
-    z_floor: wp.array(dtype=float),
+    rest: wp.array2d(dtype=Any),
+    z_floor: wp.array(dtype=Any),
     active: wp.array(dtype=int),
 ):
     """Write per-flier data into slots: rest lengths (KIND_COUNT, k), stacking height, activity."""
@@ -40,7 +42,7 @@ def write_flier_params(
 
 
 @wp.kernel
-def gather_flier(slot: int, pos: wp.array2d(dtype=wp.vec3), out: wp.array(dtype=wp.vec3)):
+def gather_flier(slot: int, pos: wp.array2d(dtype=Any), out: wp.array(dtype=Any)):
     """Copy the particles of the flier in ``slot`` into ``out`` (P,)."""
     p = wp.tid()
     out[p] = pos[p, slot]

@@ -1,6 +1,8 @@
 # Stage: grabs and pins. A grabbed particle is kinematic (inverse mass zero) and is placed at its
 # finger's target, lifted a little above the board, with zero velocity (the seed's technique).
 # A pinned particle is kinematic too and is pressed onto the board where it was pinned.
+from typing import Any
+
 import warp as wp
 
 
@@ -9,10 +11,10 @@ def hold_particles(
     # Control:
     slots: wp.array(dtype=int),
     particles: wp.array(dtype=int),
-    targets: wp.array(dtype=wp.vec3),
+    targets: wp.array(dtype=Any),
     # State out:
-    pos: wp.array2d(dtype=wp.vec3),
-    prev: wp.array2d(dtype=wp.vec3),
+    pos: wp.array2d(dtype=Any),
+    prev: wp.array2d(dtype=Any),
 ):
     """Place each held particle at its target with zero velocity."""
     k = wp.tid()
@@ -27,14 +29,14 @@ def set_kinematic(
     # Control:
     slots: wp.array(dtype=int),
     particles: wp.array(dtype=int),
-    inv_mass_in: wp.array(dtype=float),
+    inv_mass_in: wp.array(dtype=Any),
     press: wp.array(dtype=int),
     # Model:
-    z_floor: wp.array(dtype=float),
+    z_floor: wp.array(dtype=Any),
     # State out:
-    inv_mass: wp.array2d(dtype=float),
-    pos: wp.array2d(dtype=wp.vec3),
-    prev: wp.array2d(dtype=wp.vec3),
+    inv_mass: wp.array2d(dtype=Any),
+    pos: wp.array2d(dtype=Any),
+    prev: wp.array2d(dtype=Any),
 ):
     """Set particles' inverse masses and zero their velocity; ``press`` puts them on the board."""
     k = wp.tid()
@@ -43,7 +45,7 @@ def set_kinematic(
     inv_mass[p, f] = inv_mass_in[k]
     x = pos[p, f]
     if press[k] != 0:
-        x = wp.vec3(x[0], x[1], z_floor[f])
+        x[2] = z_floor[f]
     pos[p, f] = x
     prev[p, f] = x
 

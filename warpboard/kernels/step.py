@@ -19,10 +19,11 @@ from dataclasses import dataclass
 
 import warp as wp
 
-from .board_contact import board_contact
-from .constraints import constraint_projector, distance_scale_approx, distance_scale_exact
-from .integrate import verlet_particle
-from .wind import apply_wind
+from .board_contact import board_contact_func
+from .constraints import constraint_projector, distance_scales
+from .integrate import verlet_integrator
+from .types import vec_types
+from .wind import wind_stage
 
 MAX_ATTACH = 4  # pinned or grabbed particles per flier used as long-range anchors
 
@@ -36,43 +37,58 @@ class StepFlags:
     jacobi: bool = False
     xpbd: bool = False
     long_range: bool = False
+    precision: str = "float32"
 
 
-@wp.func
-def attach_particles(
-    p: int,
-    f: int,
-    nx: int,
-    dx: float,
-    dy: float,
-    attach: wp.array2d(dtype=int),
-    inv_mass: wp.array2d(dtype=float),
-    pos: wp.array2d(dtype=wp.vec3),
-):
-    """Keep particle ``p`` within its rest distance of each anchor of flier ``f`` (unilateral)."""
-    if inv_mass[p, f] > 0.0:
-        x = pos[p, f]
-        rp = p / nx
-        cp = p - rp * nx
-        for k in range(MAX_ATTACH):
-            a = attach[k, f]
-            if a >= 0:
-                ra = a / nx
-                ca = a - ra * nx
-                rest = wp.sqrt(float((cp - ca) * (cp - ca)) * dx * dx + float((rp - ra) * (rp - ra)) * dy * dy)
-                xa = pos[a, f]
-                d = x - xa
-                len2 = wp.dot(d, d)
-                if len2 > rest * rest:
-                    x = xa + d * (rest / wp.sqrt(len2))
-        pos[p, f] = x
+@functools.cache
+def attacher(scalar):
+    """``attach_particles`` (long-range attachments) for ``scalar`` precision."""
+    _, vec3, _ = vec_types(scalar)
+
+    @wp.func
+    def attach_particles(
+        p: int,
+        f: int,
+        nx: int,
+        dx: scalar,
+        dy: scalar,
+        attach: wp.array2d(dtype=int),
+        inv_mass: wp.array2d(dtype=scalar),
+        pos: wp.array2d(dtype=vec3),
+    ):
+        """Keep particle ``p`` within its rest distance of each anchor of flier ``f`` (unilateral)."""
+        if inv_mass[p, f] > scalar(0.0):
+            x = pos[p, f]
+            rp = p / nx
+            cp = p - rp * nx
+            for k in range(MAX_ATTACH):
+                a = attach[k, f]
+                if a >= 0:
+                    ra = a / nx
+                    ca = a - ra * nx
+                    rest = wp.sqrt(scalar((cp - ca) * (cp - ca)) * dx * dx + scalar((rp - ra) * (rp - ra)) * dy * dy)
+                    xa = pos[a, f]
+                    d = x - xa
+                    len2 = wp.dot(d, d)
+                    if len2 > rest * rest:
+                        x = xa + d * (rest / wp.sqrt(len2))
+            pos[p, f] = x
+
+    return attach_particles
 
 
 @functools.cache
 def step_kernel(flags: StepFlags):
     """The fused step kernel specialised for ``flags`` (cached)."""
-    project_constraint = constraint_projector(flags.exact_sqrt)
-    scale = distance_scale_exact if flags.exact_sqrt else distance_scale_approx
+    scalar = {"float32": wp.float32, "float64": wp.float64}[flags.precision]
+    vec2, vec3, vec4 = vec_types(scalar)
+    project_constraint = constraint_projector(flags.exact_sqrt, scalar)
+    exact, approx = distance_scales(scalar)
+    scale = exact if flags.exact_sqrt else approx
+    verlet_particle = verlet_integrator(scalar)
+    board_contact = board_contact_func(scalar)
+    apply_wind = wind_stage(scalar)
+    attach_particles = attacher(scalar)
 
     @wp.kernel(module="unique")
     def step_fliers(
@@ -82,34 +98,34 @@ def step_kernel(flags: StepFlags):
         con_i: wp.array(dtype=int),
         con_j: wp.array(dtype=int),
         con_kind: wp.array(dtype=int),
-        degree: wp.array(dtype=float),
-        rest: wp.array2d(dtype=float),
-        z_floor: wp.array(dtype=float),
-        bounds: wp.vec3,
+        degree: wp.array(dtype=scalar),
+        rest: wp.array2d(dtype=scalar),
+        z_floor: wp.array(dtype=scalar),
+        bounds: vec3,
         # Solver:
         substeps: int,
         iterations: int,
-        h: float,
-        damp: float,
-        accel_h2: wp.vec3,
-        max_move: float,
-        omega: float,
-        compliance_h2: wp.vec2,
+        h: scalar,
+        damp: scalar,
+        accel_h2: vec3,
+        max_move: scalar,
+        omega: scalar,
+        compliance_h2: vec2,
         # Control:
-        t0: float,
-        wind_v0: wp.vec3,
-        wind_amp: float,
-        wind_coef: float,
-        wind_modes: wp.array(dtype=wp.vec4),
+        t0: scalar,
+        wind_v0: vec3,
+        wind_amp: scalar,
+        wind_coef: scalar,
+        wind_modes: wp.array(dtype=vec4),
         attach: wp.array2d(dtype=int),
         # State in/out:
         active: wp.array(dtype=int),
-        inv_mass: wp.array2d(dtype=float),
-        pos: wp.array2d(dtype=wp.vec3),
-        prev: wp.array2d(dtype=wp.vec3),
+        inv_mass: wp.array2d(dtype=scalar),
+        pos: wp.array2d(dtype=vec3),
+        prev: wp.array2d(dtype=vec3),
         # Scratch:
-        delta: wp.array2d(dtype=wp.vec3),
-        lam: wp.array2d(dtype=float),
+        delta: wp.array2d(dtype=vec3),
+        lam: wp.array2d(dtype=scalar),
     ):
         f = wp.tid()
         if active[f] == 0:
@@ -119,24 +135,24 @@ def step_kernel(flags: StepFlags):
         zf = z_floor[f]
         for s in range(substeps):
             if wp.static(flags.has_wind):
-                t = t0 + float(s) * h
-                apply_wind(f, nx, ny, t, h, wind_v0, wind_amp, wind_coef, wind_modes, inv_mass, pos, prev)
+                t = t0 + scalar(s) * h
+                wp.static(apply_wind)(f, nx, ny, t, h, wind_v0, wind_amp, wind_coef, wind_modes, inv_mass, pos, prev)
             for p in range(n):
-                verlet_particle(p, f, damp, accel_h2, max_move, inv_mass, pos, prev)
+                wp.static(verlet_particle)(p, f, damp, accel_h2, max_move, inv_mass, pos, prev)
             if wp.static(flags.xpbd):
                 for c in range(n_con):
-                    lam[c, f] = 0.0
+                    lam[c, f] = scalar(0.0)
             for it in range(iterations):
                 if wp.static(flags.jacobi):
                     for p in range(n):
-                        delta[p, f] = wp.vec3(0.0, 0.0, 0.0)
+                        delta[p, f] = vec3(scalar(0.0), scalar(0.0), scalar(0.0))
                     for c in range(n_con):
                         i = con_i[c]
                         j = con_j[c]
                         wi = inv_mass[i, f]
                         wj = inv_mass[j, f]
                         w_sum = wi + wj
-                        if w_sum > 0.0:
+                        if w_sum > scalar(0.0):
                             d = pos[j, f] - pos[i, f]
                             k = wp.static(scale)(d, rest[con_kind[c], f], w_sum)
                             delta[i, f] = delta[i, f] + (wi * k) * d
@@ -150,7 +166,7 @@ def step_kernel(flags: StepFlags):
                         wi = inv_mass[i, f]
                         wj = inv_mass[j, f]
                         w_sum = wi + wj
-                        if w_sum > 0.0:
+                        if w_sum > scalar(0.0):
                             kind = con_kind[c]
                             alpha = compliance_h2[0]
                             if kind >= 3:
@@ -159,7 +175,7 @@ def step_kernel(flags: StepFlags):
                             xj = pos[j, f]
                             d = xj - xi
                             length = wp.length(d)
-                            if length > 1.0e-10:
+                            if length > scalar(1.0e-10):
                                 nrm = d / length
                                 dl = (length - rest[kind, f] - alpha * lam[c, f]) / (w_sum + alpha)
                                 lam[c, f] = lam[c, f] + dl
@@ -171,8 +187,8 @@ def step_kernel(flags: StepFlags):
                 if wp.static(flags.long_range):
                     if attach[0, f] >= 0:
                         for p in range(n):
-                            attach_particles(p, f, nx, rest[0, f], rest[1, f], attach, inv_mass, pos)
+                            wp.static(attach_particles)(p, f, nx, rest[0, f], rest[1, f], attach, inv_mass, pos)
                 for p in range(n):
-                    pos[p, f] = board_contact(pos[p, f], zf, bounds)
+                    pos[p, f] = wp.static(board_contact)(pos[p, f], zf, bounds)
 
     return step_fliers

@@ -4,80 +4,87 @@
 # The gust field is a sum of travelling sine waves with seeded phases (deterministic), sampled
 # at the flier's centre once per substep. The force enters Verlet as a change of the previous
 # position, x_prev -= a h^2, which adds a h^2 to the next step exactly as an acceleration does.
+import functools
+
 import warp as wp
 
+from .types import vec_types
+
 GUST_MODES = 4  # sine waves per velocity component
+GUST_NORM = (GUST_MODES / 2.0) ** -0.5  # a sum of GUST_MODES unit sines has variance GUST_MODES / 2
 
 
-@wp.func
-def gust_velocity(x: wp.vec3, t: float, v0: wp.vec3, amp: float, modes: wp.array(dtype=wp.vec4)):
-    """Air velocity (m/s) at point ``x`` and time ``t``: ``v0 + amp * g(x, t)``.
+@functools.cache
+def wind_stage(scalar):
+    """``apply_wind`` for ``scalar`` precision."""
+    _, vec3, vec4 = vec_types(scalar)
 
-    ``modes`` holds ``3 * GUST_MODES`` waves (kx, ky, omega, phase), ``GUST_MODES`` per component.
-    """
-    g = wp.vec3(0.0, 0.0, 0.0)
-    for c in range(3):
-        s = float(0.0)
-        for k in range(GUST_MODES):
-            m = modes[c * GUST_MODES + k]
-            s += wp.sin(m[0] * x[0] + m[1] * x[1] - m[2] * t + m[3])
-        g[c] = s
-    # a sum of GUST_MODES unit sines has variance GUST_MODES / 2
-    return v0 + (amp / wp.sqrt(float(GUST_MODES) * 0.5)) * g
+    @wp.func
+    def gust_velocity(x: vec3, t: scalar, v0: vec3, amp: scalar, modes: wp.array(dtype=vec4)):
+        """Air velocity (m/s) at ``x`` and time ``t``: ``v0 + amp * g(x, t)``; ``modes`` holds
+        ``3 * GUST_MODES`` waves (kx, ky, omega, phase), ``GUST_MODES`` per component."""
+        g = vec3(scalar(0.0), scalar(0.0), scalar(0.0))
+        for c in range(3):
+            s = scalar(0.0)
+            for k in range(GUST_MODES):
+                m = modes[c * GUST_MODES + k]
+                s += wp.sin(m[0] * x[0] + m[1] * x[1] - m[2] * t + m[3])
+            g[c] = s
+        return v0 + (amp * scalar(GUST_NORM)) * g
 
+    @wp.func
+    def wind_triangle(
+        i0: int,
+        i1: int,
+        i2: int,
+        f: int,
+        v_air: vec3,
+        coef_h2: scalar,
+        inv_h: scalar,
+        inv_mass: wp.array2d(dtype=scalar),
+        pos: wp.array2d(dtype=vec3),
+        prev: wp.array2d(dtype=vec3),
+    ):
+        """Apply the drag of one triangle; ``coef_h2 = 0.5 * rho * C_d * h^2 / 3``."""
+        x0 = pos[i0, f]
+        x1 = pos[i1, f]
+        x2 = pos[i2, f]
+        e = wp.cross(x1 - x0, x2 - x0)  # 2 * area * normal
+        a2 = wp.length(e)
+        if a2 > scalar(1.0e-12):
+            n = e / a2
+            v_tri = ((x0 - prev[i0, f]) + (x1 - prev[i1, f]) + (x2 - prev[i2, f])) * (inv_h / scalar(3.0))
+            vn = wp.dot(v_air - v_tri, n)
+            dv = (coef_h2 * scalar(0.5) * a2 * vn * wp.abs(vn)) * n  # force * h^2 / 3
+            prev[i0, f] = prev[i0, f] - inv_mass[i0, f] * dv
+            prev[i1, f] = prev[i1, f] - inv_mass[i1, f] * dv
+            prev[i2, f] = prev[i2, f] - inv_mass[i2, f] * dv
 
-@wp.func
-def wind_triangle(
-    i0: int,
-    i1: int,
-    i2: int,
-    f: int,
-    v_air: wp.vec3,
-    coef_h2: float,
-    inv_h: float,
-    inv_mass: wp.array2d(dtype=float),
-    pos: wp.array2d(dtype=wp.vec3),
-    prev: wp.array2d(dtype=wp.vec3),
-):
-    """Apply the drag of one triangle; ``coef_h2 = 0.5 * rho * C_d * h^2 / 3``."""
-    x0 = pos[i0, f]
-    x1 = pos[i1, f]
-    x2 = pos[i2, f]
-    e = wp.cross(x1 - x0, x2 - x0)  # 2 * area * normal
-    a2 = wp.length(e)
-    if a2 > 1.0e-12:
-        n = e / a2
-        v_tri = ((x0 - prev[i0, f]) + (x1 - prev[i1, f]) + (x2 - prev[i2, f])) * (inv_h / 3.0)
-        vn = wp.dot(v_air - v_tri, n)
-        dv = (coef_h2 * 0.5 * a2 * vn * wp.abs(vn)) * n  # force * h^2 / 3
-        prev[i0, f] = prev[i0, f] - inv_mass[i0, f] * dv
-        prev[i1, f] = prev[i1, f] - inv_mass[i1, f] * dv
-        prev[i2, f] = prev[i2, f] - inv_mass[i2, f] * dv
+    @wp.func
+    def apply_wind(
+        f: int,
+        nx: int,
+        ny: int,
+        t: scalar,
+        h: scalar,
+        v0: vec3,
+        amp: scalar,
+        coef: scalar,
+        modes: wp.array(dtype=vec4),
+        inv_mass: wp.array2d(dtype=scalar),
+        pos: wp.array2d(dtype=vec3),
+        prev: wp.array2d(dtype=vec3),
+    ):
+        """Wind on every triangle of flier ``f`` for one substep of ``h`` seconds at time ``t``."""
+        n = nx * ny
+        centre = (pos[0, f] + pos[nx - 1, f] + pos[n - nx, f] + pos[n - 1, f]) * scalar(0.25)
+        v_air = gust_velocity(centre, t, v0, amp, modes)
+        coef_h2 = coef * h * h / scalar(3.0)
+        inv_h = scalar(1.0) / h
+        for r in range(ny - 1):
+            for c in range(nx - 1):
+                a = r * nx + c
+                wind_triangle(a, a + 1, a + nx + 1, f, v_air, coef_h2, inv_h, inv_mass, pos, prev)
+                wind_triangle(a, a + nx + 1, a + nx, f, v_air, coef_h2, inv_h, inv_mass, pos, prev)
 
-
-@wp.func
-def apply_wind(
-    f: int,
-    nx: int,
-    ny: int,
-    t: float,
-    h: float,
-    v0: wp.vec3,
-    amp: float,
-    coef: float,
-    modes: wp.array(dtype=wp.vec4),
-    inv_mass: wp.array2d(dtype=float),
-    pos: wp.array2d(dtype=wp.vec3),
-    prev: wp.array2d(dtype=wp.vec3),
-):
-    """Wind on every triangle of flier ``f`` for one substep of ``h`` seconds at time ``t``."""
-    n = nx * ny
-    centre = (pos[0, f] + pos[nx - 1, f] + pos[n - nx, f] + pos[n - 1, f]) * 0.25
-    v_air = gust_velocity(centre, t, v0, amp, modes)
-    coef_h2 = coef * h * h / 3.0
-    inv_h = 1.0 / h
-    for r in range(ny - 1):
-        for c in range(nx - 1):
-            a = r * nx + c
-            wind_triangle(a, a + 1, a + nx + 1, f, v_air, coef_h2, inv_h, inv_mass, pos, prev)
-            wind_triangle(a, a + nx + 1, a + nx, f, v_air, coef_h2, inv_h, inv_mass, pos, prev)
+    return apply_wind
