@@ -203,3 +203,26 @@ def test_warp_kernel_matches_numpy_reference(sqrt):
     warp_pos = np.stack([board.positions(f).reshape(-1, 3) for f in board.fliers], axis=1)
     assert np.abs(ref.pos - start).max() > 0.02  # the fliers swung by centimetres
     np.testing.assert_allclose(warp_pos, ref.pos, atol=2e-5)
+
+
+def test_captured_frame_replays_the_same_bits():
+    """The graph-replay path of Board.step (used on CUDA) against plain launches, on the CPU."""
+
+    def run(use_graph):
+        board = wb.Board(config=wb.SimConfig(wind=wb.Wind(velocity=(2.0, 0.0, 0.5))), device="cpu")
+        board.use_graph = use_graph
+        f = board.add_flier(A4, (512, 512), center=(0.5, 0.6), pins=[(0.0, 1.0)])
+        board.step(10)
+        p = board.positions(f)[3, 3, :2]
+        g = board.grab(tuple(p))
+        for k in range(5):
+            board.move_grab(g, (p[0] + 0.01 * k, p[1]))
+            board.step(2)
+        board.release(g)
+        board.step(20)
+        return board.positions(f), float(board._clock.numpy()[0])
+
+    plain, clock_plain = run(False)
+    graph, clock_graph = run(True)
+    assert plain.tobytes() == graph.tobytes()
+    assert clock_plain == clock_graph == pytest.approx(40 / 60, rel=1e-6)

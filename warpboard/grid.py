@@ -119,6 +119,23 @@ def rest_positions(nx: int, ny: int, size, center, angle: float, z: float) -> np
     return out
 
 
+def rest_positions_batch(nx: int, ny: int, sizes, centers, angles, z) -> np.ndarray:
+    """World positions of many flat fliers, shape ``(nx * ny, k, 3)`` (particle-major), m.
+
+    ``sizes`` and ``centers`` have shape (k, 2), ``angles`` and ``z`` shape (k,).
+    """
+    uv = uv_grid(nx, ny).reshape(-1, 2)
+    sizes, centers = np.asarray(sizes, dtype=np.float64), np.asarray(centers, dtype=np.float64)
+    lx = (uv[:, :1] - 0.5) * sizes[:, 0]
+    ly = (uv[:, 1:] - 0.5) * sizes[:, 1]
+    ca, sa = np.cos(angles), np.sin(angles)
+    out = np.empty((uv.shape[0], sizes.shape[0], 3))
+    out[..., 0] = centers[:, 0] + ca * lx - sa * ly
+    out[..., 1] = centers[:, 1] + sa * lx + ca * ly
+    out[..., 2] = z
+    return out
+
+
 def triangles(nx: int, ny: int) -> np.ndarray:
     """Triangle vertex indices, shape ``(2 * (nx - 1) * (ny - 1), 3)``, counter-clockwise seen
     from +z when the flier is flat and unfolded (front face toward the viewer)."""

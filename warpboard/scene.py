@@ -23,7 +23,7 @@ import warp as wp
 from . import grid
 from .config import SimConfig, Wind, check_real, check_vector
 from .kernels import edit, grab as grab_kernels
-from .kernels.step import MAX_ATTACH, StepFlags, step_kernel
+from .kernels.step import MAX_ATTACH, StepFlags, advance_clock, step_kernel
 from .kernels.types import scalar_type, vec_types
 from .kernels.wind import GUST_MODES
 
@@ -237,6 +237,59 @@ def _check_uv(value) -> tuple[float, float]:
     return uv
 
 
+def _length(name, values) -> int:
+    try:
+        return len(values)
+    except TypeError:
+        raise TypeError(f"{name} must be a sequence, got {values!r}") from None
+
+
+def _pairs(name, values, k, positive=False) -> np.ndarray:
+    """``values`` as a (k, 2) float64 array of finite (and, if ``positive``, > 0) numbers; on a
+    bad entry, the error of :func:`_check_pair` for that entry."""
+    limits = dict(low=0.0, low_open=True) if positive else {}
+    try:
+        a = np.asarray(values, dtype=np.float64)
+        ok = a.shape == (k, 2) and np.isfinite(a).all() and (not positive or (a > 0).all())
+    except (TypeError, ValueError):
+        ok = False
+    if not ok:
+        for v in values:
+            _check_pair(name, v, **limits)
+        raise ValueError(f"{name}s must be (x, y) pairs, got {values!r}")
+    return a
+
+
+def _scalars(name, values, k) -> np.ndarray:
+    try:
+        a = np.asarray(values, dtype=np.float64)
+        ok = a.shape == (k,) and np.isfinite(a).all()
+    except (TypeError, ValueError):
+        ok = False
+    if not ok:
+        if _length(name + "s", values) != k:
+            raise ValueError(f"add_fliers needs one {name} per size: got {k} sizes and {len(values)} {name}s")
+        for v in values:
+            check_real(name, v)
+    return a
+
+
+def _pin_table(pin_lists) -> tuple[np.ndarray, np.ndarray]:
+    """Flatten per-flier pin lists into (owner index (n,), uv (n, 2)), validating each uv."""
+    try:
+        a = np.asarray(pin_lists, dtype=np.float64)  # fast path: the same number of pins per flier
+        if a.ndim == 3 and a.shape[2] == 2 and np.isfinite(a).all() and ((a >= 0) & (a <= 1)).all():
+            return np.repeat(np.arange(a.shape[0]), a.shape[1]), a.reshape(-1, 2)
+    except (TypeError, ValueError):
+        pass
+    owner, uvs = [], []
+    for i, pl in enumerate(pin_lists):
+        for uv in pl:
+            uvs.append(_check_uv(uv))
+            owner.append(i)
+    return np.asarray(owner, dtype=np.int64), np.asarray(uvs, dtype=np.float64).reshape(-1, 2)
+
+
 def _check_image(image):
     if image is None:
         return None
@@ -310,6 +363,13 @@ class Board:
         self._layers = _LayerMap(*self.size)
         self._wind_arrays = None
         self._set_wind_arrays(config.wind)
+        self._clock = wp.zeros(1, dtype=scalar_type(config.precision), device=self.device)
+        self._graph = None  # one captured frame on CUDA devices; None when it must be re-captured
+        self.use_graph = self.device.is_cuda  #: replay frames as a captured CUDA graph
+
+    def _invalidate(self) -> None:
+        """Something the captured frame depends on changed: capture again on the next step."""
+        self._graph = None
 
     # ----------------------------------------------------------------------------- properties
     @property
@@ -393,82 +453,80 @@ class Board:
         *,
         images: Sequence | None = None,
     ) -> list[Flier]:
-        """Add many fliers of one texture size at once (one upload); arguments as :meth:`add_flier`,
-        one entry per flier. Returns their handles in order."""
+        """Add many fliers of one texture size at once, vectorised (one upload, one launch per
+        array); arguments as :meth:`add_flier`, one entry per flier. Returns their handles in
+        order. Nothing is added if any entry is bad."""
         tex = _check_texture_size(texture_size)
-        sizes = np.asarray(sizes, dtype=object)
-        k = len(sizes)
-        angles = [0.0] * k if angles is None else list(angles)
-        pins = [()] * k if pins is None else list(pins)
-        images = [None] * k if images is None else list(images)
-        if not (len(centers) == len(angles) == len(pins) == len(images) == k):
-            raise ValueError(
-                f"add_fliers needs one centre, angle, pin list and image per size: got {k} sizes, "
-                f"{len(centers)} centres, {len(angles)} angles, {len(pins)} pin lists, {len(images)} images"
-            )
-        ny, nx = grid.grid_shape(tex)
-        checked = []
-        for s, c, a, pl, im in zip(sizes, centers, angles, pins, images):
-            s = _check_pair("size", s, low=0.0, low_open=True)
-            c = _check_pair("center", c)
-            a = check_real("angle", a)
-            uvs = [_check_uv(uv) for uv in pl]
-            corners = grid.rest_positions(2, 2, s, c, a, 0.0).reshape(4, 3)[:, :2]
-            if corners.min(axis=0).min() < -1e-9 or np.any(corners.max(axis=0) > np.array(self.size) + 1e-9):
-                raise ValueError(
-                    f"flier of size {s} at center {c} with angle {a} does not fit on the board of size {self.size}"
-                )
-            checked.append((s, c, a, uvs, _check_image(im), corners))
+        k = _length("sizes", sizes)
+        size = _pairs("size", sizes, k, positive=True)
+        if _length("centers", centers) != k:
+            raise ValueError(f"add_fliers needs one center per size: got {k} sizes and {len(centers)} centers")
+        center = _pairs("center", centers, k)
+        angle = np.zeros(k) if angles is None else _scalars("angle", angles, k)
+        pin_lists = [()] * k if pins is None else list(pins)
+        image_list = [None] * k if images is None else list(images)
+        if len(pin_lists) != k or len(image_list) != k:
+            raise ValueError(f"add_fliers needs one pin list and one image per size: got {k} sizes, "
+                             f"{len(pin_lists)} pin lists and {len(image_list)} images")
+        pin_owner, pin_uv = _pin_table(pin_lists)
+        image_list = [_check_image(im) for im in image_list]
+        ca, sa = np.cos(angle), np.sin(angle)
+        half = 0.5 * size
+        ext = np.stack([np.abs(ca) * half[:, 0] + np.abs(sa) * half[:, 1],
+                        np.abs(sa) * half[:, 0] + np.abs(ca) * half[:, 1]], axis=1)  # half extents of the rotated box
+        lo, hi = center - ext, center + ext
+        off = np.nonzero((lo < -1e-9).any(axis=1) | (hi > np.asarray(self.size) + 1e-9).any(axis=1))[0]
+        if off.size:
+            i = off[0]
+            raise ValueError(f"flier of size {tuple(size[i])} at center {tuple(center[i])} with angle {angle[i]} "
+                             f"does not fit on the board of size {self.size}")
         if k == 0:
             return []
 
         # -- commit: nothing below can fail on user input
+        self._invalidate()
+        ny, nx = grid.grid_shape(tex)
         key = (ny, nx)
         group = self._groups.get(key)
         if group is None:
             group = self._groups[key] = _FlierGroup(nx, ny, self.device, self._config)
-        slots = group.take_slots(k)
+        slots = np.asarray(group.take_slots(k), dtype=np.int32)
         cfg = self._config
+        layers = np.array([self._layers.place(lo[i], hi[i]) for i in range(k)], dtype=np.int64)
+        z0 = np.minimum(layers * cfg.thickness, 0.5 * (cfg.depth - cfg.lift))
+        dx, dy = size[:, 0] / (nx - 1), size[:, 1] / (ny - 1)
         dt = group.np_dtype
-        pos_in = np.empty((group.n, k, 3), dtype=dt)
-        inv_in = np.empty((group.n, k), dtype=dt)
-        rest_in = np.empty((grid.KIND_COUNT, k), dtype=dt)
-        zf_in = np.empty(k, dtype=dt)
-        new = []
-        for col, (slot, (s, c, a, uvs, im, corners)) in enumerate(zip(slots, checked)):
-            layer = self._layers.place(corners.min(axis=0), corners.max(axis=0))
-            z0 = min(layer * cfg.thickness, 0.5 * (cfg.depth - cfg.lift))
-            dx, dy = s[0] / (nx - 1), s[1] / (ny - 1)
-            pos_in[:, col] = grid.rest_positions(nx, ny, s, c, a, z0).reshape(-1, 3)
-            inv_in[:, col] = 1.0 / (cfg.grammage * dx * dy * group.mass_weights)
-            rest_in[:, col] = grid.rest_lengths(dx, dy)
-            zf_in[col] = z0
-            f = Flier(self, self._next_id, (ny, nx), s, tex, c, a, im, layer, group, slot)
-            self._next_id += 1
-            new.append(f)
-        sl = np.asarray(slots, dtype=np.int32)
-        group.base_inv_mass[:, sl] = inv_in
-        group.hold_count[:, sl] = 0
-        group.pin_count[:, sl] = 0
-        group.rest_np[:, sl] = rest_in
-        group.z_floor_np[sl] = zf_in
+        pos_in = grid.rest_positions_batch(nx, ny, size, center, angle, z0).astype(dt)  # (P, k, 3)
+        inv_in = (1.0 / (cfg.grammage * np.outer(group.mass_weights, dx * dy))).astype(dt)
+        rest_in = grid.rest_lengths(dx, dy).astype(dt)
+        group.base_inv_mass[:, slots] = inv_in
+        group.hold_count[:, slots] = 0
+        group.pin_count[:, slots] = 0
+        group.rest_np[:, slots] = rest_in
+        group.z_floor_np[slots] = z0
         d = self.device
-        slots_d = wp.array(sl, dtype=int, device=d)
+        slots_d = wp.array(slots, dtype=int, device=d)
         wp.launch(edit.write_fliers, dim=(group.n, k), device=d,
                   inputs=[slots_d, wp.array(pos_in, dtype=group.vec3, device=d), wp.array(inv_in, dtype=group.scalar, device=d)],
                   outputs=[group.pos, group.prev, group.inv_mass])
         wp.launch(edit.write_flier_params, dim=k, device=d,
                   inputs=[slots_d, wp.array(rest_in, dtype=group.scalar, device=d),
-                          wp.array(zf_in, dtype=group.scalar, device=d), wp.array(np.ones(k, dtype=np.int32), dtype=int, device=d)],
+                          wp.array(z0.astype(dt), dtype=group.scalar, device=d),
+                          wp.array(np.ones(k, dtype=np.int32), dtype=int, device=d)],
                   outputs=[group.rest, group.z_floor, group.active])
-        self._refresh_anchors(group, sl)
-        for f, slot in zip(new, slots):
-            group.slots[slot] = f
-            group.count += 1
+        new = []
+        for i in range(k):
+            f = Flier(self, self._next_id, (ny, nx), tuple(size[i]), tex, tuple(center[i]), float(angle[i]),
+                      image_list[i], int(layers[i]), group, int(slots[i]))
+            self._next_id += 1
+            group.slots[f._slot] = f
             self._fliers[f.id] = f
-        for f, (_, _, _, uvs, _, _) in zip(new, checked):
-            for uv in uvs:
-                self._add_pin(f, uv)
+            new.append(f)
+        group.count += k
+        if pin_owner.size:
+            self._add_pins([new[i] for i in pin_owner], pin_uv)
+        else:
+            self._refresh_anchors(group, slots)
         return new
 
     def remove_flier(self, flier: Flier) -> None:
@@ -479,6 +537,7 @@ class Board:
         for p in [p for p in self._pins if p.flier is flier]:
             p._alive = False
             self._pins.remove(p)
+        self._invalidate()
         group, slot = flier._group, flier._slot
         d = self.device
         sl = wp.array([slot], dtype=int, device=d)
@@ -502,19 +561,29 @@ class Board:
         p = round(uv[1] * (ny - 1)) * nx + round(uv[0] * (nx - 1))
         if any(p in g.particles for g in self._grabs if g.flier is flier):
             raise ValueError(f"uv {uv} of {flier!r} is held by a grab; release it before pinning there")
-        return self._add_pin(flier, uv)
+        return self._add_pins([flier], np.array([uv]))[0]
 
-    def _add_pin(self, flier: Flier, uv) -> Pin:
-        ny, nx = flier.shape
-        r, c = round(uv[1] * (ny - 1)), round(uv[0] * (nx - 1))
-        p = r * nx + c
-        group, slot = flier._group, flier._slot
-        group.pin_count[p, slot] += 1
-        group.hold_count[p, slot] += 1
-        self._set_kinematic(group, [slot], [p], [0.0], press=True)
-        pin = Pin(self, flier, uv, (r, c))
-        self._pins.append(pin)
-        return pin
+    def _add_pins(self, fliers: list[Flier], uvs: np.ndarray) -> list[Pin]:
+        """Pin ``fliers[k]`` at ``uvs[k]`` (validated), one launch per grid shape."""
+        pins = []
+        by_group: dict[int, list[int]] = {}
+        for k, f in enumerate(fliers):
+            by_group.setdefault(id(f._group), []).append(k)
+        for ks in by_group.values():
+            group = fliers[ks[0]]._group
+            ny, nx = group.ny, group.nx
+            uv = uvs[ks]
+            r = np.rint(uv[:, 1] * (ny - 1)).astype(np.int32)
+            c = np.rint(uv[:, 0] * (nx - 1)).astype(np.int32)
+            p = r * nx + c
+            slots = np.array([fliers[k]._slot for k in ks], dtype=np.int32)
+            np.add.at(group.pin_count, (p, slots), 1)
+            np.add.at(group.hold_count, (p, slots), 1)
+            self._set_kinematic(group, slots, p, np.zeros(len(ks)), press=True)
+            for j, k in enumerate(ks):
+                pins.append(Pin(self, fliers[k], (float(uv[j, 0]), float(uv[j, 1])), (int(r[j]), int(c[j]))))
+        self._pins.extend(pins)
+        return pins
 
     def unpin(self, pin: Pin) -> None:
         """Remove a pushpin; its particle is free again unless another pin or a grab holds it."""
@@ -547,6 +616,7 @@ class Board:
                   outputs=[group.attach])
 
     def _set_kinematic(self, group, slots, particles, inv_masses, *, press: bool) -> None:
+        self._invalidate()
         self._refresh_anchors(group, slots)
         d = self.device
         k = len(slots)
@@ -652,6 +722,7 @@ class Board:
 
     def _update_held(self, group: _FlierGroup) -> None:
         """Rebuild the device list of grabbed particles and their targets for ``group``."""
+        self._invalidate()
         key = (group.ny, group.nx)
         grabs = [g for g in self._grabs if g.flier._group is group]
         if not grabs:
@@ -679,6 +750,7 @@ class Board:
         """Change the wind (None: no wind, and no wind work in the kernels)."""
         if wind is not None and not isinstance(wind, Wind):
             raise TypeError(f"wind must be a Wind or None, got {type(wind).__name__}")
+        self._invalidate()
         self._set_wind_arrays(wind)
         self._config = dataclasses.replace(self._config, wind=wind)
 
@@ -705,8 +777,37 @@ class Board:
 
     # ----------------------------------------------------------------------------- stepping
     def step(self, frames: int = 1) -> None:
-        """Advance the simulation by ``frames`` frames of ``config.dt`` seconds each."""
+        """Advance the simulation by ``frames`` frames of ``config.dt`` seconds each.
+
+        A frame is one launch per grid shape (plus one for grabbed particles and one for the
+        clock). On CUDA devices the frame is captured once as a CUDA graph and replayed until
+        the scene changes (a flier, pin, grab or the wind).
+        """
         frames = check_real("frames", frames, low=0, integer=True)
+        if frames == 0:
+            return
+        if not self.use_graph:
+            for _ in range(frames):
+                self._launch_frame()
+                self._tick()
+            return
+        if self._graph is None:
+            self._launch_frame()  # uncaptured: loads the modules and advances this frame
+            self._tick()
+            frames -= 1
+            with wp.ScopedCapture(self.device) as capture:
+                self._launch_frame()
+            self._graph = capture.graph
+        for _ in range(frames):
+            wp.capture_launch(self._graph)
+            self._tick()
+
+    def _tick(self) -> None:
+        self.frame += 1
+        self.time = self.frame * self._config.dt
+
+    def _launch_frame(self) -> None:
+        """Launch one frame of every group (device work only, so that it can be captured)."""
         cfg = self._config
         h = cfg.substep_dt
         flags = StepFlags(
@@ -726,24 +827,22 @@ class Board:
         max_move = cfg.max_speed * h
         bounds = vec3(self.size[0], self.size[1], cfg.depth)
         v0, amp, coef, modes = self._wind_arrays
-        for _ in range(frames):
-            for key, group in self._groups.items():
-                if group.count == 0:
-                    continue
-                held = self._held.get(key)
-                if held is not None:
-                    grab_kernels.launch_hold(*held, group.pos, group.prev)
-                wp.launch(
-                    kernel,
-                    dim=group.capacity,
-                    device=self.device,
-                    inputs=[group.nx, group.ny, group.con_i, group.con_j, group.con_kind, group.degree, group.rest,
-                            group.z_floor, bounds, cfg.substeps, cfg.iterations, h, damp, accel_h2, max_move,
-                            cfg.relaxation, compliance_h2, self.time, v0, amp, coef, modes, group.attach],
-                    outputs=[group.active, group.inv_mass, group.pos, group.prev, group.delta, group.lam],
-                )
-            self.frame += 1
-            self.time = self.frame * cfg.dt
+        for key, group in self._groups.items():
+            if group.count == 0:
+                continue
+            held = self._held.get(key)
+            if held is not None:
+                grab_kernels.launch_hold(*held, group.pos, group.prev)
+            wp.launch(
+                kernel,
+                dim=group.capacity,
+                device=self.device,
+                inputs=[group.nx, group.ny, group.con_i, group.con_j, group.con_kind, group.degree, group.rest,
+                        group.z_floor, bounds, cfg.substeps, cfg.iterations, h, damp, accel_h2, max_move,
+                        cfg.relaxation, compliance_h2, self._clock, v0, amp, coef, modes, group.attach],
+                outputs=[group.active, group.inv_mass, group.pos, group.prev, group.delta, group.lam],
+            )
+        wp.launch(advance_clock, dim=1, inputs=[self._clock, self._clock.dtype(cfg.dt)], device=self.device)
 
     # ----------------------------------------------------------------------------- read back
     def positions(self, flier: Flier) -> np.ndarray:

@@ -17,6 +17,8 @@
 import functools
 from dataclasses import dataclass
 
+from typing import Any
+
 import warp as wp
 
 from .board_contact import board_contact_func
@@ -112,7 +114,7 @@ def step_kernel(flags: StepFlags):
         omega: scalar,
         compliance_h2: vec2,
         # Control:
-        t0: scalar,
+        clock: wp.array(dtype=scalar),
         wind_v0: vec3,
         wind_amp: scalar,
         wind_coef: scalar,
@@ -133,6 +135,7 @@ def step_kernel(flags: StepFlags):
         n = nx * ny
         n_con = con_i.shape[0]
         zf = z_floor[f]
+        t0 = clock[0]
         for s in range(substeps):
             if wp.static(flags.has_wind):
                 t = t0 + scalar(s) * h
@@ -192,3 +195,9 @@ def step_kernel(flags: StepFlags):
                     pos[p, f] = wp.static(board_contact)(pos[p, f], zf, bounds)
 
     return step_fliers
+
+
+@wp.kernel
+def advance_clock(clock: wp.array(dtype=Any), dt: Any):
+    """The simulated time lives on the device, so that a captured frame replays correctly."""
+    clock[0] = clock[0] + dt

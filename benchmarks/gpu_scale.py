@@ -1,0 +1,186 @@
+"""GPU speed and scale: flier-steps per second from 100 to 1,000,000 fliers, against the card's floor.
+
+    python benchmarks/gpu_scale.py --device cuda:0 [--quick] [--out DIR]
+
+Measures the device's copy bandwidth and FP32 rate first, then boards of 7x7 (512 px) fliers
+with wind and four grabs at the default quality, timed after warm-up with synchronisation
+(median of >= 100 frames), with and without the frame captured as a CUDA graph; 11x11 and
+18x18 fliers; a board without wind. Compile/load time is reported apart. Prints a table last
+and writes JSON.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import statistics
+import sys
+import time
+
+import numpy as np
+import warp as wp
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+import warpboard as wb  # noqa: E402
+from warpboard import grid  # noqa: E402
+
+
+@wp.kernel
+def fma_loop(out: wp.array(dtype=float), n: int):
+    i = wp.tid()
+    a = float(i) * 1.0e-9
+    b = a + 0.5
+    c = a + 0.25
+    d = a + 0.125
+    for _ in range(n):  # 4 independent chains of fused multiply-adds: 8 FLOP per iteration
+        a = a * 0.9999 + 0.0001
+        b = b * 0.9999 + 0.0001
+        c = c * 0.9999 + 0.0001
+        d = d * 0.9999 + 0.0001
+    out[i] = a + b + c + d
+
+
+def measure_floor(device):
+    n = 256 * 1024 * 1024  # 1 GiB of float32
+    src = wp.zeros(n, dtype=float, device=device)
+    dst = wp.empty(n, dtype=float, device=device)
+    wp.copy(dst, src)
+    wp.synchronize_device(device)
+    t0 = time.perf_counter()
+    reps = 20
+    for _ in range(reps):
+        wp.copy(dst, src)
+    wp.synchronize_device(device)
+    bw = 2 * 4 * n * reps / (time.perf_counter() - t0)
+    del src, dst
+    threads, iters = 132 * 2048 * 8, 4096
+    out = wp.empty(threads, dtype=float, device=device)
+    wp.launch(fma_loop, dim=threads, inputs=[out, 16], device=device)
+    wp.synchronize_device(device)
+    t0 = time.perf_counter()
+    wp.launch(fma_loop, dim=threads, inputs=[out, iters], device=device)
+    wp.synchronize_device(device)
+    flops = threads * iters * 8 / (time.perf_counter() - t0)
+    return {"copy_bandwidth_GBps": bw / 1e9, "fp32_TFLOPs": flops / 1e12}
+
+
+def flier_step_cost(nx, ny, iterations, substeps, wind=True):
+    """Operation and byte counts of one flier-step of the fused kernel (see RESULTS.md)."""
+    n = nx * ny
+    c = sum(grid.constraint_counts(nx, ny).values())
+    tris = 2 * (nx - 1) * (ny - 1)
+    flop = substeps * (n * 12 + iterations * (c * 24 + n * 6) + (tris * 45 if wind else 0))
+    # the floor keeps a flier on chip for the whole step: read pos, prev, inv_mass once, write pos, prev
+    bytes_min = n * (12 + 12 + 4) + n * (12 + 12)
+    return {"flop": flop, "bytes_min": bytes_min, "constraints": c}
+
+
+def build(n, tex, config, device, grabs=4):
+    nx = grid.particles_per_edge(tex)
+    cols = max(1, int(math.ceil(math.sqrt(n))))
+    rows = int(math.ceil(n / cols))
+    w, h = 0.21, 0.297
+    board = wb.Board(size=(0.25 * cols + 0.1, 0.35 * rows + 0.1), config=config, device=device)
+    centers = np.stack([0.175 + 0.25 * (np.arange(n) % cols), 0.25 + 0.35 * (np.arange(n) // cols)], axis=1)
+    fs = board.add_fliers(np.tile([w, h], (n, 1)), (tex, tex), centers, pins=np.tile([[0.0, 1.0], [1.0, 1.0]], (n, 1, 1)))
+    held = []
+    for k in range(min(grabs, n)):
+        f = fs[(k * 7919) % n]
+        p = board.positions(f)[0, nx // 2, :2]
+        g = board.grab((float(p[0]), float(p[1]) + 0.002))
+        if g is not None:
+            board.move_grab(g, (float(p[0]) + 0.03, float(p[1]) + 0.03))
+            held.append(g)
+    return board, len(held)
+
+
+def time_board(board, frames, use_graph):
+    board.use_graph = use_graph
+    dev = board.device
+    t0 = time.perf_counter()
+    board.step(1)
+    wp.synchronize_device(dev)
+    first = time.perf_counter() - t0
+    board.step(10)
+    wp.synchronize_device(dev)
+    samples = []
+    for _ in range(frames):
+        t0 = time.perf_counter()
+        board.step(1)
+        wp.synchronize_device(dev)
+        samples.append(time.perf_counter() - t0)
+    # a long batch too: back-to-back frames, one synchronisation
+    t0 = time.perf_counter()
+    board.step(frames)
+    wp.synchronize_device(dev)
+    batch = (time.perf_counter() - t0) / frames
+    return {"first_frame_s": first, "ms_per_frame": 1e3 * statistics.median(samples), "ms_per_frame_batch": 1e3 * batch}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--device", default="cuda:0")
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--frames", type=int, default=100)
+    ap.add_argument("--out", default=os.environ.get("OUT", os.path.join(os.path.dirname(__file__), "results")))
+    args = ap.parse_args(argv)
+    wp.config.quiet = True
+    device = wp.get_device(args.device)
+    res = {"date": time.strftime("%Y-%m-%d"), "device": str(device), "device_name": device.name,
+           "warp": wp.__version__, "command": "python benchmarks/gpu_scale.py " + " ".join(sys.argv[1:])}
+    if device.is_cuda:
+        res["floor"] = measure_floor(device)
+        print("floor:", res["floor"], flush=True)
+    cfg = wb.SimConfig(wind=wb.Wind(velocity=(1.5, 0.0, 0.3), gust=0.8, seed=1))
+    sizes = [100, 1000, 10000] if args.quick else [100, 1000, 10000, 100000, 1000000]
+    rows = []
+
+    def record(tex, n, config, label, graphs=(True, False)):
+        t0 = time.perf_counter()
+        board, grabs = build(n, tex, config, device)
+        build_s = time.perf_counter() - t0
+        g = next(iter(board._groups.values()))
+        mem = sum(a.capacity for a in (g.pos, g.prev, g.inv_mass, g.rest, g.z_floor, g.active, g.delta, g.lam, g.attach))
+        for use_graph in graphs:
+            r = time_board(board, args.frames, use_graph)
+            nx = grid.particles_per_edge(tex)
+            cost = flier_step_cost(nx, nx, config.iterations, config.substeps, wind=config.wind is not None)
+            r.update(label=label, texture_px=tex, grid=f"{nx}x{nx}", fliers=n, grabs=grabs, graph=use_graph,
+                     build_s=build_s, bytes_per_flier=mem / g.capacity,
+                     flier_steps_per_s=n / (r["ms_per_frame_batch"] * 1e-3),
+                     iterations=config.iterations, substeps=config.substeps, **cost)
+            if "floor" in res:
+                t_floor = max(n * cost["flop"] / (res["floor"]["fp32_TFLOPs"] * 1e12),
+                              n * cost["bytes_min"] / (res["floor"]["copy_bandwidth_GBps"] * 1e9))
+                r["floor_ms"] = 1e3 * t_floor
+                r["achieved_over_floor"] = r["floor_ms"] / r["ms_per_frame_batch"]
+            rows.append(r)
+            print(f"  {label:10s} {tex:5d}px n={n:8d} graph={use_graph!s:5s} {r['ms_per_frame']:9.3f} ms "
+                  f"(batch {r['ms_per_frame_batch']:9.3f}) {r['flier_steps_per_s'] / 1e6:8.2f} M flier-steps/s "
+                  f"first {r['first_frame_s']:.2f} s build {build_s:.1f} s", flush=True)
+        del board
+
+    for n in sizes:
+        record(512, n, cfg, "wind")
+    for tex in (1024, 2048):
+        for n in ([1000] if args.quick else [1000, 100000]):
+            record(tex, n, cfg, "wind")
+    calm = wb.SimConfig()
+    for n in ([10000] if args.quick else [100000, 1000000]):
+        record(512, n, calm, "no wind", graphs=(True,))
+    res["rows"] = rows
+    os.makedirs(args.out, exist_ok=True)
+    path = os.path.join(args.out, f"gpu_scale_{str(device).replace(':', '')}.json")
+    with open(path + ".tmp", "w") as fh:
+        json.dump(res, fh, indent=1)
+    os.replace(path + ".tmp", path)
+    print(f"\nwrote {path}\n{'label':10s} {'grid':6s} {'fliers':>8s} {'graph':5s} {'ms/frame':>9s} {'M fs/s':>8s} {'floor ms':>8s} {'floor/achieved':>14s}")
+    for r in rows:
+        print(f"{r['label']:10s} {r['grid']:6s} {r['fliers']:8d} {r['graph']!s:5s} {r['ms_per_frame_batch']:9.3f} "
+              f"{r['flier_steps_per_s'] / 1e6:8.2f} {r.get('floor_ms', float('nan')):8.3f} {r.get('achieved_over_floor', float('nan')):14.3f}")
+
+
+if __name__ == "__main__":
+    main()
