@@ -48,6 +48,12 @@ VARIANTS = {
     "15 x 1, long-range": dict(iterations=1, substeps=15, sqrt="approx", long_range=True),
     "5 x 3, long-range": dict(iterations=3, substeps=5, sqrt="approx", long_range=True),
     "10 substeps x 1 it": dict(iterations=1, substeps=10, sqrt="approx"),
+    "8 substeps x 1 it": dict(iterations=1, substeps=8, sqrt="approx"),
+    "8 x 1, exact sqrt": dict(iterations=1, substeps=8, sqrt="exact"),
+    "6 substeps x 2 it": dict(iterations=2, substeps=6, sqrt="approx"),
+    "4 substeps x 3 it": dict(iterations=3, substeps=4, sqrt="approx"),
+    "3 substeps x 4 it": dict(iterations=4, substeps=3, sqrt="approx"),
+    "2 substeps x 7 it": dict(iterations=7, substeps=2, sqrt="approx"),
 }
 ERRORS = ["stretch_max", "stretch_rms", "period_error", "energy_lost", "gust_rms_m", "drag_rms_m", "fold_time_s"]
 
@@ -147,7 +153,7 @@ def main(argv=None):
     ap.add_argument("--fliers", type=int, default=None, help="fliers on the timing board (default 1024, quick 256)")
     ap.add_argument("--frames", type=int, default=None, help="timed frames (default 100, quick 30)")
     ap.add_argument("--quick", action="store_true", help="small sizes: about a minute on a CPU")
-    ap.add_argument("--variants", default=None, help="comma-separated subset of variant names")
+    ap.add_argument("--variants", default=None, help="subset of variant names, separated by semicolons")
     ap.add_argument("--skip-errors", action="store_true", help="timing only (e.g. on a GPU; errors are device-independent)")
     ap.add_argument("--no-numpy", action="store_true", help="skip the NumPy baseline")
     ap.add_argument("--no-plot", action="store_true")
@@ -157,7 +163,7 @@ def main(argv=None):
     n = args.fliers or (256 if args.quick else 1024)
     frames = args.frames or (30 if args.quick else 100)
     device = wp.get_device(args.device)
-    names = list(VARIANTS) if args.variants is None else [v.strip() for v in args.variants.split(",")]
+    names = list(VARIANTS) if args.variants is None else [v.strip() for v in args.variants.split(";")]
     ref_substeps = 64 if args.quick else 128
 
     refs = {}

@@ -26,6 +26,8 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 import warpboard as wb  # noqa: E402
 from warpboard import grid  # noqa: E402
 
+SEED = dict(iterations=15, substeps=1, sqrt="approx")
+
 
 @wp.kernel
 def fma_loop(out: wp.array(dtype=float), n: int):
@@ -124,6 +126,8 @@ def main(argv=None):
     ap.add_argument("--device", default="cuda:0")
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--frames", type=int, default=100)
+    ap.add_argument("--seed-settings", action="store_true", help="time the seed's 15 iterations instead of the defaults")
+    ap.add_argument("--variants", action="store_true", help="also time every solver variant of benchmarks/accuracy.py")
     ap.add_argument("--out", default=os.environ.get("OUT", os.path.join(os.path.dirname(__file__), "results")))
     args = ap.parse_args(argv)
     wp.config.quiet = True
@@ -133,7 +137,9 @@ def main(argv=None):
     if device.is_cuda:
         res["floor"] = measure_floor(device)
         print("floor:", res["floor"], flush=True)
-    cfg = wb.SimConfig(wind=wb.Wind(velocity=(1.5, 0.0, 0.3), gust=0.8, seed=1))
+    wind = wb.Wind(velocity=(1.5, 0.0, 0.3), gust=0.8, seed=1)
+    base = dict(SEED) if args.seed_settings else {}
+    cfg = wb.SimConfig(wind=wind, **base)
     sizes = [100, 1000, 10000] if args.quick else [100, 1000, 10000, 100000, 1000000]
     rows = []
 
@@ -147,7 +153,7 @@ def main(argv=None):
             r = time_board(board, args.frames, use_graph)
             nx = grid.particles_per_edge(tex)
             cost = flier_step_cost(nx, nx, config.iterations, config.substeps, wind=config.wind is not None)
-            r.update(label=label, texture_px=tex, grid=f"{nx}x{nx}", fliers=n, grabs=grabs, graph=use_graph,
+            r.update(label=label, kernel="unrolled" if g.unrolled else "generic", texture_px=tex, grid=f"{nx}x{nx}", fliers=n, grabs=grabs, graph=use_graph,
                      build_s=build_s, bytes_per_flier=mem / g.capacity,
                      flier_steps_per_s=n / (r["ms_per_frame_batch"] * 1e-3),
                      iterations=config.iterations, substeps=config.substeps, **cost)
@@ -157,7 +163,7 @@ def main(argv=None):
                 r["floor_ms"] = 1e3 * t_floor
                 r["achieved_over_floor"] = r["floor_ms"] / r["ms_per_frame_batch"]
             rows.append(r)
-            print(f"  {label:10s} {tex:5d}px n={n:8d} graph={use_graph!s:5s} {r['ms_per_frame']:9.3f} ms "
+            print(f"  {label[:30]:30s} {tex:5d}px n={n:8d} graph={use_graph!s:5s} {r['ms_per_frame']:9.3f} ms "
                   f"(batch {r['ms_per_frame_batch']:9.3f}) {r['flier_steps_per_s'] / 1e6:8.2f} M flier-steps/s "
                   f"first {r['first_frame_s']:.2f} s build {build_s:.1f} s", flush=True)
         del board
@@ -167,18 +173,28 @@ def main(argv=None):
     for tex in (1024, 2048):
         for n in ([1000] if args.quick else [1000, 100000]):
             record(tex, n, cfg, "wind")
-    calm = wb.SimConfig()
+    calm = wb.SimConfig(**base)
     for n in ([10000] if args.quick else [100000, 1000000]):
         record(512, n, calm, "no wind", graphs=(True,))
+    # designs: the generic fused kernel (flier in memory) against the generated one (flier in registers)
+    for n in ([1000] if args.quick else [1000, 100000, 1000000]):
+        record(512, n, wb.SimConfig(wind=wind, kernel="generic", **base), "generic", graphs=(True,))
+    # the solver variants of the accuracy benchmark, timed on this device
+    if args.variants:
+        from accuracy import VARIANTS
+
+        nv = 1000 if args.quick else 100000
+        for name, kw in VARIANTS.items():
+            record(512, nv, wb.SimConfig(wind=wind, **kw), "v: " + name, graphs=(True,))
     res["rows"] = rows
     os.makedirs(args.out, exist_ok=True)
     path = os.path.join(args.out, f"gpu_scale_{str(device).replace(':', '')}.json")
     with open(path + ".tmp", "w") as fh:
         json.dump(res, fh, indent=1)
     os.replace(path + ".tmp", path)
-    print(f"\nwrote {path}\n{'label':10s} {'grid':6s} {'fliers':>8s} {'graph':5s} {'ms/frame':>9s} {'M fs/s':>8s} {'floor ms':>8s} {'floor/achieved':>14s}")
+    print(f"\nwrote {path}\n{'label':30s} {'grid':6s} {'fliers':>8s} {'graph':5s} {'ms/frame':>9s} {'M fs/s':>8s} {'floor ms':>8s} {'floor/achieved':>14s}")
     for r in rows:
-        print(f"{r['label']:10s} {r['grid']:6s} {r['fliers']:8d} {r['graph']!s:5s} {r['ms_per_frame_batch']:9.3f} "
+        print(f"{r['label'][:30]:30s} {r['grid']:6s} {r['fliers']:8d} {r['graph']!s:5s} {r['ms_per_frame_batch']:9.3f} "
               f"{r['flier_steps_per_s'] / 1e6:8.2f} {r.get('floor_ms', float('nan')):8.3f} {r.get('achieved_over_floor', float('nan')):14.3f}")
 
 

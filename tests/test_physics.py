@@ -226,3 +226,26 @@ def test_captured_frame_replays_the_same_bits():
     graph, clock_graph = run(True)
     assert plain.tobytes() == graph.tobytes()
     assert clock_plain == clock_graph == pytest.approx(40 / 60, rel=1e-6)
+
+
+@pytest.mark.parametrize("tex, wind, sqrt", [((0, 0), True, "approx"), ((512, 512), False, "exact")])
+def test_unrolled_kernel_matches_generic_kernel(tex, wind, sqrt):
+    """The register-resident kernel generated per grid shape against the generic fused kernel."""
+
+    def run(kernel):
+        cfg = wb.SimConfig(kernel=kernel, sqrt=sqrt, substeps=2, iterations=5,
+                           wind=wb.Wind(velocity=(2.0, 0.0, 0.6), seed=2) if wind else None)
+        board = wb.Board(config=cfg, device="cpu")
+        f = board.add_flier(A4, tex, center=(0.6, 0.7), angle=0.2, pins=[(0.0, 1.0)])
+        board.add_flier(A4, tex, center=(1.3, 0.7), pins=[(0.0, 1.0), (1.0, 1.0)])
+        board.step(10)
+        g = board.grab(tuple(board.positions(f)[0, -1, :2]))
+        board.move_grab(g, (0.9, 0.6))
+        board.step(20)
+        board.release(g)
+        board.step(10)
+        assert f._group.unrolled == (kernel == "unrolled")
+        return np.stack([board.positions(x) for x in board.fliers])
+
+    generic, unrolled = run("generic"), run("unrolled")
+    np.testing.assert_allclose(unrolled, generic, atol=1e-5)

@@ -9,6 +9,7 @@ from numbers import Real
 SQRT_MODES = ("approx", "exact")
 SOLVERS = ("gauss-seidel", "colored", "jacobi")
 PRECISIONS = ("float32", "float64")
+KERNELS = ("auto", "generic", "unrolled")
 
 
 def check_real(name: str, value, *, low=None, high=None, low_open=False, integer=False):
@@ -95,6 +96,10 @@ class SimConfig:
     bending_compliance: float = 0.0  #: XPBD compliance of bending constraints, m/N
     long_range: bool = False  #: long-range attachments to pins and grabs (Kim et al. 2012)
     precision: str = "float32"  #: "float32", or "float64" for reference runs with many small substeps
+    #: "auto": the register-resident kernel generated per grid shape on CUDA for grids of up to 64
+    #: particles (float32 Gauss-Seidel without long-range attachments), the generic kernel otherwise;
+    #: "unrolled" asks for the generated kernel on any device wherever it applies; "generic" never.
+    kernel: str = "auto"
     gravity: tuple[float, float, float] = (0.0, -9.81, 0.0)  #: m/s^2
     damping: float = 0.5  #: velocity decay rate, 1/s (velocity scales by exp(-damping * t))
     push: float = 0.5  #: acceleration pressing every particle toward the board (-z), m/s^2
@@ -116,6 +121,8 @@ class SimConfig:
             raise ValueError(f"sqrt must be one of {SQRT_MODES}, got {self.sqrt!r}")
         if self.precision not in PRECISIONS:
             raise ValueError(f"precision must be one of {PRECISIONS}, got {self.precision!r}")
+        if self.kernel not in KERNELS:
+            raise ValueError(f"kernel must be one of {KERNELS}, got {self.kernel!r}")
         if self.solver not in SOLVERS:
             raise ValueError(f"solver must be one of {SOLVERS}, got {self.solver!r}")
         object.__setattr__(self, "relaxation", check_real("relaxation", self.relaxation, low=0.0, low_open=True, high=2.0))

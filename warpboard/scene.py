@@ -23,6 +23,7 @@ import warp as wp
 from . import grid
 from .config import SimConfig, Wind, check_real, check_vector
 from .kernels import edit, grab as grab_kernels
+from .kernels import step_unrolled
 from .kernels.step import MAX_ATTACH, StepFlags, advance_clock, step_kernel
 from .kernels.types import scalar_type, vec_types
 from .kernels.wind import GUST_MODES
@@ -129,9 +130,11 @@ class _FlierGroup:
         self.n = nx * ny
         self.device = device
         ci, cj, ck = grid.build_constraints(nx, ny)
-        if config.solver == "colored":
-            order = grid.colored_order(nx, ny)
-            ci, cj, ck = ci[order], cj[order], ck[order]
+        order = grid.colored_order(nx, ny) if config.solver == "colored" else np.arange(len(ci))
+        ci, cj, ck = ci[order], cj[order], ck[order]
+        self.order = tuple(int(o) for o in order)
+        wants = config.kernel == "unrolled" or (config.kernel == "auto" and wp.get_device(device).is_cuda)
+        self.unrolled = wants and step_unrolled.supports(nx, ny, config)
         self.n_con = len(ci)
         self.scalar = scalar_type(config.precision)
         self.vec2, self.vec3, self.vec4 = vec_types(self.scalar)
@@ -833,6 +836,16 @@ class Board:
             held = self._held.get(key)
             if held is not None:
                 grab_kernels.launch_hold(*held, group.pos, group.prev)
+            if group.unrolled:
+                wp.launch(
+                    step_unrolled.unrolled_step_kernel(group.nx, group.ny, group.order, flags.has_wind, flags.exact_sqrt),
+                    dim=group.capacity,
+                    device=self.device,
+                    inputs=[group.rest, group.z_floor, bounds, cfg.substeps, cfg.iterations, h, damp, accel_h2, max_move,
+                            self._clock, v0, amp, coef, modes],
+                    outputs=[group.active, group.inv_mass, group.pos, group.prev],
+                )
+                continue
             wp.launch(
                 kernel,
                 dim=group.capacity,

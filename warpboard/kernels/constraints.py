@@ -11,6 +11,8 @@ import functools
 
 import warp as wp
 
+wp.set_module_options({"enable_backward": False})  # no gradients: half the code to compile
+
 from .types import vec_types
 
 

@@ -5,6 +5,8 @@ from typing import Any
 
 import warp as wp
 
+wp.set_module_options({"enable_backward": False})  # no gradients: half the code to compile
+
 
 @wp.kernel
 def hold_particles(

@@ -21,6 +21,8 @@ from typing import Any
 
 import warp as wp
 
+wp.set_module_options({"enable_backward": False})  # no gradients: half the code to compile
+
 from .board_contact import board_contact_func
 from .constraints import constraint_projector, distance_scales
 from .integrate import verlet_integrator
@@ -92,7 +94,7 @@ def step_kernel(flags: StepFlags):
     apply_wind = wind_stage(scalar)
     attach_particles = attacher(scalar)
 
-    @wp.kernel(module="unique")
+    @wp.kernel(module="unique", enable_backward=False)
     def step_fliers(
         # Model:
         nx: int,

@@ -8,6 +8,8 @@ import functools
 
 import warp as wp
 
+wp.set_module_options({"enable_backward": False})  # no gradients: half the code to compile
+
 from .types import vec_types
 
 GUST_MODES = 4  # sine waves per velocity component
@@ -15,8 +17,8 @@ GUST_NORM = (GUST_MODES / 2.0) ** -0.5  # a sum of GUST_MODES unit sines has var
 
 
 @functools.cache
-def wind_stage(scalar):
-    """``apply_wind`` for ``scalar`` precision."""
+def gust_field(scalar):
+    """``gust_velocity(x, t, v0, amp, modes)`` for ``scalar`` precision."""
     _, vec3, vec4 = vec_types(scalar)
 
     @wp.func
@@ -31,6 +33,15 @@ def wind_stage(scalar):
                 s += wp.sin(m[0] * x[0] + m[1] * x[1] - m[2] * t + m[3])
             g[c] = s
         return v0 + (amp * scalar(GUST_NORM)) * g
+
+    return gust_velocity
+
+
+@functools.cache
+def wind_stage(scalar):
+    """``apply_wind`` for ``scalar`` precision."""
+    _, vec3, vec4 = vec_types(scalar)
+    gust_velocity = gust_field(scalar)
 
     @wp.func
     def wind_triangle(
@@ -78,7 +89,7 @@ def wind_stage(scalar):
         """Wind on every triangle of flier ``f`` for one substep of ``h`` seconds at time ``t``."""
         n = nx * ny
         centre = (pos[0, f] + pos[nx - 1, f] + pos[n - nx, f] + pos[n - 1, f]) * scalar(0.25)
-        v_air = gust_velocity(centre, t, v0, amp, modes)
+        v_air = wp.static(gust_velocity)(centre, t, v0, amp, modes)
         coef_h2 = coef * h * h / scalar(3.0)
         inv_h = scalar(1.0) / h
         for r in range(ny - 1):
