@@ -54,6 +54,8 @@ VARIANTS = {
     "4 substeps x 3 it": dict(iterations=3, substeps=4, sqrt="approx"),
     "3 substeps x 4 it": dict(iterations=4, substeps=3, sqrt="approx"),
     "2 substeps x 7 it": dict(iterations=7, substeps=2, sqrt="approx"),
+    "3 substeps x 3 it": dict(iterations=3, substeps=3, sqrt="approx"),
+    "4 substeps x 2 it": dict(iterations=2, substeps=4, sqrt="approx"),
 }
 ERRORS = ["stretch_max", "stretch_rms", "period_error", "energy_lost", "gust_rms_m", "drag_rms_m", "fold_time_s"]
 

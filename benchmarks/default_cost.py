@@ -14,7 +14,7 @@ from accuracy import VARIANTS, time_variant  # noqa: E402
 
 import warpboard as wb  # noqa: E402
 
-CANDIDATES = ["seed (GS 15 it, approx sqrt)", "4 substeps x 3 it", "3 substeps x 4 it", "2 substeps x 7 it"]
+CANDIDATES = ["seed (GS 15 it, approx sqrt)", "4 substeps x 3 it", "3 substeps x 4 it", "3 substeps x 3 it", "4 substeps x 2 it"]
 
 if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])

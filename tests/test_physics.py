@@ -21,10 +21,11 @@ def test_pinned_flier_rests_flat_with_small_stretch(device):
     p = board.positions(f)
     assert np.abs(p[..., 2]).max() < 1e-3
     s = wb.stretch(board)
-    # measured 2026-12-13 on cpu, seed settings (15 iterations, approximate sqrt, 1 substep):
-    # max 0.0178, rms 0.0046 -- a flier hanging from two corners sags most next to the pins.
-    assert s["max"] < 0.025
-    assert s["rms"] < 0.006
+    # measured 2026-12-13 on cpu with the defaults (3 substeps x 4 sweeps, approximate sqrt):
+    # max 0.0129, rms 0.0033 (the seed's 1 x 15: max 0.0178, rms 0.0046) -- a flier hanging from
+    # two corners stretches most next to the pins.
+    assert s["max"] < 0.016
+    assert s["rms"] < 0.004
     # at rest: nothing moves any more
     assert np.abs(board.velocities(f)).max() < 1e-3
     assert_finite(board)
@@ -249,3 +250,12 @@ def test_unrolled_kernel_matches_generic_kernel(tex, wind, sqrt):
 
     generic, unrolled = run("generic"), run("unrolled")
     np.testing.assert_allclose(unrolled, generic, atol=1e-5)
+
+
+def test_default_solver_stretches_less_than_the_seeds_at_rest():
+    """The defaults were chosen to beat the seed's 15 iterations: check it on a resting flier."""
+    default, f = hanging_board()
+    seed, g = hanging_board(substeps=1, iterations=15)
+    default.step(240)
+    seed.step(240)
+    assert wb.flier_stretch(default, f)["rms"] < 0.85 * wb.flier_stretch(seed, g)["rms"]

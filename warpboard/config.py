@@ -87,8 +87,10 @@ class SimConfig:
     """
 
     dt: float = 1.0 / 60.0  #: time of one frame, s
-    substeps: int = 1  #: Verlet steps per frame
-    iterations: int = 15  #: constraint-relaxation sweeps per substep (the seed uses 15)
+    #: Verlet steps per frame. The default 3 substeps x 4 sweeps replaces the seed's 1 x 15: at no
+    #: more cost it halves the stretch and the swing's period error (benchmarks/RESULTS.md).
+    substeps: int = 3
+    iterations: int = 4  #: constraint-relaxation sweeps per substep (the seed: 15 with 1 substep)
     sqrt: str = "approx"  #: "approx" (Jakobsen 2001's first-order projection) or "exact"
     solver: str = "gauss-seidel"  #: "gauss-seidel" (grid order), "colored" (by colour groups) or "jacobi"
     relaxation: float = 1.0  #: Jacobi over-relaxation factor omega (1 = plain averaging)

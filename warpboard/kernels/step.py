@@ -1,5 +1,5 @@
 # One frame of every flier of a grid shape, in one launch: one thread per flier runs all its
-# substeps (wind, Verlet, `iterations` sweeps of its constraints, board contact). The launch
+# substeps (wind once per frame, Verlet, `iterations` sweeps of its constraints, board contact). The launch
 # count per frame is one per grid shape, whatever the substep and iteration counts.
 #
 # Solver variants, each compiled only when a scene asks for it (cached kernel factory keyed by
@@ -138,10 +138,10 @@ def step_kernel(flags: StepFlags):
         n_con = con_i.shape[0]
         zf = z_floor[f]
         t0 = clock[0]
+        if wp.static(flags.has_wind):  # the frame's wind impulse, before its first substep
+            wp.static(apply_wind)(f, nx, ny, t0, h, h * scalar(substeps), wind_v0, wind_amp, wind_coef,
+                                  wind_modes, inv_mass, pos, prev)
         for s in range(substeps):
-            if wp.static(flags.has_wind):
-                t = t0 + scalar(s) * h
-                wp.static(apply_wind)(f, nx, ny, t, h, wind_v0, wind_amp, wind_coef, wind_modes, inv_mass, pos, prev)
             for p in range(n):
                 wp.static(verlet_particle)(p, f, damp, accel_h2, max_move, inv_mass, pos, prev)
             if wp.static(flags.xpbd):

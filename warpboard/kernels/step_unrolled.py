@@ -58,20 +58,19 @@ def _source(nx: int, ny: int, order: tuple[int, ...], has_wind: bool, exact_sqrt
         L.append(f"    x{p} = pos[{p}, f]")
         L.append(f"    q{p} = prev[{p}, f]")
         L.append(f"    w{p} = inv_mass[{p}, f]")
-    L.append("    for s in range(substeps):")
-    if has_wind:
-        L.append("        t = t0 + float(s) * h")
-        L.append(f"        v_air = F.gust_velocity((x0 + x{nx - 1} + x{n - nx} + x{n - 1}) * 0.25, t, wind_v0, wind_amp, wind_modes)")
-        L.append("        coef_h2 = wind_coef * h * h / 3.0")
-        L.append("        inv_h = 1.0 / h")
+    if has_wind:  # the frame's wind impulse, before its first substep (see wind.py)
+        L.append(f"    v_air = F.gust_velocity((x0 + x{nx - 1} + x{n - nx} + x{n - 1}) * 0.25, t0, wind_v0, wind_amp, wind_modes)")
+        L.append("    coef_h2 = wind_coef * h * h * float(substeps) / 3.0")
+        L.append("    inv_h = 1.0 / h")
         for r in range(ny - 1):
             for c in range(nx - 1):
                 a = r * nx + c
                 for tri in ((a, a + 1, a + nx + 1), (a, a + nx + 1, a + nx)):
                     i0, i1, i2 = tri
-                    L.append(f"        dv = F.triangle_drag(x{i0}, x{i1}, x{i2}, q{i0}, q{i1}, q{i2}, v_air, coef_h2, inv_h)")
+                    L.append(f"    dv = F.triangle_drag(x{i0}, x{i1}, x{i2}, q{i0}, q{i1}, q{i2}, v_air, coef_h2, inv_h)")
                     for i in tri:
-                        L.append(f"        q{i} = q{i} - w{i} * dv")
+                        L.append(f"    q{i} = q{i} - w{i} * dv")
+    L.append("    for s in range(substeps):")
     for p in range(n):
         L.append(f"        x{p}, q{p} = F.verlet(x{p}, q{p}, w{p}, damp, accel_h2, max_move)")
     L.append("        for it in range(iterations):")

@@ -2,8 +2,10 @@
 # relative to the triangle along its normal (a flat plate's pressure drag):
 #     F = 0.5 * rho * C_d * A * (v_rel . n) |v_rel . n| n, shared equally by its three vertices.
 # The gust field is a sum of travelling sine waves with seeded phases (deterministic), sampled
-# at the flier's centre once per substep. The force enters Verlet as a change of the previous
-# position, x_prev -= a h^2, which adds a h^2 to the next step exactly as an acceleration does.
+# at the flier's centre. Like the seed, the drag is evaluated once per frame (the gusts vary over
+# about a second, far slower than a frame): its impulse a * dt enters Verlet at the frame's first
+# substep as a change of the previous position, x_prev -= a h dt, which raises the velocity by
+# a dt. Evaluating it every substep instead costs as much as a constraint sweep per substep.
 import functools
 
 import warp as wp
@@ -56,7 +58,7 @@ def wind_stage(scalar):
         pos: wp.array2d(dtype=vec3),
         prev: wp.array2d(dtype=vec3),
     ):
-        """Apply the drag of one triangle; ``coef_h2 = 0.5 * rho * C_d * h^2 / 3``."""
+        """Apply the drag of one triangle; ``coef_h2 = 0.5 * rho * C_d * h * dt / 3``."""
         x0 = pos[i0, f]
         x1 = pos[i1, f]
         x2 = pos[i2, f]
@@ -78,6 +80,7 @@ def wind_stage(scalar):
         ny: int,
         t: scalar,
         h: scalar,
+        dt: scalar,
         v0: vec3,
         amp: scalar,
         coef: scalar,
@@ -86,11 +89,12 @@ def wind_stage(scalar):
         pos: wp.array2d(dtype=vec3),
         prev: wp.array2d(dtype=vec3),
     ):
-        """Wind on every triangle of flier ``f`` for one substep of ``h`` seconds at time ``t``."""
+        """The impulse of the wind over a frame of ``dt`` seconds at time ``t`` on every triangle of
+        flier ``f``, for a substep of ``h`` seconds."""
         n = nx * ny
         centre = (pos[0, f] + pos[nx - 1, f] + pos[n - nx, f] + pos[n - 1, f]) * scalar(0.25)
         v_air = wp.static(gust_velocity)(centre, t, v0, amp, modes)
-        coef_h2 = coef * h * h / scalar(3.0)
+        coef_h2 = coef * h * dt / scalar(3.0)
         inv_h = scalar(1.0) / h
         for r in range(ny - 1):
             for c in range(nx - 1):
