@@ -12,7 +12,7 @@ import time
 import warp as wp
 
 from .config import SimConfig, Wind
-from .metrics import stretch
+from .metrics import flier_stretch, stretch
 from .scene import Board
 
 # (size m, texture px, pins as uv)
@@ -90,7 +90,15 @@ def main(argv=None) -> None:
     print(f"first frame (kernel compile/load) {compile_s:.2f} s")
     print(f"{frames - 1} frames in {run_s:.2f} s: {fps:.0f} frames/s, "
           f"{fps * board.flier_count / 1e3:.1f} k flier-steps/s (including Python and read-backs)")
-    print(f"stretch at the end: max {100 * s['max']:.2f} %, rms {100 * s['rms']:.3f} %")
+    print(f"stretch at the end: max {100 * s['max']:.2f} %, rms {100 * s['rms']:.3f} %; by grid shape:")
+    shapes = {}
+    for f in board.fliers:
+        shapes.setdefault(f.shape, []).append(flier_stretch(board, f))
+    for (ny, nx), ss in sorted(shapes.items()):
+        print(f"  {nx:2d}x{ny:<2d} particles ({len(ss):2d} fliers): max {100 * max(x['max'] for x in ss):6.2f} %, "
+              f"rms {100 * max(x['rms'] for x in ss):6.3f} %")
+    if s["max"] > 0.05:
+        print("  (fine grids need more substeps to stay stiff: see SimConfig.substeps and benchmarks/RESULTS.md)")
     if recorder is not None:
         recorder.save()
         print(f"wrote {args.usd}")
