@@ -73,7 +73,7 @@ def flier_step_cost(nx, ny, iterations, substeps, wind=True):
     n = nx * ny
     c = sum(grid.constraint_counts(nx, ny).values())
     tris = 2 * (nx - 1) * (ny - 1)
-    flop = substeps * (n * 12 + iterations * (c * 24 + n * 6) + (tris * 45 if wind else 0))
+    flop = substeps * (n * 12 + iterations * (c * 24 + n * 6)) + (tris * 45 if wind else 0)  # wind: once per frame
     # the floor keeps a flier on chip for the whole step: read pos, prev, inv_mass once, write pos, prev
     bytes_min = n * (12 + 12 + 4) + n * (12 + 12)
     return {"flop": flop, "bytes_min": bytes_min, "constraints": c}
