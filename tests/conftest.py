@@ -33,3 +33,18 @@ def hanging_board(device="cpu", config=None, **kw):
 def assert_finite(board):
     for f in board.fliers:
         assert np.isfinite(board.positions(f)).all(), f"{f} has non-finite positions"
+
+
+# Property-based stress tests: a CI-sized run by default, a long one with WARPBOARD_STRESS=long.
+try:
+    import os
+
+    from hypothesis import HealthCheck, settings
+
+    _common = dict(deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large, HealthCheck.large_base_example],
+                   derandomize=True)
+    settings.register_profile("ci", max_examples=12, **_common)
+    settings.register_profile("long", max_examples=300, **{**_common, "derandomize": False})
+    settings.load_profile("long" if os.environ.get("WARPBOARD_STRESS") == "long" else "ci")
+except ImportError:  # hypothesis is a test dependency; without it the stress tests are skipped
+    pass

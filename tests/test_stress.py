@@ -1,0 +1,302 @@
+"""Stress: random scenes and gestures at the edges of the allowed ranges must never explode,
+freeze or lose a flier. CI runs a small sample; ``WARPBOARD_STRESS=long pytest tests/test_stress.py``
+runs 300 examples per property."""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+hypothesis = pytest.importorskip("hypothesis")
+from hypothesis import given  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+from hypothesis.stateful import RuleBasedStateMachine, initialize, invariant, precondition, rule  # noqa: E402
+
+import warpboard as wb  # noqa: E402
+from warpboard import grid  # noqa: E402
+
+WORK_BUDGET = 2e7  # constraint projections per simulated second, so that a CI example takes about a second
+
+
+@st.composite
+def flier_specs(draw):
+    """A flier from 1 cm to 3 m per side, aspect up to 1:64, textures 1 to 8192 px per side."""
+    long_side = draw(st.floats(0.01, 3.0))
+    aspect = draw(st.floats(1.0, 64.0))
+    w, h = (long_side, max(long_side / aspect, 0.01))
+    if draw(st.booleans()):
+        w, h = h, w
+    px_long = draw(st.integers(1, 8192))
+    px_short = max(1, px_long // draw(st.integers(1, 64)))
+    tex = (px_long, px_short) if w >= h else (px_short, px_long)
+    pins = draw(st.lists(st.tuples(st.floats(0, 1), st.floats(0, 1)), max_size=4))
+    angle = draw(st.floats(-math.pi, math.pi))
+    return (w, h), tex, pins, angle
+
+
+@st.composite
+def scenes(draw):
+    cfg = wb.SimConfig(
+        dt=draw(st.floats(1 / 240, 1 / 15)),
+        substeps=draw(st.integers(1, 50)),
+        iterations=draw(st.integers(1, 50)),
+        sqrt=draw(st.sampled_from(["approx", "exact"])),
+        damping=draw(st.floats(0.0, 5.0)),
+        wind=None,
+    )
+    fliers = draw(st.lists(flier_specs(), min_size=1, max_size=3))
+    wind = wb.Wind(velocity=(draw(st.floats(-30, 30)), draw(st.floats(-30, 30)), draw(st.floats(-10, 10))),
+                   gust=draw(st.floats(0, 1)), seed=draw(st.integers(0, 100)))
+    return cfg, fliers, wind
+
+
+def build(cfg, fliers):
+    span = max(max(s) for s, _, _, _ in fliers) * 1.5 + 0.1
+    board = wb.Board(size=(max(2.0, span), max(1.2, span)), config=cfg, device="cpu")
+    for size, tex, pins, angle in fliers:
+        # a rotated flier needs room for its diagonal
+        board.add_flier(size, tex, center=(board.size[0] / 2, board.size[1] / 2), angle=angle, pins=pins)
+    return board
+
+
+def affordable(cfg, fliers):
+    """``cfg`` with its sweeps, then its substeps, reduced until a simulated second fits the budget
+    (the drawn values are kept whenever they fit: most examples keep them)."""
+    work = sum(sum(grid.constraint_counts(*reversed(grid.grid_shape(tex))).values()) for _, tex, _, _ in fliers)
+    frames = math.ceil(1.0 / cfg.dt)
+    it, sub = cfg.iterations, cfg.substeps
+    while work * frames * it * sub > WORK_BUDGET and (it > 1 or sub > 1):
+        if it >= sub:
+            it = max(1, it // 2)
+        else:
+            sub = max(1, sub // 2)
+    return dataclasses.replace(cfg, iterations=it, substeps=sub)
+
+
+def frames_for(board, seconds):
+    return max(2, math.ceil(seconds / board.config.dt))
+
+
+def check_sane(board):
+    w, h = board.size
+    depth = board.config.depth
+    for f in board.fliers:
+        p = board.positions(f)
+        assert np.isfinite(p).all(), f"{f} went non-finite"
+        assert (p[..., 0] >= 0).all() and (p[..., 0] <= w).all()
+        assert (p[..., 1] >= 0).all() and (p[..., 1] <= h).all()
+        assert (p[..., 2] >= 0).all() and (p[..., 2] <= depth).all(), "a particle went behind the board or past the glass"
+
+
+@given(scenes(), st.data())
+def test_violent_gestures_never_break_the_board(scene, data):
+    cfg, fliers, wind = scene
+    cfg = affordable(cfg, fliers)
+    board = build(cfg, fliers)
+    calm = build(cfg, fliers)
+    original_pins = list(board.pins)
+    board.set_wind(wind)
+    n = frames_for(board, 1.0)
+    grab = None
+    for _ in range(n):
+        action = data.draw(st.sampled_from(["none", "grab", "jump", "release", "pin", "unpin"]))
+        point = (data.draw(st.floats(-1.0, board.size[0] + 1.0)), data.draw(st.floats(-1.0, board.size[1] + 1.0)))
+        if action == "grab" and grab is None:
+            inside = (min(max(point[0], 0.0), board.size[0]), min(max(point[1], 0.0), board.size[1]))
+            grab = board.grab(inside)
+        elif action == "jump" and grab is not None:  # up to 2 m in a frame, possibly off the board
+            step = (data.draw(st.floats(-2, 2)), data.draw(st.floats(-2, 2)))
+            board.move_grab(grab, (grab.point[0] + step[0], grab.point[1] + step[1]))
+        elif action == "release" and grab is not None:
+            board.release(grab)
+            grab = None
+        elif action == "pin":
+            f = board.fliers[data.draw(st.integers(0, board.flier_count - 1))]
+            uv = (data.draw(st.floats(0, 1)), data.draw(st.floats(0, 1)))
+            try:
+                board.pin(f, uv)
+            except ValueError as e:  # the particle is held by the grab: refused, and said so
+                assert "held by a grab" in str(e)
+        elif action == "unpin" and board.pins:
+            board.unpin(board.pins[data.draw(st.integers(0, len(board.pins) - 1))])
+        board.step()
+    check_sane(board)
+    assert board.flier_count == len(fliers)
+
+    # violence stops: the pins added during it go, the finger lifts, the wind drops
+    if grab is not None:
+        board.release(grab)
+    for pin in board.pins:
+        if pin not in original_pins:
+            board.unpin(pin)
+    for pin in original_pins:
+        if not pin.alive:
+            board.pin(pin.flier, pin.uv)
+    board.set_wind(None)
+    recover = frames_for(board, 1.0)
+    board.step(recover)
+    calm.step(recover)
+    check_sane(board)
+    s, normal = wb.stretch(board), wb.stretch(calm)
+    # within 1 s the stretch is back to what the same solver shows on the undisturbed board
+    assert s["rms"] <= 2.0 * normal["rms"] + 0.02, (s, normal)
+
+
+@st.composite
+def calm_scenes(draw):
+    cfg = wb.SimConfig(
+        dt=draw(st.floats(1 / 240, 1 / 15)),
+        substeps=draw(st.integers(1, 20)),
+        iterations=draw(st.integers(1, 20)),
+        sqrt=draw(st.sampled_from(["approx", "exact"])),
+        damping=draw(st.floats(0.0, 2.0)),
+    )
+    return cfg, draw(st.lists(flier_specs(), min_size=1, max_size=3))
+
+
+@given(calm_scenes())
+def test_energy_never_grows_without_wind_or_grabs(scene):
+    cfg, fliers = scene
+    cfg = affordable(cfg, fliers)
+    board = build(cfg, fliers)
+    per_second = frames_for(board, 1.0)
+    board.step(1)
+    energies = [wb.energy(board)["total"]]
+    for _ in range(3):
+        board.step(per_second)
+        energies.append(wb.energy(board)["total"])
+    check_sane(board)
+    scale = max(abs(e) for e in energies) + 1e-9
+    for a, b in zip(energies, energies[1:]):
+        assert b <= a + 1e-3 * scale + 1e-9, energies
+
+
+def test_two_hundred_fliers_stacked_at_one_spot():
+    board = wb.Board(config=wb.SimConfig(wind=wb.Wind(velocity=(5.0, 0.0, 2.0), gust=1.0)), device="cpu")
+    fs = board.add_fliers([(0.21, 0.297)] * 200, (512, 512), [(1.0, 0.6)] * 200, pins=[[(0.5, 1.0)]] * 200)
+    assert [f.layer for f in fs] == list(range(200))  # each on top of the last
+    g = board.grab((1.0, 0.5))
+    assert g.flier is fs[-1]  # the topmost is grabbed
+    board.move_grab(g, (3.0, -1.0))
+    board.step(30)
+    board.release(g)
+    board.step(30)
+    check_sane(board)
+    assert board.flier_count == 200
+
+
+def test_coincident_particles_and_tiny_fliers_stay_finite():
+    board = wb.Board(device="cpu")
+    f = board.add_flier((0.2, 0.2), (512, 512), center=(1.0, 0.6), pins=[(0, 1)])
+    tiny = board.add_flier((1e-4, 1e-4), (0, 0), center=(0.5, 0.6))
+    g = f._group
+    pos = g.pos.numpy()
+    pos[1:, f._slot] = pos[0, f._slot] + np.array([0.0, 0.0, 0.01])  # all free particles at one point
+    g.pos.assign(pos)
+    g.prev.assign(pos)
+    board.step(120)
+    check_sane(board)
+    assert wb.flier_stretch(board, f)["max"] < 0.5  # and the flier unfolds itself from the point
+    assert np.isfinite(board.positions(tiny)).all()
+
+
+def floats_or_bad(lo, hi):
+    """Floats in [lo, hi], now and then NaN or an infinity."""
+    return st.one_of(st.floats(lo, hi), st.sampled_from([float("nan"), float("inf"), -float("inf")]))
+
+
+class BoardFuzzer(RuleBasedStateMachine):
+    """Random public calls in random orders, good and bad: nothing crashes, bad calls raise
+    ValueError/TypeError and change nothing, and no flier is lost."""
+
+    @initialize(wind=st.booleans())
+    def setup(self, wind):
+        cfg = wb.SimConfig(substeps=2, iterations=3, wind=wb.Wind(velocity=(3.0, 0.0, 1.0)) if wind else None)
+        self.board = wb.Board(config=cfg, device="cpu")
+        self.expected = 0
+        self.other = wb.Board(device="cpu")
+        self.foreign = self.other.add_flier((0.1, 0.1), (0, 0), center=(0.5, 0.5))
+
+    def refused(self, call):
+        before = self.snapshot()
+        try:
+            call()
+        except (ValueError, TypeError):
+            assert self.snapshot() == before
+            return True
+        return False
+
+    def snapshot(self):
+        b = self.board
+        return (b.frame, [f.id for f in b.fliers], [(p.flier.id, p.uv) for p in b.pins],
+                [(g.flier.id, g.point) for g in b.grabs],
+                b"".join(b.positions(f).tobytes() for f in b.fliers))
+
+    @rule(w=floats_or_bad(-0.5, 0.6), h=st.floats(-0.5, 0.6), x=st.floats(-1, 3), y=st.floats(-1, 2),
+          px=st.integers(-10, 3000), angle=floats_or_bad(-10, 10))
+    def add(self, w, h, x, y, px, angle):
+        fs = []
+        if not self.refused(lambda: fs.append(self.board.add_flier((w, h), (px, px), center=(x, y), angle=angle))):
+            self.expected += 1
+
+    @precondition(lambda self: self.board.flier_count > 0)
+    @rule(k=st.integers(0, 1000))
+    def remove(self, k):
+        f = self.board.fliers[k % self.board.flier_count]
+        self.board.remove_flier(f)
+        self.expected -= 1
+        assert self.refused(lambda: self.board.remove_flier(f))
+
+    @precondition(lambda self: self.board.flier_count > 0)
+    @rule(k=st.integers(0, 1000), u=floats_or_bad(-0.5, 1.5), v=st.floats(-0.5, 1.5))
+    def pin(self, k, u, v):
+        f = self.board.fliers[k % self.board.flier_count]
+        self.refused(lambda: self.board.pin(f, (u, v)))
+
+    @precondition(lambda self: self.board.pins)
+    @rule(k=st.integers(0, 1000))
+    def unpin(self, k):
+        self.board.unpin(self.board.pins[k % len(self.board.pins)])
+
+    @rule(x=floats_or_bad(-1, 3), y=st.floats(-1, 2))
+    def grab(self, x, y):
+        self.refused(lambda: self.board.grab((x, y)))
+
+    @precondition(lambda self: self.board.grabs)
+    @rule(x=floats_or_bad(-5, 5), y=st.floats(-5, 5))
+    def move(self, x, y):
+        self.refused(lambda: self.board.move_grab(self.board.grabs[0], (x, y)))
+
+    @precondition(lambda self: self.board.grabs)
+    @rule()
+    def release(self):
+        self.board.release(self.board.grabs[0])
+
+    @rule(n=st.integers(-2, 5))
+    def step(self, n):
+        self.refused(lambda: self.board.step(n))
+
+    @rule()
+    def foreign_handles(self):
+        assert self.refused(lambda: self.board.pin(self.foreign, (0.5, 0.5)))
+        assert self.refused(lambda: self.board.remove_flier(self.foreign))
+
+    @rule(speed=floats_or_bad(-40, 40))
+    def wind(self, speed):
+        try:
+            w = wb.Wind(velocity=(speed, 0.0, 0.0))
+        except ValueError:
+            return
+        self.board.set_wind(w)
+
+    @invariant()
+    def nothing_lost(self):
+        if hasattr(self, "board"):
+            assert self.board.flier_count == self.expected
+            for f in self.board.fliers:
+                assert np.isfinite(self.board.positions(f)).all()
+
+
+BoardFuzzer.TestCase.settings = hypothesis.settings(hypothesis.settings(), stateful_step_count=25)
+test_public_api_fuzz = BoardFuzzer.TestCase
