@@ -84,6 +84,7 @@ def check_sane(board):
     for f in board.fliers:
         p = board.positions(f)
         assert np.isfinite(p).all(), f"{f} went non-finite"
+        assert np.isfinite(board.velocities(f)).all(), f"{f} has non-finite velocities (previous positions)"
         assert (p[..., 0] >= 0).all() and (p[..., 0] <= w).all()
         assert (p[..., 1] >= 0).all() and (p[..., 1] <= h).all()
         assert (p[..., 2] >= 0).all() and (p[..., 2] <= depth).all(), "a particle went behind the board or past the glass"
@@ -170,6 +171,21 @@ def test_energy_never_grows_without_wind_or_grabs(scene):
     scale = max(abs(e) for e in energies) + 1e-9
     for a, b in zip(energies, energies[1:]):
         assert b <= a + 1e-3 * scale + 1e-9, energies
+
+
+@pytest.mark.parametrize("kernel", ["generic", "unrolled"])
+def test_hurricane_at_a_long_frame_time_stays_finite(kernel):
+    """30 m/s toward the viewer at dt = 1/15 s: explicit quadratic drag would overshoot and blow
+    up; the drag limiter keeps every particle and velocity finite and under the speed cap."""
+    cfg = wb.SimConfig(dt=1 / 15, substeps=1, iterations=15, kernel=kernel,
+                       wind=wb.Wind(velocity=(24.0, 0.0, 18.0), gust=0.5, seed=2))
+    board = wb.Board(config=cfg, device="cpu")
+    board.add_flier((0.21, 0.297), (512, 512), center=(0.5, 0.7), pins=[(0, 1), (1, 1)])
+    board.add_flier((0.105, 0.148), (256, 256), center=(1.5, 0.4))
+    board.step(30)
+    check_sane(board)
+    for f in board.fliers:
+        assert np.linalg.norm(board.velocities(f), axis=-1).max() <= cfg.max_speed * 1.001
 
 
 def test_two_hundred_fliers_stacked_at_one_spot():

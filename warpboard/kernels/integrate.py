@@ -38,6 +38,8 @@ def verlet_integrator(scalar):
             n = wp.length(move)
             if n > max_move:
                 move = move * (max_move / n)
+            if not wp.isfinite(n):  # a corrupted velocity moves nothing rather than spreading NaN
+                move = vec3(scalar(0.0), scalar(0.0), scalar(0.0))
             prev[p, f] = x
             pos[p, f] = x + move
 

@@ -67,9 +67,9 @@ def _source(nx: int, ny: int, order: tuple[int, ...], has_wind: bool, exact_sqrt
                 a = r * nx + c
                 for tri in ((a, a + 1, a + nx + 1), (a, a + nx + 1, a + nx)):
                     i0, i1, i2 = tri
-                    L.append(f"    dv = F.triangle_drag(x{i0}, x{i1}, x{i2}, q{i0}, q{i1}, q{i2}, v_air, coef_h2, inv_h)")
+                    L.append(f"    nrm, c, cap = F.triangle_drag(x{i0}, x{i1}, x{i2}, q{i0}, q{i1}, q{i2}, v_air, coef_h2, inv_h)")
                     for i in tri:
-                        L.append(f"    q{i} = q{i} - w{i} * dv")
+                        L.append(f"    q{i} = q{i} - F.drag_limit(w{i} * c, cap) * nrm")
     L.append("    for s in range(substeps):")
     for p in range(n):
         L.append(f"        x{p}, q{p} = F.verlet(x{p}, q{p}, w{p}, damp, accel_h2, max_move)")

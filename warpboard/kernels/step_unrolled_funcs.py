@@ -5,7 +5,7 @@ import warp as wp
 
 wp.set_module_options({"enable_backward": False})  # no gradients: half the code to compile
 
-from .wind import gust_field
+from .wind import drag_limit, gust_field
 
 gust_velocity = gust_field(wp.float32)  # the gust field of wind.py
 
@@ -18,6 +18,8 @@ def verlet(x: wp.vec3, q: wp.vec3, w: float, damp: float, accel_h2: wp.vec3, max
         n = wp.length(move)
         if n > max_move:
             move = move * (max_move / n)
+        if not wp.isfinite(n):
+            move = wp.vec3(0.0, 0.0, 0.0)
         return x + move, x
     return x, q
 
@@ -52,13 +54,14 @@ def board_contact(x: wp.vec3, z_floor: float, bounds: wp.vec3):
 @wp.func
 def triangle_drag(x0: wp.vec3, x1: wp.vec3, x2: wp.vec3, q0: wp.vec3, q1: wp.vec3, q2: wp.vec3,
                   v_air: wp.vec3, coef_h2: float, inv_h: float):
-    """Drag of one triangle as a previous-position change per unit inverse mass (see wind.py)."""
+    """Drag of one triangle (see wind.py): returns (normal n, impulse * h / 3 per unit inverse
+    mass along n, its cap)."""
     e = wp.cross(x1 - x0, x2 - x0)
     a2 = wp.length(e)
     if a2 > 1.0e-12:
         n = e / a2
         v_tri = ((x0 - q0) + (x1 - q1) + (x2 - q2)) * (inv_h / 3.0)
         vn = wp.dot(v_air - v_tri, n)
-        return (coef_h2 * 0.5 * a2 * vn * wp.abs(vn)) * n
-    return wp.vec3(0.0, 0.0, 0.0)
+        return n, coef_h2 * 0.5 * a2 * vn * wp.abs(vn), wp.abs(vn) / inv_h
+    return wp.vec3(0.0, 0.0, 0.0), 0.0, 0.0
 

@@ -6,7 +6,11 @@
 # about a second, far slower than a frame): its impulse a * dt enters Verlet at the frame's first
 # substep as a change of the previous position, x_prev -= a h dt, which raises the velocity by
 # a dt. Evaluating it every substep instead costs as much as a constraint sweep per substep.
+# Explicit quadratic drag overshoots when a dt is large against the paper's inertia (light
+# paper, strong wind); the impulse is therefore limited so that it brings each vertex at most to
+# the air's speed along the normal, which keeps it stable at any frame time.
 import functools
+from typing import Any
 
 import warp as wp
 
@@ -16,6 +20,12 @@ from .types import vec_types
 
 GUST_MODES = 4  # sine waves per velocity component
 GUST_NORM = (GUST_MODES / 2.0) ** -0.5  # a sum of GUST_MODES unit sines has variance GUST_MODES / 2
+
+
+@wp.func
+def drag_limit(s: Any, cap: Any):
+    """``s`` clamped to ``[-cap, cap]``: an explicit quadratic drag impulse never overshoots."""
+    return wp.clamp(s, -cap, cap)
 
 
 @functools.cache
@@ -68,10 +78,11 @@ def wind_stage(scalar):
             n = e / a2
             v_tri = ((x0 - prev[i0, f]) + (x1 - prev[i1, f]) + (x2 - prev[i2, f])) * (inv_h / scalar(3.0))
             vn = wp.dot(v_air - v_tri, n)
-            dv = (coef_h2 * scalar(0.5) * a2 * vn * wp.abs(vn)) * n  # force * h^2 / 3
-            prev[i0, f] = prev[i0, f] - inv_mass[i0, f] * dv
-            prev[i1, f] = prev[i1, f] - inv_mass[i1, f] * dv
-            prev[i2, f] = prev[i2, f] - inv_mass[i2, f] * dv
+            c = coef_h2 * scalar(0.5) * a2 * vn * wp.abs(vn)  # impulse * h / 3 along n, per unit inverse mass
+            cap = wp.abs(vn) / inv_h  # drag brings a vertex at most to the air's normal speed: stable at any dt
+            prev[i0, f] = prev[i0, f] - drag_limit(inv_mass[i0, f] * c, cap) * n
+            prev[i1, f] = prev[i1, f] - drag_limit(inv_mass[i1, f] * c, cap) * n
+            prev[i2, f] = prev[i2, f] - drag_limit(inv_mass[i2, f] * c, cap) * n
 
     @wp.func
     def apply_wind(
