@@ -31,39 +31,15 @@ def test_pinned_flier_rests_flat_with_small_stretch(device):
     assert_finite(board)
 
 
-def _swing(config, tex=(512, 512), frames=600):
-    """A4 flier pinned at its top-left corner, released 10 degrees from equilibrium."""
-    board = wb.Board(config=config, device="cpu")
-    w, h = A4
-    pivot = np.array([1.0, 1.0])
-    theta = -math.pi / 2 + math.atan2(h, w) + math.radians(10.0)
-    c = pivot + np.array([math.cos(theta) * w / 2 + math.sin(theta) * h / 2,
-                          math.sin(theta) * w / 2 - math.cos(theta) * h / 2])
-    f = board.add_flier(A4, tex, center=tuple(c), angle=theta, pins=[(0.0, 1.0)])
-    p0 = board.positions(f).reshape(-1, 3)
-    pin = p0[(f.shape[0] - 1) * f.shape[1]]
-    period = wb.compound_pendulum_period(board.masses(f), p0, pin, gravity=9.81)
-    t, ang = [], []
-    for _ in range(frames):
-        board.step()
-        d = centre_of_mass(board, f)[:2] - pin[:2]
-        t.append(board.time)
-        ang.append(math.atan2(d[0], -d[1]))
-    t, ang = np.array(t), np.array(ang)
-    up = np.nonzero((ang[:-1] < 0) & (ang[1:] >= 0))[0]
-    crossings = t[up] - ang[up] * (t[up + 1] - t[up]) / (ang[up + 1] - ang[up])
-    return period, np.diff(crossings), board, f
-
-
 @pytest.mark.parametrize("sqrt", ["approx", "exact"])
 def test_in_plane_swing_period_matches_compound_pendulum(sqrt):
-    cfg = wb.SimConfig(damping=0.0, push=0.0, sqrt=sqrt)
-    period, measured, board, f = _swing(cfg)
-    assert len(measured) >= 8
+    from warpboard.accuracy import swing_error
+
+    r = swing_error(wb.SimConfig(sqrt=sqrt), periods=8)  # zero damping and push, released at 10 degrees
     # finite amplitude (10 deg) lengthens the period by ~0.2 %; 3 % is the issue's bound
-    assert abs(measured.mean() / period - 1.0) < 0.03
-    assert np.abs(board.positions(f)[..., 2]).max() == 0.0  # stays in the board's plane
-    assert_finite(board)
+    assert abs(r["period_error"]) < 0.03
+    assert r["rigid_period"] == pytest.approx(0.99, abs=0.02)  # A4 from a corner: 2 pi sqrt(2 sqrt(w^2+h^2) / 3g)
+    assert 0.05 < r["amplitude_kept"] <= 1.01  # it still swings after 8 periods, and gains nothing
 
 
 def test_release_after_grab_swings_back_under_the_pins(device):
