@@ -44,15 +44,20 @@ def flier_specs(draw):
 
 
 @st.composite
-def scenes(draw):
-    cfg = wb.SimConfig(
+def solver_configs(draw, max_steps=50, max_damping=5.0):
+    """dt from 1/240 to 1/15 s, 1 to ``max_steps`` substeps and sweeps, either square root."""
+    return wb.SimConfig(
         dt=draw(st.floats(1 / 240, 1 / 15)),
-        substeps=draw(st.integers(1, 50)),
-        iterations=draw(st.integers(1, 50)),
+        substeps=draw(st.integers(1, max_steps)),
+        iterations=draw(st.integers(1, max_steps)),
         sqrt=draw(st.sampled_from(["approx", "exact"])),
-        damping=draw(st.floats(0.0, 5.0)),
-        wind=None,
+        damping=draw(st.floats(0.0, max_damping)),
     )
+
+
+@st.composite
+def scenes(draw):
+    cfg = draw(solver_configs())
     fliers = draw(st.lists(flier_specs(), min_size=1, max_size=3))
     wind = wb.Wind(velocity=(draw(st.floats(-30, 30)), draw(st.floats(-30, 30)), draw(st.floats(-10, 10))),
                    gust=draw(st.floats(0, 1)), seed=draw(st.integers(0, 100)))
@@ -152,14 +157,7 @@ def test_violent_gestures_never_break_the_board(scene, data):
 
 @st.composite
 def calm_scenes(draw):
-    cfg = wb.SimConfig(
-        dt=draw(st.floats(1 / 240, 1 / 15)),
-        substeps=draw(st.integers(1, 20)),
-        iterations=draw(st.integers(1, 20)),
-        sqrt=draw(st.sampled_from(["approx", "exact"])),
-        damping=draw(st.floats(0.0, 2.0)),
-    )
-    return cfg, draw(st.lists(flier_specs(), min_size=1, max_size=3))
+    return draw(solver_configs(max_steps=20, max_damping=2.0)), draw(st.lists(flier_specs(), min_size=1, max_size=3))
 
 
 @given(calm_scenes())
