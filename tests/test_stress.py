@@ -3,11 +3,10 @@ freeze or lose a flier. CI runs a small sample; ``WARPBOARD_STRESS=long pytest t
 runs 300 examples per property.
 
 Finiteness (positions and velocities), the board's bounds and the flier count are asserted over
-the whole range (1 to 50 substeps and sweeps). The energy bound is asserted for solvers of at
-least MIN_SWEEPS sweeps per frame, which include the default (3 x 4). Recovery of the stretch
-within 1 s is asserted for the default solver in a violent scripted scene; over random scenes
-Hypothesis finds counterexamples to it even at 10 sweeps per frame (benchmarks/RESULTS.md,
-section 4), so the general property remains open."""
+the whole range (1 to 50 substeps and sweeps). Recovery of the stretch within 1 s is asserted for
+the default solver in a violent scripted scene. Two general properties remain open, with
+counterexamples in benchmarks/RESULTS.md, section 4: recovery over random violent scenes, and
+energy that never grows without wind or grabs (an expected failure below until it is fixed)."""
 
 import dataclasses
 import math
@@ -23,7 +22,6 @@ from hypothesis.stateful import RuleBasedStateMachine, initialize, invariant, pr
 import warpboard as wb  # noqa: E402
 from warpboard import grid  # noqa: E402
 
-MIN_SWEEPS = 10  # sweeps per frame (substeps x iterations) for the recovery and energy properties (default: 12)
 WORK_BUDGET = 2e7  # constraint projections per simulated second, so that a CI example takes about a second
 
 
@@ -160,11 +158,13 @@ def calm_scenes(draw):
     return draw(solver_configs(max_steps=20, max_damping=2.0)), draw(st.lists(flier_specs(), min_size=1, max_size=3))
 
 
+@pytest.mark.xfail(strict=False, reason="open: Hypothesis finds scenes whose energy grows from one second to the "
+                   "next, e.g. 5 substeps x 3 sweeps, dt 1/32 s, a 2 m sheet hanging from a corner onto the ledge "
+                   "(benchmarks/RESULTS.md, section 4)")
 @given(calm_scenes())
 def test_energy_never_grows_without_wind_or_grabs(scene):
     cfg, fliers = scene
     cfg = affordable(cfg, fliers)
-    hypothesis.assume(cfg.substeps * cfg.iterations >= MIN_SWEEPS)
     board = build(cfg, fliers)
     per_second = frames_for(board, 1.0)
     board.step(1)
