@@ -12,9 +12,32 @@ from .types import vec_types
 
 
 @functools.cache
+def verlet_move(scalar):
+    """``verlet_move(x, x_prev, damp, accel_h2, max_move)``: the displacement of one Verlet step,
+    for ``scalar`` precision."""
+    _, vec3, _ = vec_types(scalar)
+
+    @wp.func
+    def move(x: vec3, q: vec3, damp: scalar, accel_h2: vec3, max_move: scalar):
+        """``damp * (x - q) + accel_h2`` capped at ``max_move`` (m), so that violent input cannot
+        inject unbounded energy; zero when it is not finite (a corrupted velocity moves nothing
+        rather than spreading NaN)."""
+        m = damp * (x - q) + accel_h2
+        n = wp.length(m)
+        if n > max_move:
+            m = m * (max_move / n)
+        if not wp.isfinite(n):
+            m = vec3(scalar(0.0), scalar(0.0), scalar(0.0))
+        return m
+
+    return move
+
+
+@functools.cache
 def verlet_integrator(scalar):
     """``verlet_particle`` for ``scalar`` precision."""
     _, vec3, _ = vec_types(scalar)
+    move = verlet_move(scalar)
 
     @wp.func
     def verlet_particle(
@@ -27,20 +50,12 @@ def verlet_integrator(scalar):
         pos: wp.array2d(dtype=vec3),
         prev: wp.array2d(dtype=vec3),
     ):
-        """One Verlet step of particle ``p`` of flier ``f``.
-
-        ``accel_h2`` is the acceleration times h^2 (m); ``max_move`` caps the distance a
-        particle travels in one substep (m), so that violent input cannot inject unbounded energy.
-        """
+        """One Verlet step of particle ``p`` of flier ``f``; ``accel_h2`` is the acceleration
+        times h^2 (m). Kinematic particles (zero inverse mass) stay put."""
         if inv_mass[p, f] > scalar(0.0):
             x = pos[p, f]
-            move = damp * (x - prev[p, f]) + accel_h2
-            n = wp.length(move)
-            if n > max_move:
-                move = move * (max_move / n)
-            if not wp.isfinite(n):  # a corrupted velocity moves nothing rather than spreading NaN
-                move = vec3(scalar(0.0), scalar(0.0), scalar(0.0))
+            m = wp.static(move)(x, prev[p, f], damp, accel_h2, max_move)
             prev[p, f] = x
-            pos[p, f] = x + move
+            pos[p, f] = x + m
 
     return verlet_particle

@@ -50,10 +50,34 @@ def gust_field(scalar):
 
 
 @functools.cache
+def triangle_drag_func(scalar):
+    """``triangle_drag(x0, x1, x2, q0, q1, q2, v_air, coef_h2, inv_h)`` for ``scalar`` precision:
+    returns the triangle's unit normal ``n``, the impulse times h / 3 along ``n`` per unit inverse
+    mass ``c``, and its cap (apply ``x_prev -= drag_limit(w * c, cap) * n`` to each vertex)."""
+    _, vec3, _ = vec_types(scalar)
+
+    @wp.func
+    def triangle_drag(x0: vec3, x1: vec3, x2: vec3, q0: vec3, q1: vec3, q2: vec3, v_air: vec3,
+                      coef_h2: scalar, inv_h: scalar):
+        e = wp.cross(x1 - x0, x2 - x0)  # 2 * area * normal
+        a2 = wp.length(e)
+        if a2 > scalar(1.0e-12):
+            n = e / a2
+            v_tri = ((x0 - q0) + (x1 - q1) + (x2 - q2)) * (inv_h / scalar(3.0))
+            vn = wp.dot(v_air - v_tri, n)
+            # the cap: drag brings a vertex at most to the air's normal speed, stable at any dt
+            return n, coef_h2 * scalar(0.5) * a2 * vn * wp.abs(vn), wp.abs(vn) / inv_h
+        return vec3(scalar(0.0), scalar(0.0), scalar(0.0)), scalar(0.0), scalar(0.0)
+
+    return triangle_drag
+
+
+@functools.cache
 def wind_stage(scalar):
     """``apply_wind`` for ``scalar`` precision."""
     _, vec3, vec4 = vec_types(scalar)
     gust_velocity = gust_field(scalar)
+    triangle_drag = triangle_drag_func(scalar)
 
     @wp.func
     def wind_triangle(
@@ -69,20 +93,11 @@ def wind_stage(scalar):
         prev: wp.array2d(dtype=vec3),
     ):
         """Apply the drag of one triangle; ``coef_h2 = 0.5 * rho * C_d * h * dt / 3``."""
-        x0 = pos[i0, f]
-        x1 = pos[i1, f]
-        x2 = pos[i2, f]
-        e = wp.cross(x1 - x0, x2 - x0)  # 2 * area * normal
-        a2 = wp.length(e)
-        if a2 > scalar(1.0e-12):
-            n = e / a2
-            v_tri = ((x0 - prev[i0, f]) + (x1 - prev[i1, f]) + (x2 - prev[i2, f])) * (inv_h / scalar(3.0))
-            vn = wp.dot(v_air - v_tri, n)
-            c = coef_h2 * scalar(0.5) * a2 * vn * wp.abs(vn)  # impulse * h / 3 along n, per unit inverse mass
-            cap = wp.abs(vn) / inv_h  # drag brings a vertex at most to the air's normal speed: stable at any dt
-            prev[i0, f] = prev[i0, f] - drag_limit(inv_mass[i0, f] * c, cap) * n
-            prev[i1, f] = prev[i1, f] - drag_limit(inv_mass[i1, f] * c, cap) * n
-            prev[i2, f] = prev[i2, f] - drag_limit(inv_mass[i2, f] * c, cap) * n
+        n, c, cap = wp.static(triangle_drag)(pos[i0, f], pos[i1, f], pos[i2, f], prev[i0, f], prev[i1, f],
+                                             prev[i2, f], v_air, coef_h2, inv_h)
+        prev[i0, f] = prev[i0, f] - drag_limit(inv_mass[i0, f] * c, cap) * n
+        prev[i1, f] = prev[i1, f] - drag_limit(inv_mass[i1, f] * c, cap) * n
+        prev[i2, f] = prev[i2, f] - drag_limit(inv_mass[i2, f] * c, cap) * n
 
     @wp.func
     def apply_wind(
