@@ -5,8 +5,10 @@
 Measures the device's copy bandwidth and FP32 rate first, then boards of 7x7 (512 px) fliers
 with wind and four grabs at the default quality, timed after warm-up with synchronisation
 (median of >= 100 frames), with and without the frame captured as a CUDA graph; 11x11 and
-18x18 fliers; a board without wind. Compile/load time is reported apart. Prints a table last
-and writes JSON.
+18x18 fliers; a board without wind, awake, and the same board once every flier has come to rest
+and fallen asleep (issue 5: a resting board costs at most 5% of the board in motion). Compile/load
+time is reported apart. Prints a table last and writes JSON. ``--sections`` picks parts
+(scale, textures, calm, designs, variants; default all but variants).
 """
 
 from __future__ import annotations
@@ -80,7 +82,7 @@ def flier_step_cost(nx, ny, iterations, substeps, wind=True):
 
 
 def build(n, tex, config, device, grabs=4):
-    nx = grid.particles_per_edge(tex)
+    nx = grid.particles_per_edge(tex)  # A4 fliers: near-square cells, so the texture alone sets the grid
     cols = max(1, int(math.ceil(math.sqrt(n))))
     rows = int(math.ceil(n / cols))
     w, h = 0.21, 0.297
@@ -128,6 +130,8 @@ def main(argv=None):
     ap.add_argument("--frames", type=int, default=100)
     ap.add_argument("--seed-settings", action="store_true", help="time the seed's 15 iterations instead of the defaults")
     ap.add_argument("--variants", action="store_true", help="also time every solver variant of benchmarks/accuracy.py")
+    ap.add_argument("--sections", default="scale,textures,calm,designs", help="comma-separated parts to run")
+    ap.add_argument("--sizes", default=None, help="comma-separated flier counts of the scale and calm parts")
     ap.add_argument("--out", default=os.environ.get("OUT", os.path.join(os.path.dirname(__file__), "results")))
     args = ap.parse_args(argv)
     wp.config.quiet = True
@@ -143,17 +147,27 @@ def main(argv=None):
     sizes = [100, 1000, 10000] if args.quick else [100, 1000, 10000, 100000, 1000000]
     rows = []
 
-    def record(tex, n, config, label, graphs=(True, False)):
+    if args.sizes:
+        sizes = [int(x) for x in args.sizes.split(",")]
+    sections = set(args.sections.split(",")) | ({"variants"} if args.variants else set())
+
+    def record(tex, n, config, label, graphs=(True, False), grabs=4, settle=False):
         t0 = time.perf_counter()
-        board, grabs = build(n, tex, config, device)
+        board, grabs = build(n, tex, config, device, grabs=grabs)
         build_s = time.perf_counter() - t0
+        if settle:  # run until every flier has come to rest and fallen asleep
+            for _ in range(20):
+                board.step(30)
+                if board.asleep_count == n:
+                    break
         g = next(iter(board._groups.values()))
         mem = sum(a.capacity for a in (g.pos, g.prev, g.inv_mass, g.rest, g.z_floor, g.active, g.delta, g.lam, g.attach))
         for use_graph in graphs:
             r = time_board(board, args.frames, use_graph)
             nx = grid.particles_per_edge(tex)
             cost = flier_step_cost(nx, nx, config.iterations, config.substeps, wind=config.wind is not None)
-            r.update(label=label, kernel="unrolled" if g.unrolled else "generic", texture_px=tex, grid=f"{nx}x{nx}", fliers=n, grabs=grabs, graph=use_graph,
+            r.update(label=label, kernel="tiled" if g.tiled else "unrolled" if g.unrolled else "generic", texture_px=tex, grid=f"{nx}x{nx}", fliers=n, grabs=grabs, graph=use_graph,
+                     asleep=board.asleep_count,
                      build_s=build_s, bytes_per_flier=mem / g.capacity,
                      flier_steps_per_s=n / (r["ms_per_frame_batch"] * 1e-3),
                      iterations=config.iterations, substeps=config.substeps, **cost)
@@ -168,19 +182,38 @@ def main(argv=None):
                   f"first {r['first_frame_s']:.2f} s build {build_s:.1f} s", flush=True)
         del board
 
-    for n in sizes:
-        record(512, n, cfg, "wind")
-    for tex in (1024, 2048):
-        for n in ([1000] if args.quick else [1000, 100000]):
-            record(tex, n, cfg, "wind")
-    calm = wb.SimConfig(**base)
-    for n in ([10000] if args.quick else [100000, 1000000]):
-        record(512, n, calm, "no wind", graphs=(True,))
-    # designs: the generic fused kernel (flier in memory) against the generated one (flier in registers)
-    for n in ([1000] if args.quick else [1000, 100000, 1000000]):
-        record(512, n, wb.SimConfig(wind=wind, kernel="generic", **base), "generic", graphs=(True,))
+    if "scale" in sections:
+        for n in sizes:
+            record(512, n, cfg, "wind")
+    if "textures" in sections:
+        for tex in (1024, 2048):
+            for n in ([1000] if args.quick else [1000, 100000]):
+                record(tex, n, cfg, "wind")
+    if "calm" in sections:  # pays only for what it uses: no wind, then resting and asleep
+        awake = wb.SimConfig(sleep_speed=0.0, **base)
+        for n in (sizes if args.sizes else [10000] if args.quick else [1000, 100000, 1000000]):
+            record(512, n, awake, "no wind, awake", graphs=(True,), grabs=0)
+            record(512, n, wb.SimConfig(**base), "no wind, resting (asleep)", graphs=(True,), grabs=0, settle=True)
+    # designs, on one scene without wind (the tiled kernel has no wind stage): the generic fused
+    # kernel (one thread per flier, flier in memory), the generated one (one thread per flier, flier
+    # in registers) and the tiled one (one block per flier, flier in shared memory)
+    if "designs" in sections:
+        from warpboard.kernels import step_tiled
+
+        for n in ([1000] if args.quick else [1000, 10000, 100000, 1000000]):
+            calm = dict(sleep_speed=0.0, **base)
+            record(512, n, wb.SimConfig(kernel="generic", **calm), "design: generic", graphs=(True,))
+            record(512, n, wb.SimConfig(**calm), "design: unrolled", graphs=(True,))
+            record(512, n, wb.SimConfig(solver="colored", **calm), "design: unrolled, colour order", graphs=(True,))
+            for bd in (64, 32):
+                step_tiled.BLOCK_DIM = bd
+                record(512, n, wb.SimConfig(kernel="tiled", solver="colored", **calm), f"design: tiled {bd} thr",
+                       graphs=(True,))
+            step_tiled.BLOCK_DIM = 64
+        for n in ([1000] if args.quick else [1000, 100000, 1000000]):
+            record(512, n, wb.SimConfig(wind=wind, kernel="generic", **base), "generic", graphs=(True,))
     # the solver variants of the accuracy benchmark, timed on this device
-    if args.variants:
+    if "variants" in sections:
         from accuracy import VARIANTS
 
         nv = 1000 if args.quick else 100000
@@ -192,10 +225,14 @@ def main(argv=None):
     with open(path + ".tmp", "w") as fh:
         json.dump(res, fh, indent=1)
     os.replace(path + ".tmp", path)
-    print(f"\nwrote {path}\n{'label':30s} {'grid':6s} {'fliers':>8s} {'graph':5s} {'ms/frame':>9s} {'M fs/s':>8s} {'floor ms':>8s} {'floor/achieved':>14s}")
+    print(f"\nwrote {path}\n{'label':30s} {'grid':6s} {'fliers':>8s} {'asleep':>8s} {'graph':5s} {'ms/frame':>9s} {'M fs/s':>8s} {'floor ms':>8s} {'floor/achieved':>14s}")
     for r in rows:
-        print(f"{r['label'][:30]:30s} {r['grid']:6s} {r['fliers']:8d} {r['graph']!s:5s} {r['ms_per_frame_batch']:9.3f} "
+        print(f"{r['label'][:30]:30s} {r['grid']:6s} {r['fliers']:8d} {r['asleep']:8d} {r['graph']!s:5s} {r['ms_per_frame_batch']:9.3f} "
               f"{r['flier_steps_per_s'] / 1e6:8.2f} {r.get('floor_ms', float('nan')):8.3f} {r.get('achieved_over_floor', float('nan')):14.3f}")
+    awake_ms = {r["fliers"]: r["ms_per_frame_batch"] for r in rows if r["label"] == "no wind, awake"}
+    for r in rows:
+        if r["label"].startswith("no wind, resting") and r["fliers"] in awake_ms:
+            print(f"resting/awake at {r['fliers']} fliers ({r['asleep']} asleep): {r['ms_per_frame_batch'] / awake_ms[r['fliers']]:.3f}")
 
 
 if __name__ == "__main__":

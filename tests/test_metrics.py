@@ -54,7 +54,7 @@ def test_energy_of_a_falling_free_flier_is_conserved_without_damping():
     board.step(30)
     e1 = wb.energy(board)
     assert e1["kinetic"] > 0.01 * abs(e0)
-    assert e1["total"] == pytest.approx(e0, rel=2e-3)
+    assert e1["total"] == pytest.approx(e0, rel=2e-4)  # the x-paired measure is 1.5e-3 off here
 
 
 def test_trajectory_error_of_a_run_against_itself_is_zero():

@@ -228,6 +228,35 @@ def test_unrolled_kernel_matches_generic_kernel(tex, wind, sqrt):
     np.testing.assert_allclose(unrolled, generic, atol=1e-5)
 
 
+@pytest.mark.parametrize("sqrt", ["approx", "exact"])
+def test_tiled_kernel_matches_generic_kernel_in_colour_order(device, sqrt):
+    """The block-per-flier kernel (shared memory, a colour group's constraints in parallel) gives
+    the generic kernel's Gauss-Seidel in colour order; windy frames go to the generic kernel; both
+    put the same fliers to sleep."""
+
+    def run(kernel):
+        cfg = wb.SimConfig(kernel=kernel, solver="colored", sqrt=sqrt, substeps=2, iterations=5)
+        board = wb.Board(config=cfg, device=device)
+        f = board.add_flier(A4, (512, 512), center=(0.6, 0.7), angle=0.2, pins=[(0.0, 1.0)])
+        board.add_flier(A4, (1024, 1024), center=(1.3, 0.7), pins=[(0.0, 1.0), (1.0, 1.0)])
+        board.add_flier(A4, (512, 512), center=(1.6, 0.3))
+        board.step(10)
+        g = board.grab(tuple(board.positions(f)[0, -1, :2]))
+        board.move_grab(g, (0.9, 0.6))
+        board.step(20)
+        board.release(g)
+        board.set_wind(wb.Wind(velocity=(2.0, 0.0, 0.6), seed=2))
+        board.step(5)
+        board.set_wind(None)
+        board.step(200)
+        assert f._group.tiled == (kernel == "tiled")
+        return np.stack([board.positions(x).reshape(-1, 3) for x in board.fliers[::2]]), board.asleep_count
+
+    (generic, asleep_g), (tiled, asleep_t) = run("generic"), run("tiled")
+    np.testing.assert_allclose(tiled, generic, atol=1e-5)
+    assert asleep_t == asleep_g >= 1
+
+
 def test_default_solver_stretches_less_than_the_seeds_at_rest():
     """The defaults were chosen to beat the seed's 15 iterations: check it on a resting flier."""
     default, f = hanging_board()

@@ -9,7 +9,7 @@ from numbers import Real
 SQRT_MODES = ("approx", "exact")
 SOLVERS = ("gauss-seidel", "colored", "jacobi")
 PRECISIONS = ("float32", "float64")
-KERNELS = ("auto", "generic", "unrolled")
+KERNELS = ("auto", "generic", "unrolled", "tiled")
 
 
 def check_real(name: str, value, *, low=None, high=None, low_open=False, integer=False):
@@ -100,17 +100,23 @@ class SimConfig:
     precision: str = "float32"  #: "float32", or "float64" for reference runs with many small substeps
     #: "auto": the register-resident kernel generated per grid shape on CUDA for grids of up to 64
     #: particles (float32 Gauss-Seidel without long-range attachments), the generic kernel otherwise;
-    #: "unrolled" asks for the generated kernel on any device wherever it applies; "generic" never.
+    #: "unrolled" asks for the generated kernel on any device wherever it applies; "generic" never;
+    #: "tiled": one thread block per flier, its particles in shared memory (needs solver="colored").
     kernel: str = "auto"
     gravity: tuple[float, float, float] = (0.0, -9.81, 0.0)  #: m/s^2
     damping: float = 0.5  #: velocity decay rate, 1/s (velocity scales by exp(-damping * t))
     push: float = 0.5  #: acceleration pressing every particle toward the board (-z), m/s^2
+    friction: float = 0.4  #: Coulomb friction coefficient of paper on the ledge and the frame's sides
     grammage: float = 0.080  #: paper areal density, kg/m^2 (80 g/m^2 office paper)
     thickness: float = 1e-4  #: paper thickness, m: stacked fliers rest this far apart in z
     lift: float = 0.02  #: height a grabbed particle is lifted above its rest height, m
     grab_radius: float = 0.02  #: particles within this distance of a touch are grabbed, m
     depth: float = 0.25  #: particles are kept within z in [0, depth] (the glass), m
     max_speed: float = 30.0  #: particles move at most this fast, m/s (a guard against violent input)
+    #: a flier whose particles all move slower than this for ``sleep_time`` falls asleep and costs
+    #: nothing until it is touched, pinned, unpinned, blown or woken, m/s (0: never sleep)
+    sleep_speed: float = 0.005
+    sleep_time: float = 0.5  #: s, see ``sleep_speed``
     wind: Wind | None = None  #: None: no wind, and no wind work in the kernels
 
     def __post_init__(self):
@@ -137,6 +143,9 @@ class SimConfig:
         object.__setattr__(self, "gravity", check_vector("gravity", self.gravity, 3))
         object.__setattr__(self, "damping", check_real("damping", self.damping, low=0.0))
         object.__setattr__(self, "push", check_real("push", self.push, low=0.0))
+        object.__setattr__(self, "friction", check_real("friction", self.friction, low=0.0))
+        object.__setattr__(self, "sleep_speed", check_real("sleep_speed", self.sleep_speed, low=0.0))
+        object.__setattr__(self, "sleep_time", check_real("sleep_time", self.sleep_time, low=0.0, high=1e6))
         object.__setattr__(self, "grammage", check_real("grammage", self.grammage, low=0.0, low_open=True))
         object.__setattr__(self, "thickness", check_real("thickness", self.thickness, low=0.0))
         object.__setattr__(self, "lift", check_real("lift", self.lift, low=0.0))
@@ -157,3 +166,8 @@ class SimConfig:
     def substep_dt(self) -> float:
         """Time of one substep, s."""
         return self.dt / self.substeps
+
+    @property
+    def sleep_frames(self) -> int:
+        """Frames in a row a flier must stay still before it falls asleep."""
+        return max(1, math.ceil(self.sleep_time / self.dt - 1e-9))

@@ -30,9 +30,45 @@ def particles_per_edge(px: int) -> int:
     return (int(px) * 7) // 1024 + 4
 
 
-def grid_shape(texture_size: tuple[int, int]) -> tuple[int, int]:
-    """``(ny, nx)`` particle grid of a texture of ``(width, height)`` pixels."""
-    return particles_per_edge(texture_size[1]), particles_per_edge(texture_size[0])
+MAX_CELL_ASPECT = 3.0  #: longest over shortest side of a grid cell (see grid_shapes)
+
+
+def grid_shape(texture_size: tuple[int, int], size: tuple[float, float] | None = None) -> tuple[int, int]:
+    """``(ny, nx)`` particle grid of a texture of ``(width, height)`` pixels, on a flier of
+    ``size`` (width, height) m when given (see :func:`grid_shapes`)."""
+    if size is None:
+        return particles_per_edge(texture_size[1]), particles_per_edge(texture_size[0])
+    ny, nx = grid_shapes(texture_size, np.asarray([size], dtype=np.float64))[0]
+    return int(ny), int(nx)
+
+
+def grid_shapes(texture_size: tuple[int, int], sizes: np.ndarray) -> np.ndarray:
+    """``(ny, nx)`` rows, shape (k, 2), of fliers of ``sizes`` (k, 2) m showing one texture.
+
+    The texture sets the particles per edge (:func:`particles_per_edge`). Where that would give
+    cells more than ``MAX_CELL_ASPECT`` times longer one way than the other (a square texture on
+    a long strip), the fine direction is coarsened, down to 2 particles, and then, if the cells
+    are still too long, the long direction is refined. Such cells make Gauss-Seidel with one or
+    two sweeps per substep unstable: near-parallel edge and shear constraints pump energy into
+    the sheet (benchmarks/RESULTS.md, section 4).
+    """
+    sizes = np.asarray(sizes, dtype=np.float64).reshape(-1, 2)
+    k = len(sizes)
+    ny0, nx0 = particles_per_edge(texture_size[1]), particles_per_edge(texture_size[0])
+    nx = np.full(k, nx0, dtype=np.int64)
+    ny = np.full(k, ny0, dtype=np.int64)
+    w, h = sizes[:, 0], sizes[:, 1]
+    a = MAX_CELL_ASPECT
+    for n_long, n_short, long, short in ((nx, ny, w, h), (ny, nx, h, w)):
+        d_long = long / (n_long - 1)
+        bad = d_long > a * short / (n_short - 1)
+        # coarsen the short direction: (n_short - 1) <= a * short / d_long
+        n_short[bad] = np.maximum(2, np.floor(a * short[bad] / d_long[bad] * (1 + 1e-9)).astype(np.int64) + 1)
+        still = long / (n_long - 1) > a * short / (n_short - 1) * (1 + 1e-9)
+        # refine the long direction: (n_long - 1) >= long / (a * d_short)
+        d_short = short / (n_short - 1)
+        n_long[still] = np.ceil(long[still] / (a * d_short[still]) * (1 - 1e-9)).astype(np.int64) + 1
+    return np.stack([ny, nx], axis=1)
 
 
 def constraint_counts(nx: int, ny: int) -> dict[str, int]:

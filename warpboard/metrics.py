@@ -47,22 +47,39 @@ def flier_stretch(board, flier, kinds=grid.STRUCTURAL_KINDS + grid.SHEAR_KINDS) 
 
 
 def energy(board) -> dict[str, float]:
-    """Kinetic and potential energy of every free particle on the board, J.
+    """Kinetic, potential and constraint energy of every free particle on the board, J.
 
-    Velocities are Verlet's ``(x - x_prev) / h`` over the last substep. The potential counts
-    gravity and the push toward the board. Pinned and grabbed particles are left out.
+    Velocities are Verlet's ``(x - x_prev) / h`` over the last substep, a velocity at the
+    middle of that substep, so the potential (gravity and the push toward the board) is taken at
+    the same instant, the midpoint ``(x + x_prev) / 2``. This pairing is the discrete energy that
+    position Verlet conserves exactly in free fall; pairing with ``x`` instead would make the
+    measure swing by ``m g . v h / 2`` as a flier moves. Pinned and grabbed particles are left out.
+
+    ``"constraint"`` is ``sum C^2 / (2 h^2 (w_i + w_j))`` over every constraint with error ``C``
+    (m) between particles of inverse masses ``w_i``, ``w_j``: the kinetic energy that projecting
+    the remaining error away in one substep would create. It is what a solver that does not
+    converge stores in its constraints, like the elastic energy of a spring, and trades with the
+    other two; a solver that holds the paper keeps it small. ``"total"`` is kinetic + potential.
     """
     cfg = board.config
     g = np.array([cfg.gravity[0], cfg.gravity[1], cfg.gravity[2] - cfg.push])
     h = cfg.substep_dt
-    kin = pot = 0.0
+    kin = pot = con = 0.0
     for group, slots, pos, prev in board._group_arrays():
         free = group.hold_count[:, slots] == 0
+        w = np.where(free, group.base_inv_mass[:, slots].astype(np.float64), 0.0)
         m = np.where(free, 1.0 / group.base_inv_mass[:, slots].astype(np.float64), 0.0)
-        v = (pos.astype(np.float64) - prev) / h
+        x = pos.astype(np.float64)
+        v = (x - prev) / h
         kin += float(0.5 * np.sum(m * np.sum(v * v, axis=-1)))
-        pot += float(-np.sum(m * (pos.astype(np.float64) @ g)))
-    return {"kinetic": kin, "potential": pot, "total": kin + pot}
+        pot += float(-np.sum(m * ((0.5 * (x + prev)) @ g)))
+        ci, cj = group.con_i_np, group.con_j_np
+        length = np.sqrt(np.sum((x[cj] - x[ci]) ** 2, axis=-1))
+        c = length - group.rest_np[group.con_kind_np][:, slots].astype(np.float64)
+        w_sum = w[ci] + w[cj]
+        ok = w_sum > 0
+        con += float(0.5 * np.sum(np.where(ok, c * c / (h * h * np.where(ok, w_sum, 1.0)), 0.0)))
+    return {"kinetic": kin, "potential": pot, "constraint": con, "total": kin + pot}
 
 
 def compound_pendulum_period(masses: np.ndarray, points: np.ndarray, pivot, gravity: float = 9.81) -> float:

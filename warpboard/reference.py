@@ -87,5 +87,15 @@ class NumpyFliers:
                         k = np.where((denom > 1e-20) & (wsum > 0), (1.0 - 2.0 * r * r / np.maximum(denom, 1e-30)) / np.where(wsum > 0, wsum, 1), 0.0)
                     pos[i] += (wi * k)[:, None] * d
                     pos[j] -= (wj * k)[:, None] * d
-                np.clip(pos, lo, hi, out=pos)
+                pos = _board_contact(pos, self.prev, lo, hi, cfg.friction)
         self.pos = pos
+
+
+def _board_contact(x: np.ndarray, q: np.ndarray, lo: np.ndarray, hi: np.ndarray, mu: float) -> np.ndarray:
+    """The board's box with friction on the ledge and the sides (kernels/board_contact.py)."""
+    c = np.clip(x, lo, hi)
+    lim = mu * np.maximum(-x[..., 1], 0.0)
+    c[..., 0] = np.clip(c[..., 0] - np.clip(c[..., 0] - q[..., 0], -lim, lim), lo[..., 0], hi[..., 0])
+    lim = mu * np.maximum(np.maximum(-x[..., 0], x[..., 0] - hi[..., 0]), 0.0)
+    c[..., 1] = np.clip(c[..., 1] - np.clip(c[..., 1] - q[..., 1], -lim, lim), lo[..., 1], hi[..., 1])
+    return c

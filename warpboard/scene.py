@@ -23,7 +23,8 @@ import warp as wp
 from . import grid
 from .config import SimConfig, Wind, check_real, check_vector
 from .kernels import edit, grab as grab_kernels
-from .kernels import step_unrolled
+from .kernels import sleep as sleep_kernels
+from .kernels import step_tiled, step_unrolled
 from .kernels.step import MAX_ATTACH, StepFlags, advance_clock, step_kernel
 from .kernels.types import scalar_type, vec_types
 from .kernels.wind import GUST_MODES
@@ -135,6 +136,9 @@ class _FlierGroup:
         self.order = tuple(int(o) for o in order)
         wants = config.kernel == "unrolled" or (config.kernel == "auto" and wp.get_device(device).is_cuda)
         self.unrolled = wants and step_unrolled.supports(nx, ny, config)
+        self.tiled = config.kernel == "tiled" and step_tiled.supports(nx, ny, config)
+        if self.tiled:
+            self.colour_start = wp.array(step_tiled.colour_offsets(nx, ny), dtype=int, device=device)
         self.n_con = len(ci)
         self.scalar = scalar_type(config.precision)
         self.vec2, self.vec3, self.vec4 = vec_types(self.scalar)
@@ -172,7 +176,8 @@ class _FlierGroup:
             "inv_mass": wp.zeros((self.n, capacity), dtype=scalar, device=d),
             "rest": wp.zeros((grid.KIND_COUNT, capacity), dtype=scalar, device=d),
             "z_floor": wp.zeros(capacity, dtype=scalar, device=d),
-            "active": wp.zeros(capacity, dtype=int, device=d),
+            "active": wp.zeros(capacity, dtype=int, device=d),  # slot state: kernels.sleep.EMPTY, AWAKE, ...
+            "rest_frames": wp.zeros(capacity, dtype=int, device=d),  # frames in a row the flier stayed still
             # scratch and anchors only for the variants that use them; a (1, 1) stand-in otherwise
             "delta": wp.zeros((self.n, capacity) if self.uses_jacobi else (1, 1), dtype=vec3, device=d),
             "lam": wp.zeros((self.n_con, capacity) if self.uses_xpbd else (1, 1), dtype=scalar, device=d),
@@ -437,8 +442,8 @@ class Board:
 
         Args:
             size: (width, height), m (A4 is (0.210, 0.297)).
-            texture_size: (width, height) of its content, px; sets its particle grid
-                (see :func:`warpboard.grid.grid_shape`).
+            texture_size: (width, height) of its content, px; sets its particle grid, with
+                ``size`` keeping the cells near square (see :func:`warpboard.grid.grid_shapes`).
             center: (x, y) of its centre on the board, m. The whole flier must lie on the board.
             angle: rotation counter-clockwise, rad.
             pins: texture coordinates (u, v) at which to pin it (see :meth:`pin`).
@@ -488,15 +493,36 @@ class Board:
 
         # -- commit: nothing below can fail on user input
         self._invalidate()
-        ny, nx = grid.grid_shape(tex)
-        key = (ny, nx)
+        cfg = self._config
+        layers = np.array([self._layers.place(lo[i], hi[i]) for i in range(k)], dtype=np.int64)
+        z0_all = np.minimum(layers * cfg.thickness, 0.5 * (cfg.depth - cfg.lift))
+        shapes = grid.grid_shapes(tex, size)  # (k, 2) rows (ny, nx)
+        keys, first, which = np.unique(shapes, axis=0, return_index=True, return_inverse=True)
+        new: list[Flier | None] = [None] * k
+        for g in np.argsort(first):  # one upload per grid shape, in order of first use
+            idx = np.nonzero(which.ravel() == g)[0]
+            key = (int(keys[g, 0]), int(keys[g, 1]))
+            group, slots = self._commit_group(key, tex, size[idx], center[idx], angle[idx], z0_all[idx], layers[idx],
+                                              [image_list[i] for i in idx], idx)
+            for i, slot in zip(idx, slots):
+                new[i] = group.slots[slot]
+            if not pin_owner.size:
+                self._refresh_anchors(group, slots)
+        self._next_id += k
+        if pin_owner.size:
+            self._add_pins([new[i] for i in pin_owner], pin_uv)
+        return new
+
+    def _commit_group(self, key, tex, size, center, angle, z0, layers, images, order):
+        """Write validated fliers of grid ``key`` = (ny, nx) into its group; ``order[i]`` is their
+        index in the caller's batch (their id offset). Returns ``(group, slots)``."""
+        ny, nx = key
         group = self._groups.get(key)
         if group is None:
             group = self._groups[key] = _FlierGroup(nx, ny, self.device, self._config)
+        k = len(size)
         slots = np.asarray(group.take_slots(k), dtype=np.int32)
         cfg = self._config
-        layers = np.array([self._layers.place(lo[i], hi[i]) for i in range(k)], dtype=np.int64)
-        z0 = np.minimum(layers * cfg.thickness, 0.5 * (cfg.depth - cfg.lift))
         dx, dy = size[:, 0] / (nx - 1), size[:, 1] / (ny - 1)
         dt = group.np_dtype
         pos_in = grid.rest_positions_batch(nx, ny, size, center, angle, z0).astype(dt)  # (P, k, 3)
@@ -517,20 +543,13 @@ class Board:
                           wp.array(z0.astype(dt), dtype=group.scalar, device=d),
                           wp.array(np.ones(k, dtype=np.int32), dtype=int, device=d)],
                   outputs=[group.rest, group.z_floor, group.active])
-        new = []
         for i in range(k):
-            f = Flier(self, self._next_id, (ny, nx), tuple(size[i]), tex, tuple(center[i]), float(angle[i]),
-                      image_list[i], int(layers[i]), group, int(slots[i]))
-            self._next_id += 1
+            f = Flier(self, self._next_id + int(order[i]), key, tuple(size[i]), tex, tuple(center[i]), float(angle[i]),
+                      images[i], int(layers[i]), group, int(slots[i]))
             group.slots[f._slot] = f
             self._fliers[f.id] = f
-            new.append(f)
         group.count += k
-        if pin_owner.size:
-            self._add_pins([new[i] for i in pin_owner], pin_uv)
-        else:
-            self._refresh_anchors(group, slots)
-        return new
+        return group, slots
 
     def remove_flier(self, flier: Flier) -> None:
         """Remove a flier, with its pins and the grabs holding it."""
@@ -583,6 +602,7 @@ class Board:
             np.add.at(group.pin_count, (p, slots), 1)
             np.add.at(group.hold_count, (p, slots), 1)
             self._set_kinematic(group, slots, p, np.zeros(len(ks)), press=True)
+            self._wake_slots(group, slots)
             for j, k in enumerate(ks):
                 pins.append(Pin(self, fliers[k], (float(uv[j, 0]), float(uv[j, 1])), (int(r[j]), int(c[j]))))
         self._pins.extend(pins)
@@ -598,6 +618,7 @@ class Board:
         group.hold_count[p, slot] -= 1
         if group.hold_count[p, slot] == 0:
             self._set_kinematic(group, [slot], [p], [group.base_inv_mass[p, slot]], press=False)
+        self._wake_slots(group, [slot])
         pin._alive = False
         self._pins.remove(pin)
 
@@ -695,6 +716,7 @@ class Board:
         group.hold_count[chosen, slot] += 1
         self._set_kinematic(group, [slot] * len(chosen), chosen, np.zeros(len(chosen)), press=False)
         g = Grab(self, flier, chosen, offsets, point)
+        self._hold_slot(group, slot, True)
         self._grabs.append(g)
         self._update_held(group)
         return g
@@ -721,6 +743,8 @@ class Board:
                 self._set_kinematic(group, [slot] * len(free), free, group.base_inv_mass[free, slot], press=False)
         grab._alive = False
         self._grabs.remove(grab)
+        if not any(g.flier is grab.flier for g in self._grabs):
+            self._hold_slot(group, slot, False)
         self._update_held(group)
 
     def _update_held(self, group: _FlierGroup) -> None:
@@ -748,6 +772,40 @@ class Board:
             wp.array(np.concatenate(targets).astype(group.np_dtype), dtype=group.vec3, device=d),
         )
 
+    # ----------------------------------------------------------------------------- sleep
+    def wake(self, flier: Flier | None = None) -> None:
+        """Wake ``flier`` (or every flier when None) if it is asleep; see ``SimConfig.sleep_speed``.
+        Grabs, pins, unpins and wind wake the fliers they touch by themselves."""
+        if flier is not None:
+            self._check_flier(flier)
+            self._wake_slots(flier._group, [flier._slot])
+            return
+        for group in self._groups.values():
+            if group.count:
+                wp.launch(sleep_kernels.wake_all, dim=group.capacity, inputs=[group.active, group.rest_frames],
+                          device=self.device)
+
+    def is_asleep(self, flier: Flier) -> bool:
+        """Whether ``flier`` is asleep (skipped by the step until something wakes it)."""
+        self._check_flier(flier)
+        return int(flier._group.active[flier._slot:flier._slot + 1].numpy()[0]) == int(sleep_kernels.ASLEEP)
+
+    @property
+    def asleep_count(self) -> int:
+        """How many fliers are asleep."""
+        return sum(int(np.count_nonzero(g.active.numpy() == int(sleep_kernels.ASLEEP)))
+                   for g in self._groups.values() if g.count)
+
+    def _wake_slots(self, group: _FlierGroup, slots) -> None:
+        wp.launch(sleep_kernels.wake_fliers, dim=len(slots), device=self.device,
+                  inputs=[wp.array(np.asarray(slots, dtype=np.int32), dtype=int, device=self.device)],
+                  outputs=[group.active, group.rest_frames])
+
+    def _hold_slot(self, group: _FlierGroup, slot: int, held: bool) -> None:
+        wp.launch(sleep_kernels.hold_fliers, dim=1, device=self.device,
+                  inputs=[wp.array([slot], dtype=int, device=self.device), int(held)],
+                  outputs=[group.active, group.rest_frames])
+
     # ----------------------------------------------------------------------------- wind
     def set_wind(self, wind: Wind | None) -> None:
         """Change the wind (None: no wind, and no wind work in the kernels)."""
@@ -756,6 +814,8 @@ class Board:
         self._invalidate()
         self._set_wind_arrays(wind)
         self._config = dataclasses.replace(self._config, wind=wind)
+        if wind is not None:
+            self.wake()
 
     def _set_wind_arrays(self, wind: Wind | None) -> None:
         d = self.device
@@ -819,6 +879,7 @@ class Board:
             jacobi=cfg.solver == "jacobi",
             xpbd=cfg.xpbd,
             long_range=cfg.long_range,
+            sleeping=cfg.sleep_speed > 0.0 and cfg.wind is None,
             precision=cfg.precision,
         )
         kernel = step_kernel(flags)
@@ -828,6 +889,9 @@ class Board:
         accel_h2 = vec3(g[0] * h * h, g[1] * h * h, (g[2] - cfg.push) * h * h)
         damp = math.exp(-cfg.damping * h)
         max_move = cfg.max_speed * h
+        friction = cfg.friction
+        sleep_move2 = (cfg.sleep_speed * h) ** 2
+        sleep_frames = cfg.sleep_frames
         bounds = vec3(self.size[0], self.size[1], cfg.depth)
         v0, amp, coef, modes = self._wind_arrays
         for key, group in self._groups.items():
@@ -836,14 +900,28 @@ class Board:
             held = self._held.get(key)
             if held is not None:
                 grab_kernels.launch_hold(*held, group.pos, group.prev)
+            if group.tiled and not flags.has_wind:
+                n_pad = max(32, 1 << (group.n - 1).bit_length())
+                wp.launch_tiled(
+                    step_tiled.tiled_step_kernel(n_pad, flags.exact_sqrt, flags.sleeping),
+                    dim=[group.capacity],
+                    block_dim=step_tiled.BLOCK_DIM,
+                    device=self.device,
+                    inputs=[group.con_i, group.con_j, group.con_kind, group.colour_start, group.rest, group.z_floor,
+                            bounds, cfg.substeps, cfg.iterations, damp, accel_h2, max_move, friction, sleep_move2,
+                            sleep_frames],
+                    outputs=[group.active, group.rest_frames, group.inv_mass, group.pos, group.prev],
+                )
+                continue
             if group.unrolled:
                 wp.launch(
-                    step_unrolled.unrolled_step_kernel(group.nx, group.ny, group.order, flags.has_wind, flags.exact_sqrt),
+                    step_unrolled.unrolled_step_kernel(group.nx, group.ny, group.order, flags.has_wind, flags.exact_sqrt,
+                                                       flags.sleeping),
                     dim=group.capacity,
                     device=self.device,
-                    inputs=[group.rest, group.z_floor, bounds, cfg.substeps, cfg.iterations, h, damp, accel_h2, max_move,
-                            self._clock, v0, amp, coef, modes],
-                    outputs=[group.active, group.inv_mass, group.pos, group.prev],
+                    inputs=[group.rest, group.z_floor, bounds, cfg.substeps, cfg.iterations, h, damp, accel_h2, max_move, friction,
+                            self._clock, v0, amp, coef, modes, sleep_move2, sleep_frames],
+                    outputs=[group.active, group.rest_frames, group.inv_mass, group.pos, group.prev],
                 )
                 continue
             wp.launch(
@@ -851,9 +929,10 @@ class Board:
                 dim=group.capacity,
                 device=self.device,
                 inputs=[group.nx, group.ny, group.con_i, group.con_j, group.con_kind, group.degree, group.rest,
-                        group.z_floor, bounds, cfg.substeps, cfg.iterations, h, damp, accel_h2, max_move,
-                        cfg.relaxation, compliance_h2, self._clock, v0, amp, coef, modes, group.attach],
-                outputs=[group.active, group.inv_mass, group.pos, group.prev, group.delta, group.lam],
+                        group.z_floor, bounds, cfg.substeps, cfg.iterations, h, damp, accel_h2, max_move, friction,
+                        cfg.relaxation, compliance_h2, self._clock, v0, amp, coef, modes, group.attach, sleep_move2,
+                        sleep_frames],
+                outputs=[group.active, group.rest_frames, group.inv_mass, group.pos, group.prev, group.delta, group.lam],
             )
         wp.launch(advance_clock, dim=1, inputs=[self._clock, self._clock.dtype(cfg.dt)], device=self.device)
 

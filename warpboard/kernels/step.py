@@ -26,6 +26,7 @@ wp.set_module_options({"enable_backward": False})  # no gradients: half the code
 from .board_contact import board_contact_func
 from .constraints import constraint_projector, distance_scales
 from .integrate import verlet_integrator
+from .sleep import ASLEEP, AWAKE, HELD, settle
 from .types import vec_types
 from .wind import wind_stage
 
@@ -41,6 +42,7 @@ class StepFlags:
     jacobi: bool = False
     xpbd: bool = False
     long_range: bool = False
+    sleeping: bool = False
     precision: str = "float32"
 
 
@@ -113,6 +115,7 @@ def step_kernel(flags: StepFlags):
         damp: scalar,
         accel_h2: vec3,
         max_move: scalar,
+        friction: scalar,
         omega: scalar,
         compliance_h2: vec2,
         # Control:
@@ -122,8 +125,11 @@ def step_kernel(flags: StepFlags):
         wind_coef: scalar,
         wind_modes: wp.array(dtype=vec4),
         attach: wp.array2d(dtype=int),
+        sleep_move2: scalar,
+        sleep_frames: int,
         # State in/out:
         active: wp.array(dtype=int),
+        rest_frames: wp.array(dtype=int),
         inv_mass: wp.array2d(dtype=scalar),
         pos: wp.array2d(dtype=vec3),
         prev: wp.array2d(dtype=vec3),
@@ -132,7 +138,8 @@ def step_kernel(flags: StepFlags):
         lam: wp.array2d(dtype=scalar),
     ):
         f = wp.tid()
-        if active[f] == 0:
+        state = active[f]
+        if state != AWAKE and state != HELD:  # an empty slot, or asleep
             return
         n = nx * ny
         n_con = con_i.shape[0]
@@ -194,7 +201,18 @@ def step_kernel(flags: StepFlags):
                         for p in range(n):
                             wp.static(attach_particles)(p, f, nx, rest[0, f], rest[1, f], attach, inv_mass, pos)
                 for p in range(n):
-                    pos[p, f] = wp.static(board_contact)(pos[p, f], zf, bounds)
+                    pos[p, f] = wp.static(board_contact)(pos[p, f], prev[p, f], zf, bounds, friction)
+        if wp.static(flags.sleeping):
+            if state == AWAKE:
+                m2 = scalar(0.0)
+                for p in range(n):
+                    m2 = wp.max(m2, wp.length_sq(pos[p, f] - prev[p, f]))
+                new_state, count = settle(state, rest_frames[f], m2 < sleep_move2, sleep_frames)
+                rest_frames[f] = count
+                if new_state == ASLEEP:
+                    active[f] = ASLEEP
+                    for p in range(n):
+                        prev[p, f] = pos[p, f]
 
     return step_fliers
 

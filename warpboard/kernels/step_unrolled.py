@@ -32,7 +32,7 @@ wp.set_module_options({"enable_backward": False})
 '''
 
 
-def _source(nx: int, ny: int, order: tuple[int, ...], has_wind: bool, exact_sqrt: bool) -> str:
+def _source(nx: int, ny: int, order: tuple[int, ...], has_wind: bool, exact_sqrt: bool, sleeping: bool) -> str:
     n = nx * ny
     ci, cj, ck = grid.build_constraints(nx, ny)
     ci, cj, ck = ci[list(order)], cj[list(order)], ck[list(order)]
@@ -40,14 +40,16 @@ def _source(nx: int, ny: int, order: tuple[int, ...], has_wind: bool, exact_sqrt
     L = [_HEADER, "", "@wp.kernel", "def step_fliers_unrolled("]
     L += [
         "    rest: wp.array2d(dtype=float), z_floor: wp.array(dtype=float), bounds: wp.vec3,",
-        "    substeps: int, iterations: int, h: float, damp: float, accel_h2: wp.vec3, max_move: float,",
+        "    substeps: int, iterations: int, h: float, damp: float, accel_h2: wp.vec3, max_move: float, friction: float,",
         "    clock: wp.array(dtype=float), wind_v0: wp.vec3, wind_amp: float, wind_coef: float,",
         "    wind_modes: wp.array(dtype=wp.vec4),",
-        "    active: wp.array(dtype=int), inv_mass: wp.array2d(dtype=float),",
+        "    sleep_move2: float, sleep_frames: int,",
+        "    active: wp.array(dtype=int), rest_frames: wp.array(dtype=int), inv_mass: wp.array2d(dtype=float),",
         "    pos: wp.array2d(dtype=wp.vec3), prev: wp.array2d(dtype=wp.vec3),",
         "):",
         "    f = wp.tid()",
-        "    if active[f] == 0:",
+        "    state = active[f]",
+        "    if state != F.AWAKE and state != F.HELD:",
         "        return",
         "    zf = z_floor[f]",
         "    t0 = clock[0]",
@@ -80,7 +82,18 @@ def _source(nx: int, ny: int, order: tuple[int, ...], has_wind: bool, exact_sqrt
         L.append(f"            x{i} = x{i} + (w{i} * k) * d")
         L.append(f"            x{j} = x{j} - (w{j} * k) * d")
     for p in range(n):
-        L.append(f"            x{p} = F.board_contact(x{p}, zf, bounds)")
+        L.append(f"            x{p} = F.board_contact(x{p}, q{p}, zf, bounds, friction)")
+    if sleeping:
+        L.append("    if state == F.AWAKE:")
+        L.append("        m2 = float(0.0)")
+        for p in range(n):
+            L.append(f"        m2 = wp.max(m2, wp.length_sq(x{p} - q{p}))")
+        L.append("        new_state, count = F.settle(state, rest_frames[f], m2 < sleep_move2, sleep_frames)")
+        L.append("        rest_frames[f] = count")
+        L.append("        if new_state == F.ASLEEP:")
+        L.append("            active[f] = F.ASLEEP")
+        for p in range(n):
+            L.append(f"            q{p} = x{p}")
     for p in range(n):
         L.append(f"    pos[{p}, f] = x{p}")
         L.append(f"    prev[{p}, f] = q{p}")
@@ -94,13 +107,14 @@ def _cache_dir() -> str:
 
 
 @functools.cache
-def unrolled_step_kernel(nx: int, ny: int, order: tuple[int, ...], has_wind: bool, exact_sqrt: bool):
+def unrolled_step_kernel(nx: int, ny: int, order: tuple[int, ...], has_wind: bool, exact_sqrt: bool,
+                         sleeping: bool = False):
     """The register-resident step kernel of an ``nx * ny`` grid (generated, cached)."""
     if nx * ny > MAX_PARTICLES:
         raise ValueError(f"unrolled kernels are for grids of at most {MAX_PARTICLES} particles, got {nx}x{ny}")
-    src = _source(nx, ny, order, has_wind, exact_sqrt)
+    src = _source(nx, ny, order, has_wind, exact_sqrt, sleeping)
     digest = hashlib.sha1(src.encode()).hexdigest()[:12]
-    name = f"warpboard_step_{nx}x{ny}_{'w' if has_wind else 'n'}{'e' if exact_sqrt else 'a'}_{digest}"
+    name = f"warpboard_step_{nx}x{ny}_{'w' if has_wind else 'n'}{'e' if exact_sqrt else 'a'}{'s' if sleeping else ''}_{digest}"
     path = os.path.join(_cache_dir(), name + ".py")
     if not os.path.exists(path):
         fd, tmp = tempfile.mkstemp(dir=os.path.dirname(path), suffix=".tmp")

@@ -5,6 +5,7 @@ import warp as wp
 from .board_contact import board_contact_func
 from .constraints import distance_scales
 from .integrate import verlet_move
+from .sleep import ASLEEP, AWAKE, HELD, settle  # noqa: F401 (used by generated code)
 from .wind import drag_limit, gust_field, triangle_drag_func  # noqa: F401 (used by generated code)
 
 wp.set_module_options({"enable_backward": False})  # no gradients: half the code to compile

@@ -1,0 +1,105 @@
+"""Sleeping: resting fliers are skipped until something wakes them, and wake up as if they had
+never slept."""
+
+import numpy as np
+import pytest
+
+import warpboard as wb
+from conftest import A4, hanging_board
+
+KERNELS = ["generic", "unrolled"]
+
+
+def settled(kernel, **kw):
+    """A pinned flier and a loose one on the ledge, run until both are still (3 s)."""
+    board, pinned = hanging_board(config=wb.SimConfig(kernel=kernel, **kw))
+    loose = board.add_flier(A4, (512, 512), center=(0.4, 0.6))
+    board.step(180)
+    return board, pinned, loose
+
+
+@pytest.mark.parametrize("kernel", KERNELS)
+def test_resting_fliers_fall_asleep_and_are_not_stepped(kernel):
+    board, pinned, loose = settled(kernel)
+    assert board.is_asleep(pinned) and board.is_asleep(loose)
+    assert board.asleep_count == 2
+    before = [board.positions(f).copy() for f in (pinned, loose)]
+    np.testing.assert_array_equal(board.velocities(pinned), 0.0)  # put to sleep at rest
+    board.step(60)
+    for f, p in zip((pinned, loose), before):
+        np.testing.assert_array_equal(board.positions(f), p)  # not a bit moved: not stepped
+
+
+@pytest.mark.parametrize("kernel", KERNELS)
+def test_a_moving_or_held_flier_stays_awake(kernel):
+    board, f = hanging_board(config=wb.SimConfig(kernel=kernel, damping=0.0))
+    grab = board.grab(tuple(board.positions(f)[0, 0, :2]))
+    board.step(120)  # held still for 2 s: still awake, because a finger holds it
+    assert not board.is_asleep(f)
+    swing = wb.Board(config=board.config, device="cpu")
+    g = swing.add_flier(A4, (512, 512), center=(1.0, 0.7), angle=0.3, pins=[(0.0, 1.0)])
+    swing.step(300)  # swinging about one pin without damping: awake
+    assert not swing.is_asleep(g)
+
+
+@pytest.mark.parametrize("event", ["grab", "pin", "unpin", "wind", "wake"])
+def test_touch_pins_wind_and_wake_wake_a_sleeping_flier(event):
+    board, pinned, loose = settled("generic")
+    if event == "grab":
+        board.grab(tuple(board.positions(pinned)[0, 3, :2]))
+    elif event == "pin":
+        board.pin(pinned, (0.5, 0.5))
+    elif event == "unpin":
+        board.unpin(board.pins[0])
+    elif event == "wind":
+        board.set_wind(wb.Wind(velocity=(0.0, 0.0, 2.0)))
+    else:
+        board.wake(pinned)
+    assert not board.is_asleep(pinned)
+    assert board.is_asleep(loose) == (event not in ("wind",))  # only the wind reaches every flier
+    board.wake()
+    assert board.asleep_count == 0
+
+
+@pytest.mark.parametrize("kernel", KERNELS)
+def test_a_woken_flier_moves_as_one_that_never_slept(kernel):
+    sleepy, f, _ = settled(kernel)
+    awake, g, _ = settled(kernel, sleep_speed=0.0)
+    assert sleepy.is_asleep(f) and not awake.is_asleep(g)
+    np.testing.assert_allclose(sleepy.positions(f), awake.positions(g), atol=1e-5)
+    grabs = [b.grab(tuple(b.positions(h)[0, 3, :2])) for b, h in ((sleepy, f), (awake, g))]
+    worst = 0.0
+    for k in range(60):  # drag the bottom edge 10 cm sideways, then let go
+        for b, grab in zip((sleepy, awake), grabs):
+            if k < 30:
+                b.move_grab(grab, (grab.point[0] + 0.1 / 30, grab.point[1]))
+            elif k == 30:
+                b.release(grab)
+            b.step()
+        worst = max(worst, float(np.abs(sleepy.positions(f) - awake.positions(g)).max()))
+    moved = float(np.abs(awake.positions(g)[0, 3] - sleepy.positions(f)[0, 3]).max())
+    assert worst < 1e-4, worst  # 0.1 mm, against a drag of 100 mm
+    assert moved < 1e-4
+
+
+def test_sleeping_is_compiled_out_when_off_and_under_wind():
+    board, f = hanging_board(sleep_speed=0.0)
+    board.step(180)
+    assert not board.is_asleep(f)
+    breeze, g = hanging_board()
+    breeze.set_wind(wb.Wind(velocity=(0.0, 0.0, 0.01), gust=0.0))  # a breath: nearly still, never asleep
+    breeze.step(180)
+    assert not breeze.is_asleep(g)
+
+
+def test_bad_sleep_settings_and_handles_are_refused():
+    with pytest.raises(ValueError, match="sleep_speed"):
+        wb.SimConfig(sleep_speed=-1.0)
+    with pytest.raises(ValueError, match="sleep_time"):
+        wb.SimConfig(sleep_time=float("nan"))
+    board, f = hanging_board()
+    other, g = hanging_board()
+    with pytest.raises(TypeError, match="flier"):
+        board.wake("flier 0")
+    with pytest.raises(ValueError, match="another board"):
+        board.is_asleep(g)

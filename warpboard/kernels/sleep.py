@@ -1,0 +1,67 @@
+# Stage: sleeping. A flier whose particles all moved less than ``sleep_speed * h`` in the last
+# substep of ``sleep_frames`` frames in a row is put to sleep: its velocity is zeroed and the step
+# kernels skip it (one read of its state) until something wakes it. The host wakes a flier when
+# it is grabbed, pinned or unpinned, when the wind rises, and on request; a grabbed flier is
+# HELD and never sleeps. Sleeping is compiled out of the step kernels when the scene turns it
+# off or has wind (wind moves every flier).
+from typing import Any
+
+import warp as wp
+
+wp.set_module_options({"enable_backward": False})  # no gradients: half the code to compile
+
+# Flier slot states (the ``active`` array of a group)
+EMPTY = wp.constant(0)  # no flier in the slot
+AWAKE = wp.constant(1)  # stepped, may fall asleep
+ASLEEP = wp.constant(2)  # skipped until woken
+HELD = wp.constant(3)  # stepped, never sleeps (a finger holds it)
+
+
+@wp.func
+def settle(state: int, rest: int, still: bool, sleep_frames: int):
+    """Next ``(state, rest)`` of a flier after a frame: ``rest`` counts the frames in a row in
+    which it stayed ``still``; an AWAKE flier falls ASLEEP after ``sleep_frames`` of them."""
+    if state != AWAKE:
+        return state, 0
+    r = int(0)
+    if still:
+        r = rest + 1
+    if r >= sleep_frames:
+        return ASLEEP, 0
+    return AWAKE, r
+
+
+@wp.kernel
+def wake_fliers(slots: wp.array(dtype=int), state: wp.array(dtype=int), rest: wp.array(dtype=int)):
+    """Wake the fliers in ``slots`` (a HELD flier stays HELD) and restart their rest count."""
+    f = slots[wp.tid()]
+    if state[f] == ASLEEP:
+        state[f] = AWAKE
+    rest[f] = 0
+
+
+@wp.kernel
+def wake_all(state: wp.array(dtype=int), rest: wp.array(dtype=int)):
+    """Wake every sleeping flier of a group."""
+    f = wp.tid()
+    if state[f] == ASLEEP:
+        state[f] = AWAKE
+    rest[f] = 0
+
+
+@wp.kernel
+def hold_fliers(slots: wp.array(dtype=int), held: int, state: wp.array(dtype=int), rest: wp.array(dtype=int)):
+    """Mark the fliers in ``slots`` HELD (``held`` = 1) or AWAKE again (0)."""
+    f = slots[wp.tid()]
+    if state[f] != EMPTY:
+        if held == 1:
+            state[f] = HELD
+        else:
+            state[f] = AWAKE
+    rest[f] = 0
+
+
+@wp.func
+def max_move_sq(a: Any, b: Any, m: Any):
+    """``max(m, |a - b|^2)``."""
+    return wp.max(m, wp.length_sq(a - b))

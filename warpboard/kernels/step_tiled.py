@@ -1,0 +1,167 @@
+# One frame of every flier with one thread block per flier (as NVIDIA's NvCloth does): the
+# block loads its flier's positions and previous positions into shared memory once, runs all
+# substeps and sweeps there, with the constraints of one colour group projected in parallel by
+# the block's threads (no two constraints of a colour share a particle, so the result is the
+# Gauss-Seidel sweep in colour order, the "colored" solver), and stores the flier once at the end.
+#
+# It is the design for boards of few fliers: a 7x7 flier gives the card 49 to 64 threads instead
+# of one, so 1,000 fliers fill more of it. It covers float32 Gauss-Seidel by colour without wind
+# or long-range attachments (windy frames fall back to the generic kernel, same order); a scene
+# asks for it with ``SimConfig(kernel="tiled", solver="colored")``.
+# On the CPU a block runs as one lane (Warp's CPU tile semantics), which loops over everything.
+import functools
+
+import numpy as np
+import warp as wp
+
+wp.set_module_options({"enable_backward": False})  # no gradients: half the code to compile
+
+from .. import grid
+from .board_contact import board_contact_func
+from .constraints import distance_scales
+from .integrate import verlet_move
+from .sleep import ASLEEP, AWAKE, HELD, settle
+
+BLOCK_DIM = 64  # threads per flier
+
+_contact = board_contact_func(wp.float32)
+_move = verlet_move(wp.float32)
+_exact, _approx = distance_scales(wp.float32)
+
+
+def colour_offsets(nx: int, ny: int) -> np.ndarray:
+    """Start of each colour group in the colour-sorted constraint list, and its end (int32)."""
+    counts = np.bincount(grid.constraint_colors(nx, ny))
+    return np.concatenate([[0], np.cumsum(counts)]).astype(np.int32)
+
+
+@functools.cache
+def tiled_step_kernel(n_pad: int, exact_sqrt: bool, sleeping: bool):
+    """The block-per-flier step kernel for grids of at most ``n_pad`` particles (cached)."""
+    scale = _exact if exact_sqrt else _approx
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def step_fliers_tiled(
+        con_i: wp.array(dtype=int),
+        con_j: wp.array(dtype=int),
+        con_kind: wp.array(dtype=int),
+        colour_start: wp.array(dtype=int),
+        rest: wp.array2d(dtype=float),
+        z_floor: wp.array(dtype=float),
+        bounds: wp.vec3,
+        substeps: int,
+        iterations: int,
+        damp: float,
+        accel_h2: wp.vec3,
+        max_move: float,
+        friction: float,
+        sleep_move2: float,
+        sleep_frames: int,
+        active: wp.array(dtype=int),
+        rest_frames: wp.array(dtype=int),
+        inv_mass: wp.array2d(dtype=float),
+        pos: wp.array2d(dtype=wp.vec3),
+        prev: wp.array2d(dtype=wp.vec3),
+    ):
+        f, lane = wp.tid()
+        state = active[f]
+        if state != AWAKE and state != HELD:  # the whole block leaves together
+            return
+        bd = wp.block_dim()
+        n = pos.shape[0]
+        zf = z_floor[f]
+        tx = wp.tile_zeros(shape=n_pad, dtype=wp.vec3, storage="shared")
+        tq = wp.tile_zeros(shape=n_pad, dtype=wp.vec3, storage="shared")
+        tw = wp.tile_zeros(shape=n_pad, dtype=float, storage="shared")
+        for r in range(0, n, bd):  # load the flier once
+            p = r + lane
+            ok = p < n
+            x = wp.vec3(0.0)
+            q = wp.vec3(0.0)
+            w = float(0.0)
+            if ok:
+                x = pos[p, f]
+                q = prev[p, f]
+                w = inv_mass[p, f]
+            wp.tile_scatter_masked(tx, p, x, ok)
+            wp.tile_scatter_masked(tq, p, q, ok)
+            wp.tile_scatter_masked(tw, p, w, ok)
+        n_colours = colour_start.shape[0] - 1
+        for s in range(substeps):
+            for r in range(0, n, bd):  # Verlet
+                p = r + lane
+                ok = p < n
+                x = wp.vec3(0.0)
+                q = wp.vec3(0.0)
+                if ok:
+                    x = tx[p]
+                    q = tq[p]
+                    if tw[p] > 0.0:
+                        q = x
+                        x = x + _move(x, tq[p], damp, accel_h2, max_move)
+                wp.tile_scatter_masked(tx, p, x, ok)
+                wp.tile_scatter_masked(tq, p, q, ok)
+            for it in range(iterations):
+                for k in range(n_colours):  # one colour group at a time, its constraints in parallel
+                    c0 = colour_start[k]
+                    c1 = colour_start[k + 1]
+                    for r in range(c0, c1, bd):
+                        c = r + lane
+                        ok = c < c1
+                        i = int(0)
+                        j = int(0)
+                        xi = wp.vec3(0.0)
+                        xj = wp.vec3(0.0)
+                        if ok:
+                            i = con_i[c]
+                            j = con_j[c]
+                            wi = tw[i]
+                            wj = tw[j]
+                            xi = tx[i]
+                            xj = tx[j]
+                            if wi + wj > 0.0:
+                                d = xj - xi
+                                kk = scale(d, rest[con_kind[c], f], wi + wj)
+                                xi = xi + (wi * kk) * d
+                                xj = xj - (wj * kk) * d
+                        wp.tile_scatter_masked(tx, i, xi, ok)
+                        wp.tile_scatter_masked(tx, j, xj, ok)
+                for r in range(0, n, bd):  # board contact after each sweep
+                    p = r + lane
+                    ok = p < n
+                    x = wp.vec3(0.0)
+                    if ok:
+                        x = _contact(tx[p], tq[p], zf, bounds, friction)
+                    wp.tile_scatter_masked(tx, p, x, ok)
+        asleep = False
+        if wp.static(sleeping):
+            if state == AWAKE:
+                m2 = float(0.0)
+                for r in range(0, n, bd):
+                    p = r + lane
+                    if p < n:
+                        m2 = wp.max(m2, wp.length_sq(tx[p] - tq[p]))
+                moved = wp.tile_max(wp.tile(m2))  # the block's largest move
+                new_state, count = settle(state, rest_frames[f], moved[0] < sleep_move2, sleep_frames)
+                asleep = new_state == ASLEEP
+                if lane == 0:
+                    rest_frames[f] = count
+                    if asleep:
+                        active[f] = ASLEEP
+        for r in range(0, n, bd):  # store the flier once (at rest if it fell asleep)
+            p = r + lane
+            if p < n:
+                pos[p, f] = tx[p]
+                if asleep:
+                    prev[p, f] = tx[p]
+                else:
+                    prev[p, f] = tq[p]
+
+    return step_fliers_tiled
+
+
+def supports(nx: int, ny: int, config) -> bool:
+    """Whether a group of ``nx * ny`` fliers under ``config`` can use the tiled kernel (frames with
+    wind go to the generic kernel, which projects in the same colour order)."""
+    return (config.precision == "float32" and config.solver == "colored" and not config.xpbd
+            and not config.long_range)
