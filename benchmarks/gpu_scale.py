@@ -132,6 +132,7 @@ def main(argv=None):
     ap.add_argument("--variants", action="store_true", help="also time every solver variant of benchmarks/accuracy.py")
     ap.add_argument("--sections", default="scale,textures,calm,designs", help="comma-separated parts to run")
     ap.add_argument("--sizes", default=None, help="comma-separated flier counts of the scale and calm parts")
+    ap.add_argument("--design-sizes", default="1000,10000,100000,1000000", help="flier counts of the designs part")
     ap.add_argument("--out", default=os.environ.get("OUT", os.path.join(os.path.dirname(__file__), "results")))
     args = ap.parse_args(argv)
     wp.config.quiet = True
@@ -200,18 +201,17 @@ def main(argv=None):
     if "designs" in sections:
         from warpboard.kernels import step_tiled
 
-        for n in ([1000] if args.quick else [1000, 10000, 100000, 1000000]):
+        for n in ([1000] if args.quick else [int(x) for x in args.design_sizes.split(",")]):
             calm = dict(sleep_speed=0.0, **base)
             record(512, n, wb.SimConfig(kernel="generic", **calm), "design: generic", graphs=(True,))
             record(512, n, wb.SimConfig(**calm), "design: unrolled", graphs=(True,))
-            record(512, n, wb.SimConfig(solver="colored", **calm), "design: unrolled, colour order", graphs=(True,))
-            for bd in (64, 32):
+            if n <= 100000:  # (fewer builds of a million fliers: each takes about a minute on the host)
+                record(512, n, wb.SimConfig(solver="colored", **calm), "design: unrolled, colour order", graphs=(True,))
+            for bd in ((64, 32) if n <= 100000 else (64,)):
                 step_tiled.BLOCK_DIM = bd
                 record(512, n, wb.SimConfig(kernel="tiled", solver="colored", **calm), f"design: tiled {bd} thr",
                        graphs=(True,))
             step_tiled.BLOCK_DIM = 64
-        for n in ([1000] if args.quick else [1000, 100000, 1000000]):
-            record(512, n, wb.SimConfig(wind=wind, kernel="generic", **base), "generic", graphs=(True,))
     # the solver variants of the accuracy benchmark, timed on this device
     if "variants" in sections:
         from accuracy import VARIANTS

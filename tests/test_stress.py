@@ -3,10 +3,11 @@ freeze or lose a flier. CI runs a small sample; ``WARPBOARD_STRESS=long pytest t
 runs 300 examples per property.
 
 Finiteness (positions and velocities), the board's bounds and the flier count are asserted over
-the whole range (1 to 50 substeps and sweeps). Recovery of the stretch within 1 s is asserted for
-the default solver in a violent scripted scene. Two general properties remain open, with
-counterexamples in benchmarks/RESULTS.md, section 4: recovery over random violent scenes, and
-energy that never grows without wind or grabs (an expected failure below until it is fixed)."""
+the whole range (1 to 50 substeps and sweeps). Energy that never grows without wind or grabs is
+asserted (in float64) wherever the solver holds the paper. Recovery of the stretch within 1 s is
+asserted for the default solver in a violent scripted scene; over random violent scenes it stays
+an expected failure (tangles without self-collision), with counterexamples in
+benchmarks/RESULTS.md, section 4."""
 
 import dataclasses
 import math
@@ -207,6 +208,77 @@ def test_hurricane_at_a_long_frame_time_stays_finite(kernel):
     check_sane(board)
     for f in board.fliers:
         assert np.linalg.norm(board.velocities(f), axis=-1).max() <= cfg.max_speed * 1.001
+
+
+SWEEPS_PER_SECOND = 600  # the default makes 720 (3 substeps x 4 sweeps at 60 frames/s), the seed 900
+#: paper at rest carrying its own weight: the seed's 15 sweeps leave 0.46 % RMS in an A4 flier
+#: hanging from two pins at dt = 1/60 s, and a 1 m sheet blown against the glass and standing on the
+#: ledge at one substep of 1/16 s keeps 0.54 % (the sag per step grows as g dt^2)
+RESTING_RMS = 0.01
+
+
+@st.composite
+def recovering_scenes(draw):
+    """Scenes whose solver relaxes at least SWEEPS_PER_SECOND times a second (anywhere in the
+    allowed dt and substep ranges): the recovery within a second is a property of such solvers;
+    one sweep per frame at 24 frames/s can't relax a sheet stretched by metres in 24 sweeps. And
+    with at least the default damping (0.5/s, the air's): without any, a sheet flung by the
+    violence keeps its energy, flying and ringing, and nothing makes it settle in a second."""
+    cfg, fliers, wind = draw(scenes())
+    need = math.ceil(SWEEPS_PER_SECOND * cfg.dt / cfg.substeps)
+    damping = max(cfg.damping, 0.5)
+    return dataclasses.replace(cfg, iterations=max(cfg.iterations, need), damping=damping), fliers, wind
+
+
+@pytest.mark.xfail(strict=False, reason="open: without self-collision a sheet can end tangled through itself in a "
+                   "state whose lengths cannot all be met (1.4 % RMS, 8 % max one second after violence at 2 x 43 "
+                   "sweeps, dt 1/59 s; benchmarks/RESULTS.md, section 4); self-collision is issue 7's")
+@given(recovering_scenes(), st.data())
+def test_stretch_recovers_within_a_second_after_violence(scene, data):
+    """Grabs jumping up to 2 m a frame or off the board, pins added and removed every frame and
+    gusts up to 30 m/s for a second; then the violence stops (the added pins go, the finger
+    lifts, the wind drops). One second later the stretch is back under its normal figure: what
+    an undisturbed twin of the board shows, or what paper carrying its own weight shows at rest
+    (RESTING_RMS), whichever is larger (the twin lies flat; the violence may leave a sheet hanging
+    from one pin or standing on the ledge). Without collisions a sheet can end up tangled through
+    itself in a state whose lengths cannot all be met (0.2 % RMS in one long run); self-collision
+    is issue 7's."""
+    cfg, fliers, wind = scene
+    cfg = affordable(cfg, fliers)
+    assume(cfg.substeps * cfg.iterations / cfg.dt >= SWEEPS_PER_SECOND)  # the work budget kept it
+    board, calm = build(cfg, fliers), build(cfg, fliers)
+    board.set_wind(wind)
+    added, grab = [], None
+    for _ in range(frames_for(board, 1.0)):
+        action = data.draw(st.sampled_from(["none", "grab", "jump", "release", "pin", "unpin"]))
+        point = (data.draw(st.floats(-1.0, board.size[0] + 1.0)), data.draw(st.floats(-1.0, board.size[1] + 1.0)))
+        if action == "grab" and grab is None:
+            grab = board.grab((min(max(point[0], 0.0), board.size[0]), min(max(point[1], 0.0), board.size[1])))
+        elif action == "jump" and grab is not None:
+            board.move_grab(grab, point)
+        elif action == "release" and grab is not None:
+            board.release(grab)
+            grab = None
+        elif action == "pin":
+            f = board.fliers[data.draw(st.integers(0, board.flier_count - 1))]
+            try:
+                added.append(board.pin(f, (data.draw(st.floats(0, 1)), data.draw(st.floats(0, 1)))))
+            except ValueError as e:
+                assert "held by a grab" in str(e)
+        elif action == "unpin" and added:
+            board.unpin(added.pop(data.draw(st.integers(0, len(added) - 1))))
+        board.step()
+    if grab is not None:
+        board.release(grab)
+    for pin in added:
+        board.unpin(pin)
+    board.set_wind(None)
+    n = frames_for(board, 1.0)
+    board.step(n)
+    calm.step(2 * n)
+    check_sane(board)
+    after, normal = wb.stretch(board), wb.stretch(calm)
+    assert after["rms"] <= max(1.5 * normal["rms"] + 0.002, RESTING_RMS), (after, normal)
 
 
 def test_default_solver_recovers_within_a_second_after_violence():

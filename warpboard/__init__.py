@@ -10,7 +10,7 @@ Quick start::
 """
 
 from .config import SimConfig, Wind
-from .grid import constraint_counts, grid_shape
+from .grid import constraint_counts, grid_shape, grid_shapes
 from .metrics import compound_pendulum_period, energy, flier_stretch, stretch
 from .scene import Board, Flier, Grab, Hit, Pin
 
@@ -29,5 +29,6 @@ __all__ = [
     "energy",
     "flier_stretch",
     "grid_shape",
+    "grid_shapes",
     "stretch",
 ]
