@@ -9,9 +9,11 @@ Quick start::
     print(board.positions(f).shape, wb.stretch(board))
 """
 
+from . import gestures
 from .config import SimConfig, Wind
 from .grid import constraint_counts, grid_shape, grid_shapes
 from .metrics import compound_pendulum_period, energy, flier_stretch, stretch
+from .gestures import Touch
 from .scene import Board, Flier, Grab, Hit, Pin
 
 __version__ = "0.1.0"
@@ -23,11 +25,13 @@ __all__ = [
     "Hit",
     "Pin",
     "SimConfig",
+    "Touch",
     "Wind",
     "compound_pendulum_period",
     "constraint_counts",
     "energy",
     "flier_stretch",
+    "gestures",
     "grid_shape",
     "grid_shapes",
     "stretch",

@@ -1,5 +1,6 @@
 """The demo: about 20 fliers of different texture sizes, pinned in different ways, in a gusty
-wind, with a scripted grab, lift and release. Prints frames/s and the fliers' stretch.
+wind, and a gesture script: a corner folded over and let go, a pin-tool tap that pins the loose
+flier on the ledge. Prints frames/s and the fliers' stretch.
 
     python -m warpboard [--device cpu] [--seconds 6] [--usd board.usda]
 """
@@ -11,6 +12,7 @@ import time
 
 import warp as wp
 
+from . import gestures
 from .config import SimConfig, Wind
 from .metrics import flier_stretch, stretch
 from .scene import Board
@@ -62,21 +64,17 @@ def main(argv=None) -> None:
     wp.synchronize_device(board.device)
     compile_s = time.perf_counter() - t0
 
-    target = board.fliers[0]
+    target, loose = board.fliers[0], board.fliers[9]
+    p = board.positions(target)
+    script = gestures.fold_corner(p[0, -1, :2], p[3, 3, :2], seconds=1.0, hold=0.5, t0=1.0)
+    if args.seconds > 3.0:  # pin the fallen flier where it lies on the ledge
+        q = board.positions(loose)
+        script += gestures.tap(q[1, 3, :2], t0=3.0)
+    player = gestures.Player(board, script)
     frames = int(round(args.seconds / cfg.dt))
-    grab = None
     t0 = time.perf_counter()
     for k in range(1, frames):
-        t = k * cfg.dt
-        if grab is None and 1.0 <= t < 1.1:
-            corner = board.positions(target)[0, -1, :2]  # its bottom-right corner
-            grab = board.grab(tuple(corner))
-            start = corner
-        elif grab is not None and t < 2.5:
-            s = min((t - 1.0) / 1.0, 1.0)  # drag up and across the flier for one second
-            board.move_grab(grab, (start[0] - 0.12 * s, start[1] + 0.16 * s))
-        elif grab is not None and grab.alive:
-            board.release(grab)
+        player.apply_due()
         board.step(1)
         if recorder is not None:
             recorder.record()

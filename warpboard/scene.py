@@ -772,6 +772,18 @@ class Board:
             wp.array(np.concatenate(targets).astype(group.np_dtype), dtype=group.vec3, device=d),
         )
 
+    def play(self, script, *, pin_radius: float = 0.01, settle: float = 0.0) -> list[dict]:
+        """Play a gesture script (:mod:`warpboard.gestures`: a list of Touch events or their dicts,
+        or a JSON file's path) from the board's current frame. Each event is applied at the first
+        frame boundary at or after its time; ``settle`` s are stepped after the last one. A pin-tool
+        tap within ``pin_radius`` m of a pushpin removes it. Fingers still down at the end keep
+        holding. Returns one log entry per event (its frame and what it touched)."""
+        from . import gestures
+
+        if isinstance(script, (str, os.PathLike)):
+            script = gestures.load_script(script)
+        return gestures.play(self, script, pin_radius=pin_radius, settle=settle)
+
     # ----------------------------------------------------------------------------- sleep
     def wake(self, flier: Flier | None = None) -> None:
         """Wake ``flier`` (or every flier when None) if it is asleep; see ``SimConfig.sleep_speed``.
