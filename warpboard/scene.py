@@ -326,17 +326,25 @@ class _LayerMap:
         self.cell = max(0.01, math.sqrt(width * height / 1.0e6))
         self.top = np.full((int(height / self.cell) + 1, int(width / self.cell) + 1), -1, dtype=np.int32)
 
-    def _cells(self, lo, hi):
-        c0, r0 = (np.asarray(lo) / self.cell).astype(int)
-        c1, r1 = (np.asarray(hi) / self.cell).astype(int)
-        ny, nx = self.top.shape
-        return slice(max(r0, 0), min(r1, ny - 1) + 1), slice(max(c0, 0), min(c1, nx - 1) + 1)
-
     def place(self, lo, hi) -> int:
-        region = self._cells(lo, hi)
-        layer = int(self.top[region].max(initial=-1)) + 1
-        self.top[region] = layer
-        return layer
+        """Layer of one flier with footprint ``lo``..``hi`` (m), placed on top of what it covers."""
+        return int(self.place_many(np.asarray([lo]), np.asarray([hi]))[0])
+
+    def place_many(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        """Layers of fliers with footprints ``lo[k]``..``hi[k]`` (k, 2), placed in order."""
+        ny, nx = self.top.shape
+        c0 = np.clip((lo[:, 0] / self.cell).astype(np.int64), 0, nx - 1).tolist()
+        r0 = np.clip((lo[:, 1] / self.cell).astype(np.int64), 0, ny - 1).tolist()
+        c1 = (np.clip((hi[:, 0] / self.cell).astype(np.int64), 0, nx - 1) + 1).tolist()
+        r1 = (np.clip((hi[:, 1] / self.cell).astype(np.int64), 0, ny - 1) + 1).tolist()
+        top = self.top
+        out = np.empty(len(lo), dtype=np.int64)
+        for k in range(len(lo)):
+            region = top[r0[k]:r1[k], c0[k]:c1[k]]
+            layer = int(region.max()) + 1
+            region[...] = layer
+            out[k] = layer
+        return out
 
 
 class Board:
@@ -494,7 +502,7 @@ class Board:
         # -- commit: nothing below can fail on user input
         self._invalidate()
         cfg = self._config
-        layers = np.array([self._layers.place(lo[i], hi[i]) for i in range(k)], dtype=np.int64)
+        layers = self._layers.place_many(lo, hi)
         z0_all = np.minimum(layers * cfg.thickness, 0.5 * (cfg.depth - cfg.lift))
         shapes = grid.grid_shapes(tex, size)  # (k, 2) rows (ny, nx)
         keys, first, which = np.unique(shapes, axis=0, return_index=True, return_inverse=True)
@@ -543,9 +551,12 @@ class Board:
                           wp.array(z0.astype(dt), dtype=group.scalar, device=d),
                           wp.array(np.ones(k, dtype=np.int32), dtype=int, device=d)],
                   outputs=[group.rest, group.z_floor, group.active])
-        for i in range(k):
-            f = Flier(self, self._next_id + int(order[i]), key, tuple(size[i]), tex, tuple(center[i]), float(angle[i]),
-                      images[i], int(layers[i]), group, int(slots[i]))
+        ids = (self._next_id + np.asarray(order)).tolist()
+        sizes, centers, angles = size.tolist(), center.tolist(), angle.tolist()
+        layer_list, slot_list = layers.tolist(), slots.tolist()
+        for i in range(k):  # plain Python values: numpy scalars would cost more than the flier
+            f = Flier(self, ids[i], key, tuple(sizes[i]), tex, tuple(centers[i]), angles[i], images[i], layer_list[i],
+                      group, slot_list[i])
             group.slots[f._slot] = f
             self._fliers[f.id] = f
         group.count += k
@@ -603,8 +614,9 @@ class Board:
             np.add.at(group.hold_count, (p, slots), 1)
             self._set_kinematic(group, slots, p, np.zeros(len(ks)), press=True)
             self._wake_slots(group, slots)
+            uv_list, r_list, c_list = uv.tolist(), r.tolist(), c.tolist()
             for j, k in enumerate(ks):
-                pins.append(Pin(self, fliers[k], (float(uv[j, 0]), float(uv[j, 1])), (int(r[j]), int(c[j]))))
+                pins.append(Pin(self, fliers[k], tuple(uv_list[j]), (r_list[j], c_list[j])))
         self._pins.extend(pins)
         return pins
 
