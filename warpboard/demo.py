@@ -48,6 +48,7 @@ def main(argv=None) -> None:
     ap.add_argument("--device", default=None, help="Warp device, e.g. cpu or cuda:0 (default: Warp's)")
     ap.add_argument("--seconds", type=float, default=6.0, help="simulated time, s")
     ap.add_argument("--usd", default=None, help="also record the run to this USD file (.usd, .usda, .usdc)")
+    ap.add_argument("--picture", default=None, help="render the last frame to this PNG file")
     args = ap.parse_args(argv)
     wp.config.quiet = True
     board = build_board(args.device)
@@ -100,6 +101,11 @@ def main(argv=None) -> None:
     if recorder is not None:
         recorder.save()
         print(f"wrote {args.usd}")
+    if args.picture:
+        from .render import save_png
+
+        save_png(board.render(1000), args.picture)
+        print(f"wrote {args.picture}")
 
 
 if __name__ == "__main__":

@@ -796,6 +796,13 @@ class Board:
             script = gestures.load_script(script)
         return gestures.play(self, script, pin_radius=pin_radius, settle=settle)
 
+    def render(self, width: int = 800, **options):
+        """A picture of the board as the viewer sees it: (height, width, 3) uint8 RGB, ray cast on
+        the board's device. Options as :func:`warpboard.render.render`."""
+        from .render import render
+
+        return render(self, width, **options)
+
     # ----------------------------------------------------------------------------- sleep
     def wake(self, flier: Flier | None = None) -> None:
         """Wake ``flier`` (or every flier when None) if it is asleep; see ``SimConfig.sleep_speed``.
