@@ -190,3 +190,20 @@ def test_groups_grow_past_their_capacity():
         p = board.positions(f)
         assert p[-1, 0, 2] == pytest.approx(f.layer * board.config.thickness, abs=1e-9)
         assert np.isfinite(p).all()
+
+
+def test_progress_bar_shows_and_changes_nothing(capsys):
+    def run(progress):
+        board = wb.Board(device="cpu")
+        f = board.add_flier((0.21, 0.297), (512, 512), center=(1.0, 0.7), angle=0.3, pins=[(0, 1)])
+        board.step(40, progress=progress)
+        return board.positions(f)
+
+    quiet = run(False)
+    assert capsys.readouterr().err == ""
+    loud = run(True)
+    err = capsys.readouterr().err
+    assert "40/40" in err and "frame" in err
+    assert quiet.tobytes() == loud.tobytes()
+    with pytest.raises(TypeError, match="progress"):
+        wb.Board(device="cpu").step(2, progress="yes")

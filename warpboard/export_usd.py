@@ -131,15 +131,29 @@ class UsdRecorder:
         """Number of recorded samples."""
         return len(self._times)
 
-    def step(self, frames: int = 1) -> None:
-        """Step the board ``frames`` frames, recording every ``every``-th (and the first call's start)."""
+    def step(self, frames: int = 1, *, progress: bool | None = None) -> None:
+        """Step the board ``frames`` frames, recording every ``every``-th (and the first call's start).
+        ``progress`` as :meth:`Board.step` (a bar for long recordings; False turns it off)."""
         frames = check_real("frames", frames, low=0, integer=True)
+        from .scene import _wants_progress
+
+        bar = None
+        if _wants_progress(progress, frames):
+            from tqdm.auto import tqdm
+
+            bar = tqdm(total=frames, unit="frame", desc="recording")
         if not self._times:
             self.record()
-        for _ in range(frames):
-            self.board.step()
-            if self.board.frame % self.every == 0:
-                self.record()
+        try:
+            for _ in range(frames):
+                self.board.step(progress=False)
+                if self.board.frame % self.every == 0:
+                    self.record()
+                if bar is not None:
+                    bar.update(1)
+        finally:
+            if bar is not None:
+                bar.close()
 
     def record(self) -> None:
         """Sample the board now (time code = ``board.frame``): particles, fliers and pins."""

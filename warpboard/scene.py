@@ -219,6 +219,17 @@ class _FlierGroup:
         return np.array([s for s, f in enumerate(self.slots) if f is not None], dtype=np.int64)
 
 
+PROGRESS_FRAMES = 1000  #: runs at least this long show a progress bar unless told otherwise
+
+
+def _wants_progress(progress, frames: int) -> bool:
+    if progress is None:
+        return frames >= PROGRESS_FRAMES and os.environ.get("WARPBOARD_PROGRESS", "1") != "0"
+    if not isinstance(progress, bool):
+        raise TypeError(f"progress must be True, False or None, got {progress!r}")
+    return progress
+
+
 def _check_pair(name, value, **limits):
     return check_vector(name, value, 2, **limits)
 
@@ -870,15 +881,30 @@ class Board:
         )
 
     # ----------------------------------------------------------------------------- stepping
-    def step(self, frames: int = 1) -> None:
+    def step(self, frames: int = 1, *, progress: bool | None = None) -> None:
         """Advance the simulation by ``frames`` frames of ``config.dt`` seconds each.
 
         A frame is one launch per grid shape (plus one for grabbed particles and one for the
         clock). On CUDA devices the frame is captured once as a CUDA graph and replayed until
         the scene changes (a flier, pin, grab or the wind).
+
+        ``progress``: show a progress bar (tqdm); None shows one for runs of PROGRESS_FRAMES
+        frames or more unless the environment sets WARPBOARD_PROGRESS=0.
         """
         frames = check_real("frames", frames, low=0, integer=True)
         if frames == 0:
+            return
+        if _wants_progress(progress, frames):
+            from tqdm.auto import tqdm
+
+            chunk = max(1, frames // 100)
+            with tqdm(total=frames, unit="frame", desc="warpboard") as bar:
+                done = 0
+                while done < frames:
+                    n = min(chunk, frames - done)
+                    self.step(n, progress=False)
+                    done += n
+                    bar.update(n)
             return
         if not self.use_graph:
             for _ in range(frames):
