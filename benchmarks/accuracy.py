@@ -61,10 +61,12 @@ ERRORS = ["stretch_max", "stretch_rms", "period_error", "energy_lost", "gust_rms
 
 
 def timing_board(n: int, config: wb.SimConfig, device, wind=True) -> wb.Board:
-    """n A4 fliers (7x7) pinned at their top corners, on a board sized to hold them in a grid."""
+    """n A4 fliers (7x7) pinned at their top corners, on a board sized to hold them in a grid. They
+    never fall asleep: the timings are of the solver (a resting board is timed apart, in gpu_scale.py)."""
     cols = max(1, int(math.ceil(math.sqrt(n))))
     rows = int(math.ceil(n / cols))
-    cfg = dataclasses.replace(config, wind=wb.Wind(velocity=(1.5, 0.0, 0.3), gust=0.8, seed=1) if wind else None)
+    cfg = dataclasses.replace(config, wind=wb.Wind(velocity=(1.5, 0.0, 0.3), gust=0.8, seed=1) if wind else None,
+                              sleep_speed=0.0)
     board = wb.Board(size=(0.25 * cols + 0.1, 0.35 * rows + 0.1), config=cfg, device=device)
     centers = [(0.175 + 0.25 * (k % cols), 0.25 + 0.35 * (k // cols)) for k in range(n)]
     board.add_fliers([accuracy.A4] * n, (512, 512), centers, pins=[[(0.0, 1.0), (1.0, 1.0)]] * n)
