@@ -12,7 +12,7 @@ Quick start::
 from . import gestures
 from .config import SimConfig, Wind
 from .grid import constraint_counts, grid_shape, grid_shapes
-from .metrics import compound_pendulum_period, energy, flier_stretch, stretch
+from .metrics import compound_pendulum_period, energy, flier_stretch, penetrations, stretch
 from .gestures import Touch
 from .scene import Board, Flier, Grab, Hit, Pin
 
@@ -34,5 +34,6 @@ __all__ = [
     "gestures",
     "grid_shape",
     "grid_shapes",
+    "penetrations",
     "stretch",
 ]

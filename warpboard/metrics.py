@@ -91,3 +91,61 @@ def compound_pendulum_period(masses: np.ndarray, points: np.ndarray, pivot, grav
     total = float(m.sum())
     d = float(np.linalg.norm((m[:, None] * r).sum(axis=0) / total))
     return 2.0 * np.pi * np.sqrt(inertia / (total * gravity * d))
+
+
+def _grid_edges(nx: int, ny: int) -> np.ndarray:
+    """The triangle mesh's edges of an ``nx * ny`` grid (rows, columns, one diagonal per cell)."""
+    idx = np.arange(nx * ny).reshape(ny, nx)
+    return np.concatenate([
+        np.stack([idx[:, :-1].ravel(), idx[:, 1:].ravel()], axis=1),
+        np.stack([idx[:-1].ravel(), idx[1:].ravel()], axis=1),
+        np.stack([idx[:-1, :-1].ravel(), idx[1:, 1:].ravel()], axis=1),
+    ])
+
+
+def segment_triangle_crossings(p, q, a, b, c, skip=None) -> np.ndarray:
+    """Which segments ``p[e]-q[e]`` (E, 3) pass through the inside of which triangles ``a[t] b[t]
+    c[t]`` (T, 3): a boolean (E, T) array, in float64. Touching (an end on the plane, or the
+    crossing on an edge of the triangle) does not count. ``skip`` (E, T) masks pairs out."""
+    p, q, a, b, c = (np.asarray(v, dtype=np.float64) for v in (p, q, a, b, c))
+    n = np.cross(b - a, c - a)
+    dp = np.einsum("etk,tk->et", p[:, None] - a[None], n)
+    dq = np.einsum("etk,tk->et", q[:, None] - a[None], n)
+    crosses = dp * dq < 0.0
+    s = dp / np.where(crosses, dp - dq, 1.0)
+    x = p[:, None] + s[..., None] * (q - p)[:, None] - a[None]
+    e1, e2 = b - a, c - a
+    d11, d12, d22 = (e1 * e1).sum(-1), (e1 * e2).sum(-1), (e2 * e2).sum(-1)
+    x1, x2 = (x * e1[None]).sum(-1), (x * e2[None]).sum(-1)
+    den = np.where(d11 * d22 - d12 * d12 > 0, d11 * d22 - d12 * d12, 1.0)
+    u = (d22 * x1 - d12 * x2) / den
+    v = (d11 * x2 - d12 * x1) / den
+    hit = crosses & (u > 1e-9) & (v > 1e-9) & (u + v < 1.0 - 1e-9)
+    if skip is not None:
+        hit &= ~skip
+    return hit
+
+
+def penetrations(board) -> dict[str, int]:
+    """Edges that pass through triangles, counted with plain NumPy (independent of the kernels):
+    ``"self"`` within a flier (edge and triangle sharing no particle) and ``"between"`` two
+    fliers whose bounding boxes overlap. Zero for paper that never passes through itself or
+    through other paper."""
+    meshes = []
+    for group, slots, pos, _ in board._group_arrays():
+        tris = grid.triangles(group.nx, group.ny)
+        edges = _grid_edges(group.nx, group.ny)
+        shared = (edges[:, None, :, None] == tris[None, :, None, :]).any(axis=(2, 3))
+        for k in range(len(slots)):
+            x = pos[:, k].astype(np.float64)
+            meshes.append((x, tris, edges, shared, x.min(axis=0), x.max(axis=0)))
+    own = between = 0
+    for i, (x, tris, edges, shared, lo, hi) in enumerate(meshes):
+        own += int(segment_triangle_crossings(x[edges[:, 0]], x[edges[:, 1]], x[tris[:, 0]], x[tris[:, 1]],
+                                              x[tris[:, 2]], skip=shared).sum())
+        for j, (y, tris_j, edges_j, _, lo_j, hi_j) in enumerate(meshes):
+            if j == i or (lo > hi_j).any() or (lo_j > hi).any():
+                continue  # broad phase: boxes apart
+            between += int(segment_triangle_crossings(x[edges[:, 0]], x[edges[:, 1]], y[tris_j[:, 0]], y[tris_j[:, 1]],
+                                                      y[tris_j[:, 2]]).sum())
+    return {"self": own, "between": between}
