@@ -156,3 +156,26 @@ def test_a_file_that_is_not_a_script_is_refused(tmp_path):
         G.load_script(path)
     with pytest.raises(ValueError, match="does not exist"):
         G.save_script(G.tap((1, 1)), tmp_path / "missing" / "x.json")
+
+
+def test_pick_with_the_device_broad_phase_matches_a_brute_force_search():
+    """Many overlapping, rotated, swinging fliers: the pick (boxes tested on the device, only the
+    fliers under the point read back) finds what a ray test against every flier finds."""
+    rng = np.random.default_rng(4)
+    board = wb.Board(size=(1.5, 1.0), device="cpu")
+    for k in range(40):
+        board.add_flier((0.2, 0.25), (512, 512) if k % 2 else (1024, 512), center=tuple(rng.uniform(0.2, 0.8, 2)),
+                        angle=float(rng.uniform(-0.6, 0.6)), pins=[(0.0, 1.0)] if k % 3 else [])
+    board.step(20)
+    for point in rng.uniform((0.0, 0.0), (1.5, 1.0), (60, 2)):
+        best = None
+        for f in board.fliers:
+            hit = _ray_down(board.positions(f).reshape(-1, 3), grid.triangles(f.shape[1], f.shape[0]),
+                            grid.uv_grid(f.shape[1], f.shape[0]).reshape(-1, 2), *point)
+            if hit is not None and (best is None or (hit[1][2], f.layer, f.id) > best[0]):
+                best = ((hit[1][2], f.layer, f.id), f, hit)
+        got = board.pick(tuple(point))
+        if best is None:
+            assert got is None
+        else:
+            assert got.flier is best[1] and got.uv == best[2][0] and got.side == best[2][2]

@@ -681,23 +681,26 @@ class Board:
         along -z against every flier's current triangles; None when nothing is there."""
         x, y = self._check_point(point)
         best = None
+        d = self.device
         for group in self._groups.values():
             if group.count == 0:
                 continue
-            slots = group.active_slots()
-            pos = group.pos.numpy()[:, slots]  # (P, k, 3)
-            lo = pos[..., :2].min(axis=0)
-            hi = pos[..., :2].max(axis=0)
-            cand = np.nonzero((lo[:, 0] <= x) & (x <= hi[:, 0]) & (lo[:, 1] <= y) & (y <= hi[:, 1]))[0]
+            # broad phase on the device: only the fliers whose boxes hold the point come back
+            under = wp.empty(group.capacity, dtype=int, device=d)
+            wp.launch(edit.fliers_under_point, dim=group.capacity, inputs=[x, y, group.active, group.pos, under],
+                      device=d)
+            cand = np.nonzero(under.numpy())[0]
             if cand.size == 0:
                 continue
             tris = grid.triangles(group.nx, group.ny)
             uvs = grid.uv_grid(group.nx, group.ny).reshape(-1, 2)
-            for k in cand:
-                hit = _ray_down(pos[:, k], tris, uvs, x, y)
+            out = wp.empty(group.n, dtype=group.vec3, device=d)
+            for slot in cand.tolist():
+                wp.launch(edit.gather_flier, dim=group.n, inputs=[slot, group.pos, out], device=d)
+                hit = _ray_down(out.numpy(), tris, uvs, x, y)
                 if hit is None:
                     continue
-                flier = group.slots[slots[k]]
+                flier = group.slots[slot]
                 rank = (hit[1][2], flier.layer, flier.id)
                 if best is None or rank > best[0]:
                     best = (rank, flier, hit)
@@ -1033,8 +1036,9 @@ class Board:
 def _ray_down(pos: np.ndarray, tris: np.ndarray, uvs: np.ndarray, x: float, y: float):
     """Cast a ray along -z through (x, y) at the triangles of one flier (``pos`` (P, 3)).
 
-    Returns ``(uv, point, side)`` of the highest hit, or None.
+    Returns ``(uv, point, side)`` of the highest hit, or None. Computed in float64.
     """
+    pos = np.asarray(pos, dtype=np.float64)
     a, b, c = pos[tris[:, 0]], pos[tris[:, 1]], pos[tris[:, 2]]
     e1 = b[:, :2] - a[:, :2]
     e2 = c[:, :2] - a[:, :2]

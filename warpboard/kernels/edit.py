@@ -57,3 +57,24 @@ def write_columns(slots: wp.array(dtype=int), values: wp.array2d(dtype=int), out
     f = slots[k]
     for r in range(values.shape[0]):
         out[r, f] = values[r, k]
+
+
+@wp.kernel
+def fliers_under_point(x: float, y: float, active: wp.array(dtype=int), pos: wp.array2d(dtype=Any),
+                       under: wp.array(dtype=int)):
+    """``under[f] = 1`` where the flier in slot ``f`` exists and its bounding box (in x, y)
+    holds the point: the broad phase of a pick, so that only those fliers are read back."""
+    f = wp.tid()
+    under[f] = 0
+    if active[f] == 0:
+        return
+    p0 = pos[0, f]
+    x0, x1, y0, y1 = p0[0], p0[0], p0[1], p0[1]
+    for p in range(1, pos.shape[0]):
+        q = pos[p, f]
+        x0 = wp.min(x0, q[0])
+        x1 = wp.max(x1, q[0])
+        y0 = wp.min(y0, q[1])
+        y1 = wp.max(y1, q[1])
+    if float(x0) <= x and x <= float(x1) and float(y0) <= y and y <= float(y1):
+        under[f] = 1
