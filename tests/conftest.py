@@ -30,6 +30,17 @@ def hanging_board(device="cpu", config=None, **kw):
     return board, f
 
 
+def write_positions(board, flier, fn):
+    """Call ``fn(xyz)`` on the (ny, nx, 3) positions of ``flier`` and write them back: analytic
+    geometry (a fold, a crossing) for tests of the measures and the renderer."""
+    group, slot = flier._group, flier._slot
+    pos = group.pos.numpy()
+    xyz = pos[:, slot].reshape(flier.shape[0], flier.shape[1], 3)
+    fn(xyz)
+    pos[:, slot] = xyz.reshape(-1, 3)
+    group.pos.assign(pos)
+
+
 def assert_finite(board):
     for f in board.fliers:
         assert np.isfinite(board.positions(f)).all(), f"{f} has non-finite positions"

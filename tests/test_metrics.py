@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import warpboard as wb
+from conftest import write_positions
 from warpboard import accuracy, metrics
 
 
@@ -79,15 +80,6 @@ def test_segment_triangle_crossings_on_known_cases():
     assert hit.tolist() == [True, False, False, False]  # through; touching; beside; above
 
 
-def _write_positions(board, f, fn):
-    group, slot = f._group, f._slot
-    pos = group.pos.numpy()
-    xyz = pos[:, slot].reshape(f.shape[0], f.shape[1], 3)
-    fn(xyz)
-    pos[:, slot] = xyz.reshape(-1, 3)
-    group.pos.assign(pos)
-
-
 def test_penetrations_counts_paper_passing_through_paper():
     board = wb.Board(size=(1.0, 1.0), device="cpu")
     f = board.add_flier((0.3, 0.3), (1, 1), center=(0.5, 0.5))
@@ -97,14 +89,14 @@ def test_penetrations_counts_paper_passing_through_paper():
     def tilt(xyz):  # g leans through f: its left column 5 cm under the board plane of f, its right above
         xyz[..., 2] = np.linspace(-0.05, 0.05, xyz.shape[1])[None, :]
 
-    _write_positions(board, g, tilt)
+    write_positions(board, g, tilt)
     assert wb.penetrations(board)["between"] > 0 and wb.penetrations(board)["self"] == 0
 
     def fold_through(xyz):  # f's top row folded back down through its own middle
         xyz[-1, :, 1] = xyz[1, :, 1] + 0.03
         xyz[-1, :, 2] = np.linspace(0.1, -0.13, xyz.shape[1])
 
-    _write_positions(board, g, lambda xyz: xyz.__setitem__((Ellipsis, 0), xyz[..., 0] + 0.5))  # move g away
-    _write_positions(board, f, fold_through)
+    write_positions(board, g, lambda xyz: xyz.__setitem__((Ellipsis, 0), xyz[..., 0] + 0.5))  # move g away
+    write_positions(board, f, fold_through)
     assert wb.penetrations(board) == {"self": wb.penetrations(board)["self"], "between": 0}
     assert wb.penetrations(board)["self"] > 0

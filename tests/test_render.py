@@ -6,6 +6,7 @@ import pytest
 
 import warpboard as wb
 from warpboard import render as R
+from conftest import write_positions
 
 QUADRANTS = {(0, 0): (255, 0, 0), (0, 1): (0, 255, 0), (1, 0): (0, 0, 255), (1, 1): (255, 255, 0)}  # (row, col) of the image
 
@@ -54,14 +55,12 @@ def test_a_folded_over_part_shows_the_back_of_the_paper():
     written directly: an analytic fold)."""
     board = wb.Board(size=(1.0, 1.0), device="cpu")
     f = board.add_flier((0.3, 0.3), (1, 1), center=(0.5, 0.5), image=quadrant_image())
-    group, slot = f._group, f._slot
-    pos = group.pos.numpy()
-    xs = pos[:, slot, 0].reshape(4, 4)
-    z = pos[:, slot, 2].reshape(4, 4)
-    xs[:, 3] = xs[:, 1]  # the last column folded over onto the second
-    z[:, 3] = 0.01
-    pos[:, slot, 0], pos[:, slot, 2] = xs.ravel(), z.ravel()
-    group.pos.assign(pos)
+
+    def fold(xyz):  # the last column folded over onto the second
+        xyz[:, 3, 0] = xyz[:, 1, 0]
+        xyz[:, 3, 2] = 0.01
+
+    write_positions(board, f, fold)
     img = board.render(500, light=(0.0, 0.0, 1.0), pins=False)
     back = pixel_of(board, img, 0.5, 0.5)  # over the folded cell (x in 0.45..0.55, 1 cm up): its back
     assert np.abs(back.astype(int) - np.array(R.BACK_COLOR) * 255).max() <= 3

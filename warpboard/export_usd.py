@@ -20,13 +20,13 @@ from __future__ import annotations
 
 import os
 import struct
-import tempfile
 import zlib
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from . import grid
+from ._files import atomic_write, atomic_write_bytes
 from .config import check_real
 from .scene import Board, Flier
 
@@ -65,27 +65,7 @@ def write_png(path: str, image: np.ndarray) -> None:
 
     png = (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, color, 0, 0, 0))
            + chunk(b"IDAT", zlib.compress(raw, 6)) + chunk(b"IEND", b""))
-    _atomic_write_bytes(path, png)
-
-
-def _publish(tmp: str, path: str) -> None:
-    """Give a finished temporary file the permissions of a newly created one, then rename it."""
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)
-    os.replace(tmp, path)
-
-
-def _atomic_write_bytes(path: str, data: bytes) -> None:
-    fd, tmp = tempfile.mkstemp(dir=os.path.dirname(os.path.abspath(path)), prefix=".tmp-", suffix=os.path.basename(path))
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        _publish(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    atomic_write_bytes(path, png)
 
 
 @dataclass
@@ -203,19 +183,13 @@ class UsdRecorder:
             for path, times, values in samples:
                 for t, v in zip(times, values):
                     layer.SetTimeSample(path, t, v)
-        folder = os.path.dirname(os.path.abspath(self.path))
-        ext = os.path.splitext(self.path)[1]
-        fd, tmp = tempfile.mkstemp(dir=folder, prefix=".tmp-", suffix=ext)
-        os.close(fd)
-        try:
-            fmt = {".usda": "usda", ".usdc": "usdc"}.get(ext.lower(), "usdc")
+        fmt = {".usda": "usda", ".usdc": "usdc"}.get(os.path.splitext(self.path)[1].lower(), "usdc")
+
+        def export(tmp):
             if not stage.GetRootLayer().Export(tmp, args={"format": fmt}):
                 raise OSError(f"USD could not write {tmp!r}")
-            _publish(tmp, self.path)
-        except BaseException:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-            raise
+
+        atomic_write(self.path, export)
         return self.path
 
     def _author(self, stage) -> list:

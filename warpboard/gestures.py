@@ -20,10 +20,10 @@ from __future__ import annotations
 import json
 import math
 import os
-import tempfile
 from dataclasses import asdict, dataclass
 from typing import Iterable, Sequence
 
+from ._files import atomic_write_bytes, check_folder
 from .config import check_real, check_vector
 
 KINDS = ("down", "move", "up")
@@ -91,18 +91,8 @@ def load_script(path: str | os.PathLike) -> list[Touch]:
 def save_script(events: Iterable, path: str | os.PathLike) -> None:
     """Write a script as JSON, atomically (a temporary file renamed into place)."""
     script = as_script(events)
-    path = os.fspath(path)
-    folder = os.path.dirname(os.path.abspath(path))
-    if not os.path.isdir(folder):
-        raise ValueError(f"path {path!r}: folder {folder!r} does not exist")
-    fd, tmp = tempfile.mkstemp(dir=folder, suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as fh:
-            json.dump({"events": [{**asdict(e), "point": list(e.point)} for e in script]}, fh, indent=1)
-        os.replace(tmp, path)
-    except BaseException:
-        os.unlink(tmp)
-        raise
+    text = json.dumps({"events": [{**asdict(e), "point": list(e.point)} for e in script]}, indent=1)
+    atomic_write_bytes(check_folder(path), text.encode())
 
 
 def _path(finger, start, points, t0, seconds, hold, tool="hand"):

@@ -10,14 +10,15 @@ folded-over part shows the paper's colour; pushpins are red dots.
 from __future__ import annotations
 
 import colorsys
+import functools
 import os
-import tempfile
 from typing import Iterable, Sequence
 
 import numpy as np
 import warp as wp
 
 from . import grid
+from ._files import atomic_write, check_folder
 from .config import check_real, check_vector
 from .kernels.render import render_pixels
 
@@ -42,10 +43,22 @@ def _texture(flier, max_texture: int) -> np.ndarray:
     if img is None:
         return np.array(flier_color(flier.id), dtype=np.float32).reshape(1, 1, 3)
     if isinstance(img, str):
-        import imageio.v3 as iio
+        return _file_texture(img, os.stat(img).st_mtime_ns, max_texture)
+    return _texels(np.asarray(img), max_texture)
 
-        img = iio.imread(img)
-    img = np.asarray(img)
+
+@functools.lru_cache(maxsize=256)
+def _file_texture(path: str, mtime_ns: int, max_texture: int) -> np.ndarray:
+    """Texels of an image file, read once per version of the file (frames of an animation reuse it)."""
+    import imageio.v3 as iio
+
+    texels = _texels(np.asarray(iio.imread(path)), max_texture)
+    texels.flags.writeable = False
+    return texels
+
+
+def _texels(img: np.ndarray, max_texture: int) -> np.ndarray:
+    """(h, w, 3) float32 in [0, 1] of a uint8 image, sampled down to at most ``max_texture`` px."""
     if img.ndim == 2:
         img = np.repeat(img[..., None], 3, axis=2)
     img = img[..., :3]
@@ -132,27 +145,11 @@ def render(board, width: int = 800, *, region: Sequence[float] | None = None, li
     return out
 
 
-def _atomic_write(path, write) -> None:
-    path = os.fspath(path)
-    folder = os.path.dirname(os.path.abspath(path))
-    if not os.path.isdir(folder):
-        raise ValueError(f"path {path!r}: folder {folder!r} does not exist")
-    fd, tmp = tempfile.mkstemp(dir=folder, suffix=os.path.splitext(path)[1] or ".tmp")
-    os.close(fd)
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
 def save_png(image: np.ndarray, path) -> None:
     """Write an RGB uint8 image as PNG, atomically."""
     from .export_usd import write_png
 
-    _atomic_write(path, lambda tmp: write_png(tmp, image))
+    write_png(check_folder(path), image)
 
 
 def save_gif(frames: Iterable[np.ndarray], path, *, fps: float = 20.0) -> None:
@@ -163,4 +160,5 @@ def save_gif(frames: Iterable[np.ndarray], path, *, fps: float = 20.0) -> None:
     if not frames:
         raise ValueError("save_gif needs at least one frame")
     fps = check_real("fps", fps, low=0.0, low_open=True, high=100.0)
-    _atomic_write(path, lambda tmp: iio.imwrite(tmp, np.stack(frames), extension=".gif", duration=1000.0 / fps, loop=0))
+    atomic_write(check_folder(path),
+                 lambda tmp: iio.imwrite(tmp, np.stack(frames), extension=".gif", duration=1000.0 / fps, loop=0))

@@ -337,10 +337,6 @@ class _LayerMap:
         self.cell = max(0.01, math.sqrt(width * height / 1.0e6))
         self.top = np.full((int(height / self.cell) + 1, int(width / self.cell) + 1), -1, dtype=np.int32)
 
-    def place(self, lo, hi) -> int:
-        """Layer of one flier with footprint ``lo``..``hi`` (m), placed on top of what it covers."""
-        return int(self.place_many(np.asarray([lo]), np.asarray([hi]))[0])
-
     def place_many(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
         """Layers of fliers with footprints ``lo[k]``..``hi[k]`` (k, 2), placed in order."""
         ny, nx = self.top.shape

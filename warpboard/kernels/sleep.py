@@ -4,8 +4,6 @@
 # it is grabbed, pinned or unpinned, when the wind rises, and on request; a grabbed flier is
 # HELD and never sleeps. Sleeping is compiled out of the step kernels when the scene turns it
 # off or has wind (wind moves every flier).
-from typing import Any
-
 import warp as wp
 
 wp.set_module_options({"enable_backward": False})  # no gradients: half the code to compile
@@ -59,9 +57,3 @@ def hold_fliers(slots: wp.array(dtype=int), held: int, state: wp.array(dtype=int
         else:
             state[f] = AWAKE
     rest[f] = 0
-
-
-@wp.func
-def max_move_sq(a: Any, b: Any, m: Any):
-    """``max(m, |a - b|^2)``."""
-    return wp.max(m, wp.length_sq(a - b))
