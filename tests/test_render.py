@@ -108,3 +108,13 @@ def test_writers_refuse_bad_input(tmp_path):
         R.save_gif([], tmp_path / "x.gif")
     with pytest.raises(ValueError, match="does not exist"):
         R.save_png(np.zeros((2, 2, 3), np.uint8), tmp_path / "missing" / "x.png")
+
+
+def test_a_new_picture_shows_in_the_next_render():
+    board = wb.Board(size=(2.0, 1.2), device="cpu")
+    f = board.add_flier((0.4, 0.4), (64, 64), center=(1.0, 0.6), image=np.full((8, 8, 3), 255, np.uint8))
+    before = pixel_of(board, board.render(200, light=(0.0, 0.0, 1.0), pins=False), 1.0, 0.6)
+    board.set_image(f, quadrant_image())
+    after = board.render(200, light=(0.0, 0.0, 1.0), pins=False)
+    assert tuple(before) == (255, 255, 255)
+    assert tuple(pixel_of(board, after, 0.9, 0.7)) == QUADRANTS[(0, 0)]  # the new picture's top-left

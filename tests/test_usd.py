@@ -157,3 +157,30 @@ def test_save_without_samples_and_bad_arguments():
         UsdRecorder(board, "x.usda", fps=0)
     with pytest.raises(ValueError, match="nothing recorded"):
         UsdRecorder(board, "x.usda").save()
+
+
+def test_live_pictures_are_time_sampled_image_files(tmp_path):
+    """A flier whose picture changes (a live page) gets one PNG per version, and its texture's
+    ``file`` input switches between them at the time codes the pictures changed."""
+    board = wb.Board(device="cpu")
+    f = board.add_flier((0.3, 0.2), (64, 32), center=(1.0, 0.6), pins=[(0.0, 1.0), (1.0, 1.0)])
+    colours = {0: (255, 0, 0), 4: (0, 0, 255), 9: (255, 255, 0)}  # frame -> the page's colour from then on
+    path = str(tmp_path / "live.usda")
+    rec = UsdRecorder(board, path)
+    for k in range(12):
+        if k in colours:
+            board.set_image(f, np.full((32, 64, 3), colours[k], dtype=np.uint8))
+        rec.step()
+    rec.save()
+    stage = Usd.Stage.Open(path)
+    file_input = UsdShade.Shader(stage.GetPrimAtPath(f"/Board/Materials/FlierMat_{f.id}/Texture")).GetInput("file")
+    times = file_input.GetAttr().GetTimeSamples()
+    assert times == [0.0, 5.0, 10.0]  # recorded after the step of the frame the picture changed
+    import imageio.v3 as iio
+
+    for t, colour in zip(times, colours.values()):
+        for probe in (t, t + 0.5):  # held until the next change
+            asset = file_input.Get(probe)
+            assert os.path.isfile(asset.resolvedPath)
+            assert tuple(iio.imread(asset.resolvedPath)[5, 5]) == colour
+    assert len(os.listdir(tmp_path / "live_textures")) == 3

@@ -75,6 +75,7 @@ class _FlierTrack:
     last: int | None = None  # time code at which it was seen removed
     times: list = field(default_factory=list)
     points: list = field(default_factory=list)
+    images: list = field(default_factory=list)  # (time code, image_version, image) at each change
 
 
 @dataclass
@@ -152,6 +153,8 @@ class UsdRecorder:
                     track = self._fliers[f.id] = _FlierTrack(f, t)
                 track.times.append(t)
                 track.points.append(np.array(pos[:, k], dtype=np.float32))
+                if not track.images or track.images[-1][1] != f.image_version:
+                    track.images.append((t, f.image_version, f.image))
         for fid, track in self._fliers.items():
             if fid not in alive and track.last is None:
                 track.last = t
@@ -244,17 +247,22 @@ class UsdRecorder:
             if track.last is not None:
                 vis.Set(UsdGeom.Tokens.inherited, t0 if track.first == t0 else track.first)
                 vis.Set(UsdGeom.Tokens.invisible, track.last)
-            image = f.image
-            if isinstance(image, np.ndarray):
-                if tex_dir is None:
-                    tex_dir = os.path.splitext(self.path)[0] + "_textures"
-                    os.makedirs(tex_dir, exist_ok=True)
-                image_path = os.path.join(tex_dir, f"flier_{fid}.png")
-                write_png(image_path, image)
-                image = image_path
-            if image is not None:
+            assets = []  # (time code, asset path) per picture shown; a live page has one per update
+            for t_img, version, image in track.images:
+                if image is None:
+                    continue
+                if isinstance(image, np.ndarray):
+                    if tex_dir is None:
+                        tex_dir = os.path.splitext(self.path)[0] + "_textures"
+                        os.makedirs(tex_dir, exist_ok=True)
+                    name = f"flier_{fid}.png" if len(track.images) == 1 else f"flier_{fid}_v{version}.png"
+                    image_path = os.path.join(tex_dir, name)
+                    write_png(image_path, image)
+                    image = image_path
                 rel = os.path.relpath(os.path.abspath(image), os.path.dirname(os.path.abspath(self.path)))
-                material = self._texture_material(stage, f"FlierMat_{fid}", "./" + rel.replace(os.sep, "/"))
+                assets.append((t_img, "./" + rel.replace(os.sep, "/")))
+            if assets:
+                material = self._texture_material(stage, f"FlierMat_{fid}", assets)
             else:
                 rng = np.random.default_rng(fid)
                 material = self._color_material(stage, f"FlierMat_{fid}", tuple(0.55 + 0.45 * rng.random(3)))
@@ -301,7 +309,9 @@ class UsdRecorder:
         shader.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).Set(Gf.Vec3f(*[float(c) for c in rgb]))
         return material
 
-    def _texture_material(self, stage, name, asset):
+    def _texture_material(self, stage, name, assets):
+        """A textured material; ``assets`` is [(time code, path)]: one path, or a time-sampled
+        ``file`` input when the picture changed while recording."""
         from pxr import Sdf, UsdShade
 
         material, shader = self._surface(stage, name)
@@ -312,7 +322,12 @@ class UsdRecorder:
         reader.CreateInput("varname", Sdf.ValueTypeNames.String).ConnectToSource(st_name)
         tex = UsdShade.Shader.Define(stage, f"/Board/Materials/{name}/Texture")
         tex.CreateIdAttr("UsdUVTexture")
-        tex.CreateInput("file", Sdf.ValueTypeNames.Asset).Set(Sdf.AssetPath(asset))
+        file_input = tex.CreateInput("file", Sdf.ValueTypeNames.Asset)
+        if len(assets) == 1:
+            file_input.Set(Sdf.AssetPath(assets[0][1]))
+        else:
+            for t, asset in assets:
+                file_input.Set(Sdf.AssetPath(asset), t)
         tex.CreateInput("st", Sdf.ValueTypeNames.Float2).ConnectToSource(reader.ConnectableAPI(), "result")
         tex.CreateInput("wrapS", Sdf.ValueTypeNames.Token).Set("clamp")
         tex.CreateInput("wrapT", Sdf.ValueTypeNames.Token).Set("clamp")

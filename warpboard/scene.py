@@ -38,12 +38,13 @@ class Flier:
 
     Attributes: ``id`` (int, unique on its board), ``shape`` ((ny, nx) particles), ``size``
     ((width, height) m), ``texture_size`` ((width, height) px), ``center`` ((x, y) m, as added),
-    ``angle`` (rad, as added), ``image`` (path or array given at creation, or None), ``layer``
-    (stacking order: higher is on top), ``alive`` (False once removed).
+    ``angle`` (rad, as added), ``image`` (path or array given at creation or by
+    :meth:`Board.set_image`, or None), ``image_version`` (0 at creation, +1 per ``set_image``),
+    ``layer`` (stacking order: higher is on top), ``alive`` (False once removed).
     """
 
-    __slots__ = ("board", "id", "shape", "size", "texture_size", "center", "angle", "image", "layer",
-                 "_group", "_slot", "_alive")
+    __slots__ = ("board", "id", "shape", "size", "texture_size", "center", "angle", "image", "image_version",
+                 "layer", "_group", "_slot", "_alive")
 
     def __init__(self, board, fid, shape, size, texture_size, center, angle, image, layer, group, slot):
         self.board = board
@@ -54,6 +55,7 @@ class Flier:
         self.center = center
         self.angle = angle
         self.image = image
+        self.image_version = 0
         self.layer = layer
         self._group = group
         self._slot = slot
@@ -568,6 +570,17 @@ class Board:
             self._fliers[f.id] = f
         group.count += k
         return group, slots
+
+    def set_image(self, flier: Flier, image) -> None:
+        """Give ``flier`` a new picture (a file path or a uint8 array (H, W[, 3 or 4]), row 0 at the
+        top; None for a plain colour), as a live page's texture refreshes. The physics does not
+        change; renders and USD recordings show the new picture from now on."""
+        self._check_flier(flier)
+        image = _check_image(image)
+        if isinstance(image, np.ndarray):
+            image.flags.writeable = False  # recordings keep a reference to each version
+        flier.image = image
+        flier.image_version += 1
 
     def remove_flier(self, flier: Flier) -> None:
         """Remove a flier, with its pins and the grabs holding it."""
