@@ -54,7 +54,9 @@ try:
 
     _common = dict(deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large, HealthCheck.large_base_example],
                    derandomize=True)
-    settings.register_profile("ci", max_examples=12, **_common)
+    # the CI-sized run replays no saved examples (a long run's failures would make it slow and
+    # unlike a clean clone's); the long run keeps Hypothesis' example database
+    settings.register_profile("ci", max_examples=12, database=None, **_common)
     settings.register_profile("long", max_examples=300, **{**_common, "derandomize": False})
     settings.load_profile("long" if os.environ.get("WARPBOARD_STRESS") == "long" else "ci")
 except ImportError:  # hypothesis is a test dependency; without it the stress tests are skipped

@@ -103,18 +103,20 @@ def _need_browser():
 
 
 @pytest.fixture(scope="module")
-def server():
+def server(tmp_path_factory):
     """A content server in its own process (as deployed: the browser never competes with the
     board for this process's interpreter), over a real Chromium, allowed to open 127.0.0.1."""
     _need_browser()
-    proc = subprocess.Popen([sys.executable, "-m", "warpboard.content", "--port", "0", "--allow", "127.0.0.1",
-                             "--load-timeout", "4", "--max-pages", "6", "--refresh", "0.1", "--capture-timeout", "1.5",
-                             "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    log = tmp_path_factory.mktemp("content") / "server.log"
+    with open(log, "w") as err:
+        proc = subprocess.Popen([sys.executable, "-m", "warpboard.content", "--port", "0", "--allow", "127.0.0.1",
+                                 "--load-timeout", "4", "--max-pages", "6", "--refresh", "0.1",
+                                 "--capture-timeout", "1.5", "--quiet"], stdout=subprocess.PIPE, stderr=err, text=True)
     line = proc.stdout.readline()
     match = re.search(r"on (http://\S+)", line)
     if match is None:
         proc.kill()
-        raise RuntimeError(f"content server did not start: {line!r} {proc.stderr.read()[-2000:]}")
+        raise RuntimeError(f"content server did not start: {line!r} {log.read_text()[-2000:]}")
     yield match.group(1)
     proc.terminate()
     proc.wait(20)

@@ -168,6 +168,7 @@ class PageHost:
             executable_path=self.executable,
             args=["--no-sandbox", "--disable-dev-shm-usage", "--force-color-profile=srgb",
                   "--hide-scrollbars", "--mute-audio", "--disable-background-networking",
+                  "--disable-quic", "--force-webrtc-ip-handling-policy=disable_non_proxied_udp",  # no way around the proxy
                   f"--proxy-server=http://127.0.0.1:{port}", "--proxy-bypass-list=<-loopback>"],
         )
 
