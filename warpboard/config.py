@@ -118,6 +118,9 @@ class SimConfig:
     sleep_speed: float = 0.005
     sleep_time: float = 0.5  #: s, see ``sleep_speed``
     wind: Wind | None = None  #: None: no wind, and no wind work in the kernels
+    #: paper-paper collisions (within a flier and between fliers): proximity push to half a paper
+    #: thickness and a continuous check with a fail-safe, once per frame (warpboard/collisions.py)
+    collisions: bool = False
 
     def __post_init__(self):
         object.__setattr__(self, "dt", check_real("dt", self.dt, low=0.0, low_open=True, high=1.0))
@@ -152,6 +155,8 @@ class SimConfig:
         object.__setattr__(self, "grab_radius", check_real("grab_radius", self.grab_radius, low=0.0))
         object.__setattr__(self, "depth", check_real("depth", self.depth, low=0.0, low_open=True))
         object.__setattr__(self, "max_speed", check_real("max_speed", self.max_speed, low=0.0, low_open=True))
+        if not isinstance(self.collisions, bool):
+            raise TypeError(f"collisions must be a bool, got {self.collisions!r}")
         if self.wind is not None and not isinstance(self.wind, Wind):
             raise TypeError(f"wind must be a Wind or None, got {self.wind!r}")
         if self.lift >= self.depth:

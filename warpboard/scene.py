@@ -389,6 +389,8 @@ class Board:
         self._wind_arrays = None
         self._set_wind_arrays(config.wind)
         self._clock = wp.zeros(1, dtype=scalar_type(config.precision), device=self.device)
+        self._topology = 0  # bumped whenever fliers are added or removed
+        self._collider = None  # paper-paper collisions (config.collisions), built on first use
         self._graph = None  # one captured frame on CUDA devices; None when it must be re-captured
         self.use_graph = self.device.is_cuda  #: replay frames as a captured CUDA graph
 
@@ -569,6 +571,7 @@ class Board:
             group.slots[f._slot] = f
             self._fliers[f.id] = f
         group.count += k
+        self._topology += 1
         return group, slots
 
     def set_image(self, flier: Flier, image) -> None:
@@ -601,6 +604,7 @@ class Board:
         group.slots[slot] = None
         group.free.append(slot)
         group.count -= 1
+        self._topology += 1
         flier._alive = False
         del self._fliers[flier.id]
 
@@ -918,6 +922,28 @@ class Board:
                     done += n
                     bar.update(n)
             return
+        if self._config.collisions:  # the collision stage reads back between frames
+            if self._collider is None:
+                from .collisions import Collider
+
+                self._collider = Collider(self)
+            for _ in range(frames):
+                self._collider.begin()
+                self._run_frames(1)
+                self._collider.finish()
+            return
+        self._run_frames(frames)
+
+    @property
+    def collision_stats(self) -> dict:
+        """Of the last frame with ``config.collisions``: fliers that took part (``active``), rounds
+        of the continuous check, particles stopped short of a contact (``stopped``) and pushed
+        apart (``pushed``)."""
+        if self._collider is None:
+            return {"active": 0, "rounds": 0, "stopped": 0, "pushed": 0}
+        return dict(self._collider.stats)
+
+    def _run_frames(self, frames: int) -> None:
         if not self.use_graph:
             for _ in range(frames):
                 self._launch_frame()

@@ -1,0 +1,124 @@
+"""Paper never passes through paper with SimConfig(collisions=True), judged by an independent
+NumPy checker (wb.penetrations) on every frame of scripted scenes that do pass through without."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+import warp as wp
+
+import warpboard as wb
+from warpboard import gestures, scenes
+from warpboard.kernels import collide
+
+FRAMES = 120  # 2 s at 60 frames/s
+
+
+def play(scene, collisions, frames=FRAMES, **cfg):
+    board, script = scenes.SCENES[scene](wb.SimConfig(collisions=collisions, **cfg))
+    player = gestures.Player(board, script)
+    per_frame = []
+    for _ in range(frames):
+        player.apply_due()
+        board.step()
+        pen = wb.penetrations(board)
+        per_frame.append(pen["self"] + pen["between"])
+    return board, np.array(per_frame)
+
+
+@pytest.mark.parametrize("scene", ["drag_across", "stack_drag", "crumple"])
+def test_no_paper_passes_through_paper(scene):
+    _, free = play(scene, False)
+    board, guarded = play(scene, True)
+    assert free.sum() > 0, "the scene must make paper pass through paper without collisions"
+    assert guarded.max() == 0, f"penetrations at frames {np.flatnonzero(guarded).tolist()}"
+    assert all(np.isfinite(board.positions(f)).all() for f in board.fliers)
+
+
+def test_stacking_order_is_kept():
+    """The dragged lower flier stays under the pinned upper one where they overlap."""
+    board, _ = play("stack_drag", True)
+    lower, upper = board.fliers
+    hit = board.pick((1.0, 0.6))
+    assert hit.flier is upper
+    under = board.positions(lower).reshape(-1, 3)
+    inside = (np.abs(under[:, 0] - 1.0) < 0.13) & (np.abs(under[:, 1] - 0.6) < 0.08)
+    assert inside.any()  # the lower flier was dragged under it
+    z_upper = board.positions(upper)[..., 2].min()
+    assert (under[inside, 2] <= z_upper + 1e-6).all()
+
+
+def test_collisions_cost_nothing_where_nothing_meets():
+    """A fold that never brings paper near paper, and fliers far apart, give the same bits with
+    and without collisions, and no flier takes part in the narrow phase."""
+    a, pa = play("fold_over", True)
+    b, pb = play("fold_over", False)
+    assert pa.max() == pb.max() == 0
+    assert a.positions(a.fliers[0]).tobytes() == b.positions(b.fliers[0]).tobytes()
+    board = wb.Board(config=wb.SimConfig(collisions=True))
+    fliers = [board.add_flier((0.2, 0.2), (512, 512), center=(0.2 + 0.35 * k, 0.6)) for k in range(5)]
+    for _ in range(20):  # falling toward the ledge side by side, flat: nothing to test
+        board.step()
+        assert board.collision_stats["active"] == 0
+    assert all(board.positions(f)[..., 1].mean() < 0.55 for f in fliers)
+
+
+def test_collisions_are_deterministic():
+    a, _ = play("stack_drag", True, frames=60)
+    b, _ = play("stack_drag", True, frames=60)
+    for fa, fb in zip(a.fliers, b.fliers):
+        assert a.positions(fa).tobytes() == b.positions(fb).tobytes()
+
+
+def test_moving_paper_wakes_sleeping_paper():
+    board = wb.Board(config=wb.SimConfig(collisions=True))
+    low = board.add_flier((0.4, 0.3), (1024, 768), center=(1.0, 0.4), pins=[(0, 1), (1, 1), (0, 0), (1, 0)])
+    board.step(60)
+    assert board.is_asleep(low)
+    board.add_flier((0.1, 0.6), (128, 1024), center=(0.6, 0.35))
+    player = gestures.Player(board, scenes._drag((0.6, 0.6), (1.0, 0.5), 0.5, 0.8))
+    woken = 0
+    for _ in range(90):  # the strip is swung down over the sleeping sheet
+        player.apply_due()
+        board.step()
+        assert wb.penetrations(board) == {"self": 0, "between": 0}
+        woken += not board.is_asleep(low)
+    assert woken > 0
+
+
+@wp.kernel
+def _times(p: wp.array(dtype=wp.vec3d), out: wp.array(dtype=wp.float64)):
+    out[0] = collide.vertex_face_time(p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7])
+    out[1] = collide.edge_edge_time(p[8], p[9], p[10], p[11], p[12], p[13], p[14], p[15])
+
+
+def _ccd(point, tri, edge_a, edge_b):
+    pts = wp.array(np.array([*point, *tri, *edge_a, *edge_b], dtype=np.float64), dtype=wp.vec3d, device="cpu")
+    out = wp.zeros(2, dtype=wp.float64, device="cpu")
+    wp.launch(_times, dim=1, inputs=[pts, out], device="cpu")
+    return out.numpy()
+
+
+def test_continuous_check_finds_the_time_of_contact():
+    tri = [(0, 0, 0), (0, 0, 0), (1, 0, 0), (1, 0, 0), (0, 1, 0), (0, 1, 0)]  # a static triangle in z = 0
+    # a point falling from z = 0.3 to z = -0.1 over the frame meets it at t = 0.75; a horizontal
+    # edge at z = 0.1 moving down to -0.3 meets a static one across it at t = 0.25
+    t = _ccd([(0.2, 0.2, 0.3), (0.2, 0.2, -0.1)], tri,
+             [(0.5, -1, 0.1), (0.5, -1, -0.3), (0.5, 1, 0.1), (0.5, 1, -0.3)],
+             [(-1, 0, 0), (-1, 0, 0), (1, 0, 0), (1, 0, 0)])
+    assert t == pytest.approx([0.75, 0.25], abs=1e-9)
+    # passing beside the triangle, and edges that pass each other, meet nothing
+    t = _ccd([(1.2, 1.2, 0.3), (1.2, 1.2, -0.1)], tri,
+             [(2.5, -1, 0.1), (2.5, -1, -0.3), (2.5, 1, 0.1), (2.5, 1, -0.3)],
+             [(-1, 0, 0), (-1, 0, 0), (1, 0, 0), (1, 0, 0)])
+    assert (t == -1.0).all()
+    # a triangle that rotates through a static point (the cubic's interior root)
+    moving = [(0, 0, 0), (0, 0, 0), (1, 0, 0.5), (1, 0, -0.5), (0, 1, 0.5), (0, 1, -0.5)]
+    t = _ccd([(0.25, 0.25, 0.0), (0.25, 0.25, 0.0)], moving, *[[(0, 0, 5)] * 2] * 2)
+    assert t[0] == pytest.approx(0.5, abs=1e-9)
+
+
+def test_collisions_must_be_a_bool():
+    with pytest.raises(TypeError, match="collisions"):
+        wb.SimConfig(collisions=1)
+    assert dataclasses.replace(wb.SimConfig(), collisions=True).collisions

@@ -1,0 +1,196 @@
+"""Host side of paper-paper collisions (``SimConfig(collisions=True)``): the stages of
+:mod:`warpboard.kernels.collide` run once per frame after the step, over every flier of every
+grid shape at once.
+
+The fliers' particles are copied into one float64 array, flier-major, at the start and end of
+the frame; after the broad phase (a box per flier) only the active fliers' particles, edges and
+triangles are handed to the narrow phase, and only particles that were pushed or put back are
+written to the groups. A frame in which no two fliers come near and nothing is folded costs a
+copy of the positions, one kernel per flier box and a read-back of the active flags.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import warp as wp
+
+from . import grid
+from .kernels import collide
+
+SHORT_ROUNDS = 4  #: rounds in which colliding particles stop short of the contact (then: at their start)
+MAX_ROUNDS = 32  #: rounds of the continuous check before whole fliers in contact go back to their start
+STOP_SHARE = 0.8  #: a particle stops at this share of its time to contact
+
+
+def _edges(tris: np.ndarray) -> np.ndarray:
+    """The unique edges of triangles ``tris`` (each once), shape (E, 2)."""
+    e = np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]])
+    return np.unique(np.sort(e, axis=1), axis=0).astype(np.int32)
+
+
+def _ranges(starts: np.ndarray, ids: np.ndarray) -> np.ndarray:
+    """Concatenated ``arange(starts[f], starts[f + 1])`` for each f in ``ids``."""
+    lo, hi = starts[ids], starts[ids + 1]
+    n = hi - lo
+    if n.sum() == 0:
+        return np.zeros(0, dtype=np.int32)
+    offs = np.repeat(lo - np.concatenate([[0], np.cumsum(n)[:-1]]), n)
+    return (np.arange(n.sum()) + offs).astype(np.int32)
+
+
+class Collider:
+    """Collision state of a board; rebuilt when its fliers change."""
+
+    def __init__(self, board):
+        self.board = board
+        self.version = -1
+        self.stats = {"active": 0, "rounds": 0, "stopped": 0, "pushed": 0}  #: of the last frame
+
+    # -------------------------------------------------------------------- layout
+    def _rebuild(self) -> None:
+        board = self.board
+        d = board.device
+        self.parts = []  # (group, slots (device), slots (host), vertex base)
+        tris, edges, tri_f, edge_f, vert_f = [], [], [], [], []
+        vstart, tstart, estart = [0], [0], [0]
+        self.owner = []  # flier index -> (group, slot)
+        base = 0
+        for group in board._groups.values():
+            slots = group.active_slots()
+            if len(slots) == 0:
+                continue
+            t_local = grid.triangles(group.nx, group.ny)
+            e_local = _edges(t_local)
+            for i, slot in enumerate(slots.tolist()):
+                f = len(self.owner)
+                off = base + i * group.n
+                tris.append(t_local + off)
+                edges.append(e_local + off)
+                tri_f.append(np.full(len(t_local), f, np.int32))
+                edge_f.append(np.full(len(e_local), f, np.int32))
+                vert_f.append(np.full(group.n, f, np.int32))
+                vstart.append(off + group.n)
+                tstart.append(tstart[-1] + len(t_local))
+                estart.append(estart[-1] + len(e_local))
+                self.owner.append((group, slot))
+            self.parts.append((group, wp.array(slots.astype(np.int32), dtype=int, device=d), base, len(slots)))
+            base += len(slots) * group.n
+        self.n_fliers = len(self.owner)
+        self.n_verts = base
+        self.vstart, self.tstart, self.estart = (np.asarray(a, dtype=np.int64) for a in (vstart, tstart, estart))
+        cat = lambda xs, shape: np.concatenate(xs) if xs else np.zeros(shape, np.int32)  # noqa: E731
+        self.tris = wp.array(cat(tris, (0, 3)).astype(np.int32), dtype=wp.vec3i, device=d)
+        self.edges = wp.array(cat(edges, (0, 2)).astype(np.int32), dtype=wp.vec2i, device=d)
+        self.tri_flier = wp.array(cat(tri_f, 0), dtype=int, device=d)
+        self.edge_flier = wp.array(cat(edge_f, 0), dtype=int, device=d)
+        self.vert_flier = wp.array(cat(vert_f, 0), dtype=int, device=d)
+        self.flier_vstart = wp.array(self.vstart.astype(np.int32), dtype=int, device=d)
+        nv, nf = max(self.n_verts, 1), max(self.n_fliers, 1)
+        self.x0 = wp.zeros(nv, dtype=wp.vec3d, device=d)
+        self.x1 = wp.zeros(nv, dtype=wp.vec3d, device=d)
+        self.w = wp.zeros(nv, dtype=wp.float64, device=d)
+        self.stopped = wp.zeros(nv, dtype=int, device=d)
+        self.changed = wp.zeros(nv, dtype=int, device=d)
+        self.box_lo = wp.zeros(nf, dtype=wp.vec3, device=d)
+        self.box_hi = wp.zeros(nf, dtype=wp.vec3, device=d)
+        self.moving = wp.zeros(nf, dtype=int, device=d)
+        self.folded = wp.zeros(nf, dtype=int, device=d)
+        self.active = wp.zeros(nf, dtype=int, device=d)
+        self.touched = wp.zeros(nf, dtype=int, device=d)
+        self.hits = wp.zeros(1, dtype=int, device=d)
+        self.toi = wp.full(nv, 1.0e30, dtype=wp.float64, device=d)
+        self.flier_bvh = wp.Bvh(self.box_lo, self.box_hi) if self.n_fliers else None
+        self.version = board._topology
+
+    def _transfer(self, x) -> None:
+        for group, slots, base, k in self.parts:
+            gather, _ = collide.transfer_kernels(group.scalar)
+            wp.launch(gather, dim=(group.n, k), device=self.board.device,
+                      inputs=[group.pos, group.inv_mass, slots, base], outputs=[x, self.w])
+
+    # -------------------------------------------------------------------- per frame
+    def begin(self) -> None:
+        """Before the step: remember where every particle starts the frame."""
+        if self.version != self.board._topology:
+            self._rebuild()
+        if self.n_fliers:
+            self._transfer(self.x0)
+
+    def finish(self) -> None:
+        """After the step: push, check and put back until no paper passes through paper."""
+        self.stats = {"active": 0, "rounds": 0, "stopped": 0, "pushed": 0}
+        if not self.n_fliers:
+            return
+        board, d = self.board, self.board.device
+        gap = max(0.5 * board.config.thickness, 1e-6)
+        self._transfer(self.x1)
+        nf = self.n_fliers
+        for a in (self.folded, self.active, self.touched, self.stopped, self.changed):
+            a.zero_()
+        wp.launch(collide.flier_boxes, dim=nf, device=d, inputs=[self.x0, self.x1, self.flier_vstart, gap],
+                  outputs=[self.box_lo, self.box_hi, self.moving])
+        wp.launch(collide.flag_folded, dim=self.tris.shape[0], device=d,
+                  inputs=[self.x0, self.x1, self.tris, self.tri_flier], outputs=[self.folded])
+        self.flier_bvh.refit()
+        wp.launch(collide.flag_active, dim=nf, device=d,
+                  inputs=[self.flier_bvh.id, self.box_lo, self.box_hi, self.moving, self.folded], outputs=[self.active])
+        act = np.flatnonzero(self.active.numpy())
+        self.stats["active"] = len(act)
+        if len(act) == 0:
+            return
+        vert_ids = wp.array(_ranges(self.vstart, act), dtype=int, device=d)
+        tri_ids = wp.array(_ranges(self.tstart, act), dtype=int, device=d)
+        edge_ids = wp.array(_ranges(self.estart, act), dtype=int, device=d)
+        nt = tri_ids.shape[0]
+        lo = wp.zeros(nt, dtype=wp.vec3, device=d)
+        hi = wp.zeros(nt, dtype=wp.vec3, device=d)
+
+        def triangle_bvh():
+            wp.launch(collide.triangle_boxes, dim=nt, device=d, inputs=[self.x0, self.x1, self.tris, tri_ids, gap],
+                      outputs=[lo, hi])
+            return wp.Bvh(lo, hi)
+
+        # 1. proximity
+        bvh = triangle_bvh()
+        pushed = wp.zeros(vert_ids.shape[0], dtype=wp.vec3d, device=d)
+        wp.launch(collide.proximity_push, dim=vert_ids.shape[0], device=d,
+                  inputs=[self.x0, self.x1, self.w, vert_ids, self.vert_flier, self.tris, tri_ids, self.tri_flier,
+                          self.folded, bvh.id, gap], outputs=[pushed, self.changed, self.touched])
+        single = int(board.config.precision == "float32")
+        wp.launch(collide.write_pushed, dim=vert_ids.shape[0], device=d, inputs=[vert_ids, pushed, single],
+                  outputs=[self.x1])
+        self.stats["pushed"] = int(self.changed.numpy().sum())
+        # 2-3. continuous check and fail-safe, until nothing collides
+        for rounds in range(1, 10 * MAX_ROUNDS):
+            if rounds > 1:
+                wp.launch(collide.triangle_boxes, dim=nt, device=d, inputs=[self.x0, self.x1, self.tris, tri_ids, gap],
+                          outputs=[lo, hi])
+                bvh.refit()
+            self.hits.zero_()
+            wp.launch(collide.vertex_face_ccd, dim=vert_ids.shape[0], device=d,
+                      inputs=[self.x0, self.x1, vert_ids, self.vert_flier, self.tris, tri_ids, self.tri_flier,
+                              self.folded, bvh.id, gap], outputs=[self.toi, self.touched, self.hits])
+            wp.launch(collide.edge_edge_ccd, dim=edge_ids.shape[0], device=d,
+                      inputs=[self.x0, self.x1, self.edges, edge_ids, self.edge_flier, self.tris, tri_ids,
+                              self.tri_flier, self.folded, bvh.id, gap], outputs=[self.toi, self.touched, self.hits])
+            self.stats["rounds"] = rounds
+            if int(self.hits.numpy()[0]) == 0:
+                break
+            if rounds >= MAX_ROUNDS:  # slow to settle: whole fliers in contact go back to their start
+                wp.launch(collide.stop_fliers, dim=vert_ids.shape[0], device=d,
+                          inputs=[vert_ids, self.vert_flier, self.touched], outputs=[self.toi])
+            share = STOP_SHARE if rounds <= SHORT_ROUNDS else 0.0
+            wp.launch(collide.stop_short, dim=vert_ids.shape[0], device=d,
+                      inputs=[vert_ids, self.x0, share, single, self.toi], outputs=[self.x1, self.stopped, self.changed])
+        else:
+            raise RuntimeError("collision fail-safe did not settle")  # unreachable: fliers at their start cannot collide
+        self.stats["stopped"] = int(self.stopped.numpy().sum())
+        for group, slots, base, k in self.parts:
+            _, scatter = collide.transfer_kernels(group.scalar)
+            wp.launch(scatter, dim=(group.n, k), device=d,
+                      inputs=[self.x1, self.stopped, self.changed, slots, base],
+                      outputs=[group.pos, group.prev])
+        touched = np.flatnonzero(self.touched.numpy())
+        for f in touched.tolist():  # paper touched by moving paper wakes up
+            group, slot = self.owner[f]
+            board._wake_slots(group, [slot])

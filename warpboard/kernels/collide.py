@@ -1,0 +1,472 @@
+# Collisions of paper with paper (itself and other fliers), after Bridson, Fedkiw and Anderson
+# (2002), once per frame after the step:
+#   1. proximity: a particle closer than the gap to a triangle it is not part of is pushed back
+#      to the gap, on the side it was on at the start of the frame (so the stacking order holds);
+#   2. continuous check of the frame's straight-line motion, vertex-face and edge-edge (the cubic
+#      of coplanarity in float64, each root tested for contact);
+#   3. response: every particle of a colliding pair stops short of the contact (at 80% of the
+#      time to it, at rest), and 2-3 repeat until no collision is left; after a few rounds the
+#      particles go back to where they started the frame, and in the end whole fliers do (the
+#      fail-safe). The start of the frame is free of crossings and only motions without
+#      collision are kept, so the end of it is too: paper never passes through paper.
+# Broad phase: a box per flier (start and end of the frame); only fliers whose boxes overlap
+# another moving flier's, or that are folded (a triangle facing away from the viewer or edge
+# on), take part, and a BVH over triangles' swept boxes finds the candidate pairs.
+import functools
+
+import warp as wp
+
+wp.set_module_options({"enable_backward": False})
+
+FOLDED_NZ = 0.3  # a flier with a triangle whose unit normal's z is under this can fold onto itself
+ROOT_ITERS = 50  # bisection steps per root of the coplanarity cubic (float64)
+BARY_TOL = 1e-6  # barycentric slack of a vertex-face contact
+EDGE_TOL = 1e-7  # m: distance at which coplanar edges count as touching
+
+
+@wp.func
+def differ(a: wp.vec3d, b: wp.vec3d) -> bool:
+    return a[0] != b[0] or a[1] != b[1] or a[2] != b[2]
+
+
+# ------------------------------------------------------------------------ gather / scatter
+@functools.cache
+def transfer_kernels(scalar):
+    """Kernels copying a group's particles (``pos[p, slot]`` of ``scalar`` precision) to and from
+    the collision arrays (float64, flier-major: vertex ``base + i * n + p`` for the i-th slot)."""
+    vec3 = wp.types.vector(3, scalar)
+
+    @wp.kernel
+    def gather(pos: wp.array2d(dtype=vec3), inv_mass: wp.array2d(dtype=scalar), slots: wp.array(dtype=int), base: int,
+               x: wp.array(dtype=wp.vec3d), w: wp.array(dtype=wp.float64)):
+        p, i = wp.tid()
+        v = base + i * pos.shape[0] + p
+        x[v] = wp.vec3d(pos[p, slots[i]])
+        w[v] = wp.float64(inv_mass[p, slots[i]])
+
+    @wp.kernel
+    def scatter(x1: wp.array(dtype=wp.vec3d), stopped: wp.array(dtype=int),
+                changed: wp.array(dtype=int), slots: wp.array(dtype=int), base: int,
+                pos: wp.array2d(dtype=vec3), prev: wp.array2d(dtype=vec3)):
+        p, i = wp.tid()
+        v = base + i * pos.shape[0] + p
+        if changed[v] != 0:
+            pos[p, slots[i]] = vec3(x1[v])
+        if stopped[v] != 0:  # stopped short by a contact: it starts the next frame at rest
+            prev[p, slots[i]] = vec3(x1[v])
+
+    return gather, scatter
+
+
+# ------------------------------------------------------------------------ broad phase
+@wp.kernel
+def flier_boxes(x0: wp.array(dtype=wp.vec3d), x1: wp.array(dtype=wp.vec3d), start: wp.array(dtype=int),
+                gap: float, lower: wp.array(dtype=wp.vec3), upper: wp.array(dtype=wp.vec3),
+                moving: wp.array(dtype=int)):
+    """Per flier: the box of its particles at the start and end of the frame (grown by the gap)
+    and whether any particle moved."""
+    f = wp.tid()
+    lo = wp.vec3(1.0e30, 1.0e30, 1.0e30)
+    hi = wp.vec3(-1.0e30, -1.0e30, -1.0e30)
+    m = int(0)
+    for v in range(start[f], start[f + 1]):
+        a = wp.vec3(x0[v])
+        b = wp.vec3(x1[v])
+        lo = wp.min(lo, wp.min(a, b))
+        hi = wp.max(hi, wp.max(a, b))
+        if differ(x0[v], x1[v]):
+            m = 1
+    g = wp.vec3(gap, gap, gap)
+    lower[f] = lo - g
+    upper[f] = hi + g
+    moving[f] = m
+
+
+@wp.func
+def facing_away(x: wp.array(dtype=wp.vec3d), i: wp.vec3i) -> bool:
+    n = wp.cross(x[i[1]] - x[i[0]], x[i[2]] - x[i[0]])
+    return n[2] < wp.float64(FOLDED_NZ) * wp.length(n)
+
+
+@wp.kernel
+def flag_folded(x0: wp.array(dtype=wp.vec3d), x1: wp.array(dtype=wp.vec3d), tris: wp.array(dtype=wp.vec3i),
+                tri_flier: wp.array(dtype=int), folded: wp.array(dtype=int)):
+    """A flier with a triangle facing away from the viewer or edge-on (start or end) can fold onto itself."""
+    t = wp.tid()
+    if facing_away(x0, tris[t]) or facing_away(x1, tris[t]):
+        folded[tri_flier[t]] = 1
+
+
+@wp.kernel
+def flag_active(bvh: wp.uint64, lower: wp.array(dtype=wp.vec3), upper: wp.array(dtype=wp.vec3),
+                moving: wp.array(dtype=int), folded: wp.array(dtype=int), active: wp.array(dtype=int)):
+    """A flier takes part if it is folded and moving, or its box overlaps another flier's and one
+    of the two moves. Separated fliers, and fliers resting together, cost nothing more."""
+    f = wp.tid()
+    a = int(0)
+    if folded[f] != 0 and moving[f] != 0:
+        a = 1
+    else:
+        q = wp.bvh_query_aabb(bvh, lower[f], upper[f])
+        j = int(0)
+        while wp.bvh_query_next(q, j):
+            if j != f and (moving[f] != 0 or moving[j] != 0):
+                a = 1
+    active[f] = a
+
+
+@wp.kernel
+def triangle_boxes(x0: wp.array(dtype=wp.vec3d), x1: wp.array(dtype=wp.vec3d), tris: wp.array(dtype=wp.vec3i),
+                   tri_ids: wp.array(dtype=int), gap: float, lower: wp.array(dtype=wp.vec3),
+                   upper: wp.array(dtype=wp.vec3)):
+    """Swept box over the frame of each triangle of the active fliers (``tri_ids``), grown by the gap."""
+    j = wp.tid()
+    i = tris[tri_ids[j]]
+    lo = wp.vec3(1.0e30, 1.0e30, 1.0e30)
+    hi = wp.vec3(-1.0e30, -1.0e30, -1.0e30)
+    for k in range(3):
+        a = wp.vec3(x0[i[k]])
+        b = wp.vec3(x1[i[k]])
+        lo = wp.min(lo, wp.min(a, b))
+        hi = wp.max(hi, wp.max(a, b))
+    g = wp.vec3(gap, gap, gap) * 1.001 + wp.vec3(1.0e-6, 1.0e-6, 1.0e-6)  # float32 boxes of float64 points
+    lower[j] = lo - g
+    upper[j] = hi + g
+
+
+@wp.func
+def skip_pair(fa: int, fb: int, folded: wp.array(dtype=int)) -> bool:
+    """Within one flier, only folded fliers are tested (a flat-ish sheet cannot meet itself)."""
+    return fa == fb and folded[fa] == 0
+
+
+# ------------------------------------------------------------------------ proximity
+@wp.kernel
+def proximity_push(x0: wp.array(dtype=wp.vec3d), x1: wp.array(dtype=wp.vec3d), w: wp.array(dtype=wp.float64),
+                   vert_ids: wp.array(dtype=int), vert_flier: wp.array(dtype=int), tris: wp.array(dtype=wp.vec3i),
+                   tri_ids: wp.array(dtype=int), tri_flier: wp.array(dtype=int), folded: wp.array(dtype=int),
+                   bvh: wp.uint64, gap: float, out: wp.array(dtype=wp.vec3d), changed: wp.array(dtype=int),
+                   touched: wp.array(dtype=int)):
+    """Push a free particle to ``gap`` from the nearest triangle face it is closer than ``gap`` to,
+    on the side it started the frame on (``out``: the pushed positions of ``vert_ids``)."""
+    j = wp.tid()
+    v = vert_ids[j]
+    p = x1[v]
+    out[j] = p
+    f = vert_flier[v]
+    if w[v] == wp.float64(0.0):
+        return
+    h = wp.float64(gap)
+    pf = wp.vec3(p)
+    g = wp.vec3(gap, gap, gap)
+    q = wp.bvh_query_aabb(bvh, pf - g, pf + g)
+    k = int(0)
+    best = wp.float64(0.0)
+    push = wp.vec3d(0.0, 0.0, 0.0)
+    while wp.bvh_query_next(q, k):
+        t = tri_ids[k]
+        i = tris[t]
+        if i[0] == v or i[1] == v or i[2] == v or skip_pair(f, tri_flier[t], folded):
+            continue
+        a = x1[i[0]]
+        n1 = wp.cross(x1[i[1]] - a, x1[i[2]] - a)
+        l1 = wp.length(n1)
+        n0 = wp.cross(x0[i[1]] - x0[i[0]], x0[i[2]] - x0[i[0]])
+        side = wp.dot(x0[v] - x0[i[0]], n0)
+        if l1 == wp.float64(0.0) or side == wp.float64(0.0):
+            continue
+        n = n1 / l1
+        if side < wp.float64(0.0):
+            n = -n
+        d = wp.dot(p - a, n)  # signed distance on the starting side
+        if d >= h or d < -h:
+            continue  # far, or crossed by more than the gap: left to the continuous check
+        # is the foot of the perpendicular inside the triangle?
+        c = p - d * n
+        e1 = x1[i[1]] - a
+        e2 = x1[i[2]] - a
+        r = c - a
+        d11 = wp.dot(e1, e1)
+        d12 = wp.dot(e1, e2)
+        d22 = wp.dot(e2, e2)
+        r1 = wp.dot(r, e1)
+        r2 = wp.dot(r, e2)
+        den = d11 * d22 - d12 * d12
+        if den <= wp.float64(0.0):
+            continue
+        b1 = (d22 * r1 - d12 * r2) / den
+        b2 = (d11 * r2 - d12 * r1) / den
+        if b1 < wp.float64(0.0) or b2 < wp.float64(0.0) or b1 + b2 > wp.float64(1.0):
+            continue
+        if h - d > best:
+            best = h - d
+            push = n * (h - d)
+    if best > wp.float64(0.0):
+        out[j] = p + push
+        changed[v] = 1
+        touched[f] = 1
+
+
+@wp.func
+def stored(x: wp.vec3d, single: int) -> wp.vec3d:
+    """``x`` as the board will store it (rounded to float32 on float32 boards), so that the
+    continuous check judges exactly the motion that is kept."""
+    if single != 0:
+        return wp.vec3d(wp.vec3f(x))
+    return x
+
+
+@wp.kernel
+def write_pushed(vert_ids: wp.array(dtype=int), pushed: wp.array(dtype=wp.vec3d), single: int,
+                 x1: wp.array(dtype=wp.vec3d)):
+    j = wp.tid()
+    x1[vert_ids[j]] = stored(pushed[j], single)
+
+
+# ------------------------------------------------------------------------ continuous check
+@wp.func
+def cubic(c0: wp.float64, c1: wp.float64, c2: wp.float64, c3: wp.float64, t: wp.float64) -> wp.float64:
+    return ((c3 * t + c2) * t + c1) * t + c0
+
+
+@wp.func
+def bisect(c0: wp.float64, c1: wp.float64, c2: wp.float64, c3: wp.float64, lo: wp.float64, hi: wp.float64) -> wp.float64:
+    flo = cubic(c0, c1, c2, c3, lo)
+    a = lo
+    b = hi
+    for _ in range(ROOT_ITERS):
+        m = wp.float64(0.5) * (a + b)
+        fm = cubic(c0, c1, c2, c3, m)
+        if (fm < wp.float64(0.0)) == (flo < wp.float64(0.0)) and fm != wp.float64(0.0):
+            a = m
+            flo = fm
+        else:
+            b = m
+    return wp.float64(0.5) * (a + b)
+
+
+@wp.func
+def coplanar_times(d: wp.vec3d, dd: wp.vec3d, e: wp.vec3d, de: wp.vec3d, g: wp.vec3d, dg: wp.vec3d) -> wp.vec3d:
+    """Up to three times in [0, 1] at which (d + t dd) . ((e + t de) x (g + t dg)) = 0, ascending,
+    padded with -1."""
+    exg = wp.cross(e, g)
+    mid = wp.cross(e, dg) + wp.cross(de, g)
+    dexdg = wp.cross(de, dg)
+    c0 = wp.dot(d, exg)
+    c1 = wp.dot(dd, exg) + wp.dot(d, mid)
+    c2 = wp.dot(dd, mid) + wp.dot(d, dexdg)
+    c3 = wp.dot(dd, dexdg)
+    # split [0, 1] at the derivative's roots so that each piece is monotone
+    qa = wp.float64(3.0) * c3
+    qb = wp.float64(2.0) * c2
+    qc = c1
+    s1 = wp.float64(2.0)
+    s2 = wp.float64(2.0)
+    if qa != wp.float64(0.0):
+        disc = qb * qb - wp.float64(4.0) * qa * qc
+        if disc >= wp.float64(0.0):
+            sq = wp.sqrt(disc)
+            r1 = (-qb - sq) / (wp.float64(2.0) * qa)
+            r2 = (-qb + sq) / (wp.float64(2.0) * qa)
+            s1 = wp.min(r1, r2)
+            s2 = wp.max(r1, r2)
+    elif qb != wp.float64(0.0):
+        s1 = -qc / qb
+    ts = wp.vec4d(wp.float64(0.0), s1, s2, wp.float64(1.0))
+    out = wp.vec3d(-1.0, -1.0, -1.0)
+    n = int(0)
+    lo = wp.float64(0.0)
+    for k in range(1, 4):
+        hi = ts[k]
+        if hi <= lo or hi > wp.float64(1.0):
+            if k < 3:
+                continue
+            hi = wp.float64(1.0)
+        flo = cubic(c0, c1, c2, c3, lo)
+        fhi = cubic(c0, c1, c2, c3, hi)
+        root = wp.float64(-1.0)
+        if flo == wp.float64(0.0):
+            root = lo
+        elif fhi == wp.float64(0.0):
+            root = hi
+        elif (flo < wp.float64(0.0)) != (fhi < wp.float64(0.0)):
+            root = bisect(c0, c1, c2, c3, lo, hi)
+        if root >= wp.float64(0.0) and n < 3:
+            out[n] = root
+            n += 1
+        lo = hi
+        if lo >= wp.float64(1.0):
+            break
+    return out
+
+
+@wp.func
+def vertex_face_time(p0: wp.vec3d, p1: wp.vec3d, a0: wp.vec3d, a1: wp.vec3d, b0: wp.vec3d, b1: wp.vec3d,
+                     c0: wp.vec3d, c1: wp.vec3d) -> wp.float64:
+    """The first time in [0, 1] at which point p meets triangle abc while all move in straight
+    lines over the frame, or -1."""
+    ts = coplanar_times(p0 - a0, (p1 - a1) - (p0 - a0), b0 - a0, (b1 - a1) - (b0 - a0), c0 - a0,
+                        (c1 - a1) - (c0 - a0))
+    for k in range(3):
+        t = ts[k]
+        if t < wp.float64(0.0):
+            continue
+        p = p0 + t * (p1 - p0)
+        a = a0 + t * (a1 - a0)
+        e1 = b0 + t * (b1 - b0) - a
+        e2 = c0 + t * (c1 - c0) - a
+        r = p - a
+        d11 = wp.dot(e1, e1)
+        d12 = wp.dot(e1, e2)
+        d22 = wp.dot(e2, e2)
+        den = d11 * d22 - d12 * d12
+        if den <= wp.float64(0.0):
+            continue
+        r1 = wp.dot(r, e1)
+        r2 = wp.dot(r, e2)
+        u = (d22 * r1 - d12 * r2) / den
+        s = (d11 * r2 - d12 * r1) / den
+        tol = wp.float64(BARY_TOL)
+        if u >= -tol and s >= -tol and u + s <= wp.float64(1.0) + tol:
+            return t
+    return wp.float64(-1.0)
+
+
+@wp.func
+def edge_edge_time(p0: wp.vec3d, p1: wp.vec3d, q0: wp.vec3d, q1: wp.vec3d, r0: wp.vec3d, r1: wp.vec3d,
+                   s0: wp.vec3d, s1: wp.vec3d) -> wp.float64:
+    """The first time in [0, 1] at which edges pq and rs meet while their ends move in straight
+    lines over the frame, or -1."""
+    ts = coplanar_times(r0 - p0, (r1 - p1) - (r0 - p0), q0 - p0, (q1 - p1) - (q0 - p0), s0 - r0,
+                        (s1 - r1) - (s0 - r0))
+    for k in range(3):
+        t = ts[k]
+        if t < wp.float64(0.0):
+            continue
+        p = p0 + t * (p1 - p0)
+        u = q0 + t * (q1 - q0) - p
+        r = r0 + t * (r1 - r0)
+        v = s0 + t * (s1 - s0) - r
+        w0 = p - r
+        a = wp.dot(u, u)
+        b = wp.dot(u, v)
+        c = wp.dot(v, v)
+        d = wp.dot(u, w0)
+        e = wp.dot(v, w0)
+        den = a * c - b * b
+        if den <= wp.float64(1.0e-30) * a * c:
+            continue  # parallel: left to the vertex-face tests
+        sa = wp.clamp((b * e - c * d) / den, wp.float64(0.0), wp.float64(1.0))
+        sb = wp.clamp((a * e - b * d) / den, wp.float64(0.0), wp.float64(1.0))
+        gap = (p + sa * u) - (r + sb * v)
+        if wp.length(gap) <= wp.float64(EDGE_TOL):
+            return t
+    return wp.float64(-1.0)
+
+
+@wp.func
+def clamp_pair(v0: int, v1: int, v2: int, v3: int, t: wp.float64, x0: wp.array(dtype=wp.vec3d),
+               x1: wp.array(dtype=wp.vec3d), toi: wp.array(dtype=wp.float64), hits: wp.array(dtype=int)):
+    """A contact at time ``t`` of a pair whose particles are v0..v3: each of them will stop short
+    of ``t`` (the earliest over its contacts); counted if any of them moves."""
+    m = int(0)
+    for k in range(4):
+        v = v0
+        if k == 1:
+            v = v1
+        elif k == 2:
+            v = v2
+        elif k == 3:
+            v = v3
+        wp.atomic_min(toi, v, t)
+        if differ(x0[v], x1[v]):
+            m = 1
+    if m != 0:
+        wp.atomic_add(hits, 0, 1)
+
+
+@wp.kernel
+def vertex_face_ccd(x0: wp.array(dtype=wp.vec3d), x1: wp.array(dtype=wp.vec3d), vert_ids: wp.array(dtype=int),
+                    vert_flier: wp.array(dtype=int), tris: wp.array(dtype=wp.vec3i), tri_ids: wp.array(dtype=int),
+                    tri_flier: wp.array(dtype=int), folded: wp.array(dtype=int), bvh: wp.uint64, gap: float,
+                    toi: wp.array(dtype=wp.float64), touched: wp.array(dtype=int), hits: wp.array(dtype=int)):
+    """Each particle of the active fliers against the triangles near its path over the frame."""
+    v = vert_ids[wp.tid()]
+    f = vert_flier[v]
+    lo = wp.min(wp.vec3(x0[v]), wp.vec3(x1[v])) - wp.vec3(gap, gap, gap)
+    hi = wp.max(wp.vec3(x0[v]), wp.vec3(x1[v])) + wp.vec3(gap, gap, gap)
+    q = wp.bvh_query_aabb(bvh, lo, hi)
+    j = int(0)
+    while wp.bvh_query_next(q, j):
+        t = tri_ids[j]
+        i = tris[t]
+        if i[0] == v or i[1] == v or i[2] == v or skip_pair(f, tri_flier[t], folded):
+            continue
+        if not differ(x0[v], x1[v]) and not differ(x0[i[0]], x1[i[0]]) and not differ(x0[i[1]], x1[i[1]]) and not differ(x0[i[2]], x1[i[2]]):
+            continue  # nothing moves: no new contact
+        th = vertex_face_time(x0[v], x1[v], x0[i[0]], x1[i[0]], x0[i[1]], x1[i[1]], x0[i[2]], x1[i[2]])
+        if th >= wp.float64(0.0):
+            clamp_pair(v, i[0], i[1], i[2], th, x0, x1, toi, hits)
+            touched[f] = 1
+            touched[tri_flier[t]] = 1
+
+
+@wp.kernel
+def edge_edge_ccd(x0: wp.array(dtype=wp.vec3d), x1: wp.array(dtype=wp.vec3d), edges: wp.array(dtype=wp.vec2i),
+                  edge_ids: wp.array(dtype=int), edge_flier: wp.array(dtype=int), tris: wp.array(dtype=wp.vec3i),
+                  tri_ids: wp.array(dtype=int), tri_flier: wp.array(dtype=int), folded: wp.array(dtype=int),
+                  bvh: wp.uint64, gap: float, toi: wp.array(dtype=wp.float64), touched: wp.array(dtype=int),
+                  hits: wp.array(dtype=int)):
+    """Each edge of the active fliers against the edges of the triangles near its swept box."""
+    k = edge_ids[wp.tid()]
+    f = edge_flier[k]
+    a = edges[k][0]
+    b = edges[k][1]
+    g = wp.vec3(gap, gap, gap)
+    lo = wp.min(wp.min(wp.vec3(x0[a]), wp.vec3(x1[a])), wp.min(wp.vec3(x0[b]), wp.vec3(x1[b]))) - g
+    hi = wp.max(wp.max(wp.vec3(x0[a]), wp.vec3(x1[a])), wp.max(wp.vec3(x0[b]), wp.vec3(x1[b]))) + g
+    q = wp.bvh_query_aabb(bvh, lo, hi)
+    j = int(0)
+    while wp.bvh_query_next(q, j):
+        t = tri_ids[j]
+        if skip_pair(f, tri_flier[t], folded):
+            continue
+        i = tris[t]
+        for e in range(3):
+            c = i[e]
+            d = i[(e + 1) % 3]
+            if c == a or c == b or d == a or d == b:
+                continue
+            if not differ(x0[a], x1[a]) and not differ(x0[b], x1[b]) and not differ(x0[c], x1[c]) and not differ(x0[d], x1[d]):
+                continue
+            th = edge_edge_time(x0[a], x1[a], x0[b], x1[b], x0[c], x1[c], x0[d], x1[d])
+            if th >= wp.float64(0.0):
+                clamp_pair(a, b, c, d, th, x0, x1, toi, hits)
+                touched[f] = 1
+                touched[tri_flier[t]] = 1
+
+
+@wp.kernel
+def stop_short(vert_ids: wp.array(dtype=int), x0: wp.array(dtype=wp.vec3d), share: wp.float64, single: int,
+               toi: wp.array(dtype=wp.float64), x1: wp.array(dtype=wp.vec3d), stopped: wp.array(dtype=int),
+               changed: wp.array(dtype=int)):
+    """Move each particle with a contact at time ``toi`` back to ``share * toi`` of its way (0:
+    back to its start), and reset ``toi`` for the next round."""
+    v = vert_ids[wp.tid()]
+    t = toi[v]
+    if t < wp.float64(1.0e30):
+        s = share * t
+        if differ(x1[v], x0[v]):
+            x1[v] = stored(x0[v] + s * (x1[v] - x0[v]), single)
+            changed[v] = 1
+        stopped[v] = 1
+        toi[v] = wp.float64(1.0e30)
+
+
+@wp.kernel
+def stop_fliers(vert_ids: wp.array(dtype=int), vert_flier: wp.array(dtype=int), touched: wp.array(dtype=int),
+                toi: wp.array(dtype=wp.float64)):
+    """Termination guard: every particle of every flier in contact goes back to its start."""
+    v = vert_ids[wp.tid()]
+    if touched[vert_flier[v]] != 0:
+        toi[v] = wp.float64(0.0)

@@ -1,0 +1,61 @@
+"""Scripted scenes of paper meeting paper, for the collision tests and benchmarks: each returns
+``(board, script)``; play the script with :class:`warpboard.gestures.Player` (or
+``board.play``). Without collisions, every one but ``fold_over`` makes paper pass through paper.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+from . import gestures
+from .config import SimConfig, Wind
+from .scene import Board
+
+A4 = (0.210, 0.297)
+BREEZE = Wind(velocity=(1.5, 0.0, 0.3))  #: the demo's gusty breeze
+
+
+def _drag(start, end, seconds, hold, steps=30):
+    (x0, y0), (x1, y1) = start, end
+    pts = [(x0 + (x1 - x0) * k / steps, y0 + (y1 - y0) * k / steps) for k in range(1, steps + 1)]
+    return gestures._path(0, start, pts, 0.0, seconds, hold)
+
+
+def drag_across(config: SimConfig, device="cpu"):
+    """An A4 flier dragged 0.8 m across a pinned sheet below it (in the breeze, which lifts the
+    sheet's edges into the dragged paper's way)."""
+    board = Board(config=dataclasses.replace(config, wind=config.wind or BREEZE), device=device)
+    board.add_flier((0.3, 0.2), (1024, 768), center=(1.0, 0.6), pins=[(0, 1), (1, 1)])
+    board.add_flier(A4, (512, 512), center=(0.6, 0.6))
+    return board, _drag((0.6, 0.7), (1.4, 0.7), 1.0, 0.3)
+
+
+def stack_drag(config: SimConfig, device="cpu"):
+    """The lower of two overlapping fliers dragged by its free part 0.4 m under the upper one,
+    which is pinned at its four corners: the lifted paper must stay under it."""
+    board = Board(config=config, device=device)
+    board.add_flier(A4, (512, 512), center=(0.8, 0.6))
+    board.add_flier((0.3, 0.2), (1024, 768), center=(1.0, 0.6), pins=[(0, 1), (1, 1), (0, 0), (1, 0)])
+    return board, _drag((0.72, 0.6), (1.12, 0.6), 1.0, 0.5)
+
+
+def crumple(config: SimConfig, device="cpu"):
+    """A 0.6 m paper strip pulled down by its top onto the ledge in 0.4 s, wagging: it folds onto
+    itself."""
+    board = Board(config=config, device=device)
+    board.add_flier((0.1, 0.6), (128, 1024), center=(1.0, 0.31))
+    import math
+
+    pts = [(1.0 + 0.05 * math.sin(k / 3), 0.6 - 0.55 * k / 20) for k in range(1, 21)]
+    return board, gestures._path(0, (1.0, 0.6), pts, 0.0, 0.4, 0.8)
+
+
+def fold_over(config: SimConfig, device="cpu"):
+    """A pinned A4 flier's bottom corner dragged up over it, held, released (it bulges and
+    flips back)."""
+    board = Board(config=config, device=device)
+    board.add_flier(A4, (512, 512), center=(1.0, 0.6), pins=[(0, 1), (1, 1)])
+    return board, gestures.fold_corner((1.1, 0.6 - 0.145), (0.95, 0.7), fraction=1.0, seconds=0.8, hold=0.6)
+
+
+SCENES = {"drag_across": drag_across, "stack_drag": stack_drag, "crumple": crumple, "fold_over": fold_over}
