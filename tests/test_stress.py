@@ -232,7 +232,8 @@ def recovering_scenes(draw):
 
 @pytest.mark.xfail(strict=False, reason="open: without self-collision a sheet can end tangled through itself in a "
                    "state whose lengths cannot all be met (1.4 % RMS, 8 % max one second after violence at 2 x 43 "
-                   "sweeps, dt 1/59 s; benchmarks/RESULTS.md, section 4); self-collision is issue 7's")
+                   "sweeps, dt 1/59 s; benchmarks/RESULTS.md, section 4); these scenes run without "
+                   "SimConfig(collisions=True), whose stopping response can itself jam paper (RESULTS.md, section 5)")
 @given(recovering_scenes(), st.data())
 def test_stretch_recovers_within_a_second_after_violence(scene, data):
     """Grabs jumping up to 2 m a frame or off the board, pins added and removed every frame and

@@ -27,9 +27,9 @@ _PAPERS = [
 ]
 
 
-def build_board(device=None, wind: bool = True) -> Board:
+def build_board(device=None, wind: bool = True, collisions: bool = False) -> Board:
     """The demo board: 4 rows of 5 fliers; the last flier of each row has no pin and falls."""
-    cfg = SimConfig(wind=Wind(velocity=(1.5, 0.0, 0.3), gust=0.8, seed=1) if wind else None)
+    cfg = SimConfig(wind=Wind(velocity=(1.5, 0.0, 0.3), gust=0.8, seed=1) if wind else None, collisions=collisions)
     board = Board(size=(2.0, 1.2), config=cfg, device=device)
     rows = [1.0, 0.72, 0.46, 0.2]
     for r, y in enumerate(rows):
@@ -49,9 +49,10 @@ def main(argv=None) -> None:
     ap.add_argument("--seconds", type=float, default=6.0, help="simulated time, s")
     ap.add_argument("--usd", default=None, help="also record the run to this USD file (.usd, .usda, .usdc)")
     ap.add_argument("--picture", default=None, help="render the last frame to this PNG file")
+    ap.add_argument("--collisions", action="store_true", help="paper never passes through paper (SimConfig.collisions)")
     args = ap.parse_args(argv)
     wp.config.quiet = True
-    board = build_board(args.device)
+    board = build_board(args.device, collisions=args.collisions)
     cfg = board.config
     recorder = None
     if args.usd:
@@ -59,7 +60,8 @@ def main(argv=None) -> None:
 
         recorder = UsdRecorder(board, args.usd, fps=round(1.0 / cfg.dt))
     print(f"warpboard demo: {board.flier_count} fliers, {board.particle_count} particles, "
-          f"{len(board.pins)} pins on {board.device}; {cfg.iterations} iterations, sqrt={cfg.sqrt}")
+          f"{len(board.pins)} pins on {board.device}; {cfg.substeps} x {cfg.iterations} iterations, sqrt={cfg.sqrt}, "
+          f"collisions {'on' if cfg.collisions else 'off'}")
     t0 = time.perf_counter()
     board.step(1)  # compiles (or loads) the kernels
     wp.synchronize_device(board.device)

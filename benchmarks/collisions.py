@@ -1,0 +1,96 @@
+"""Cost and effect of paper-paper collisions: each scripted scene of warpboard.scenes, the demo's
+windy board, and a board of separated moving fliers, with and without SimConfig(collisions=True).
+
+    python benchmarks/collisions.py [--device cpu] [--separated 200] [--json out.json]
+
+Per row: ms per frame (median over the run, synchronised; the first frames, which compile, are
+timed apart) and edge-through-triangle penetrations summed over every frame (wb.penetrations,
+in a second run of the same scene so that the checker is not timed).
+"""
+
+import argparse
+import json
+import os
+import statistics
+import time
+
+import warp as wp
+
+import warpboard as wb
+from warpboard import gestures, scenes
+from warpboard.demo import build_board
+
+
+def _run(make, collisions, frames, device, check):
+    board, script = make(collisions, device)
+    player = gestures.Player(board, script) if script else None
+    times, pen, active = [], 0, 0
+    for k in range(frames):
+        if player is not None:
+            player.apply_due()
+        wp.synchronize_device(board.device)
+        t = time.perf_counter()
+        board.step()
+        wp.synchronize_device(board.device)
+        times.append(time.perf_counter() - t)
+        active = max(active, board.collision_stats["active"])
+        if check:
+            p = wb.penetrations(board)
+            pen += p["self"] + p["between"]
+    return {"first_ms": 1e3 * times[0], "ms_per_frame": 1e3 * statistics.median(times[3:]), "penetrations": pen,
+            "max_active": active}
+
+
+def _scene(name):
+    return lambda coll, dev: scenes.SCENES[name](wb.SimConfig(collisions=coll), device=dev)
+
+
+def _demo(coll, dev):
+    return build_board(dev, wind=True, collisions=coll), None
+
+
+def _separated(n):
+    def make(coll, dev):
+        board = wb.Board(size=(0.3 * n, 1.2), config=wb.SimConfig(collisions=coll, sleep_speed=0.0), device=dev)
+        for k in range(n):  # hung by one corner: they swing, flat, and never meet
+            board.add_flier((0.2, 0.2), (512, 512), center=(0.15 + 0.3 * k, 0.6), pins=[(0.0, 1.0)])
+        return board, None
+
+    return make
+
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--device", default="cpu")
+    ap.add_argument("--frames", type=int, default=120)
+    ap.add_argument("--separated", type=int, default=200, help="fliers on the separated board")
+    ap.add_argument("--cases", default=None, help="comma-separated case names to run (default: all)")
+    ap.add_argument("--json", default=None)
+    args = ap.parse_args()
+    wp.config.quiet = True
+    dev = wp.get_device(args.device)
+    cases = {name: _scene(name) for name in scenes.SCENES}
+    cases["demo (breeze)"] = _demo
+    cases[f"{args.separated} separated"] = _separated(args.separated)
+    if args.cases:
+        wanted = args.cases.split(",")
+        cases = {k: v for k, v in cases.items() if any(k.startswith(w) for w in wanted)}
+    rows = []
+    for name, make in cases.items():
+        check = "separated" not in name
+        for coll in (False, True):
+            timed = _run(make, coll, args.frames, dev, check=False)
+            counted = _run(make, coll, args.frames, dev, check=True) if check else {"penetrations": None}
+            rows.append({"case": name, "collisions": coll, **timed, "penetrations": counted["penetrations"]})
+            print(rows[-1], flush=True)
+    print(f"\ndevice {dev} ({dev.name}), {args.frames} frames, {time.strftime('%Y-%m-%d')}")
+    print(f"{'case':18s} {'ms/frame free':>13s} {'collisions':>10s} {'x':>6s} {'pen. free':>9s} {'pen. coll':>9s}")
+    for free, coll in zip(rows[0::2], rows[1::2]):
+        pf = "-" if free["penetrations"] is None else str(free["penetrations"])
+        pc = "-" if coll["penetrations"] is None else str(coll["penetrations"])
+        print(f"{free['case']:18s} {free['ms_per_frame']:13.3f} {coll['ms_per_frame']:10.3f} "
+              f"{coll['ms_per_frame'] / free['ms_per_frame']:6.2f} {pf:>9s} {pc:>9s}")
+    if args.json:
+        os.makedirs(os.path.dirname(os.path.abspath(args.json)), exist_ok=True)
+        with open(args.json, "w") as fh:
+            json.dump({"device": str(dev), "name": dev.name, "frames": args.frames, "rows": rows}, fh, indent=1)
