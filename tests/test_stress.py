@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 hypothesis = pytest.importorskip("hypothesis")
-from hypothesis import HealthCheck, assume, given, settings  # noqa: E402
+from hypothesis import HealthCheck, Phase, assume, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 from hypothesis.stateful import RuleBasedStateMachine, initialize, invariant, precondition, rule  # noqa: E402
 
@@ -234,6 +234,7 @@ def recovering_scenes(draw):
                    "state whose lengths cannot all be met (1.4 % RMS, 8 % max one second after violence at 2 x 43 "
                    "sweeps, dt 1/59 s; benchmarks/RESULTS.md, section 4); these scenes run without "
                    "SimConfig(collisions=True), whose stopping response can itself jam paper (RESULTS.md, section 5)")
+@settings(phases=[Phase.explicit, Phase.reuse, Phase.generate])  # a known failure: no minutes of shrinking it
 @given(recovering_scenes(), st.data())
 def test_stretch_recovers_within_a_second_after_violence(scene, data):
     """Grabs jumping up to 2 m a frame or off the board, pins added and removed every frame and
