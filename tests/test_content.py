@@ -64,6 +64,15 @@ class _Site(http.server.BaseHTTPRequestHandler):
             self.wfile.flush()
             time.sleep(30)
             return
+        if self.path == "/download":  # a file, not a page: downloads are refused
+            data = b"\x00" * 1000
+            self.send_response(200)
+            self.send_header("Content-Type", "application/octet-stream")
+            self.send_header("Content-Disposition", 'attachment; filename="x.bin"')
+            self.send_header("Content-Length", str(len(data)))
+            self.end_headers()
+            self.wfile.write(data)
+            return
         body = PAGES.get(self.path)
         if body is None:
             self.send_response(404)
@@ -228,6 +237,8 @@ def test_refused_and_failing_pages_give_clear_errors(client, site):
         client.post(f"http://127.0.0.1:{_closed_port()}/", W, H)
     with pytest.raises(PageLoadFailed, match="HTTP 404"):
         client.post(site + "/missing", W, H)
+    with pytest.raises(PageLoadFailed, match="[Dd]ownload"):
+        client.post(site + "/download", W, H)
     t0 = time.monotonic()
     with pytest.raises(PageLoadTimeout, match="did not finish loading within 4 s"):
         client.post(site + "/slow", W, H)

@@ -44,7 +44,8 @@ class Collider:
     def __init__(self, board):
         self.board = board
         self.version = -1
-        self.stats = {"active": 0, "rounds": 0, "stopped": 0, "pushed": 0}  #: of the last frame
+        self._active = self._rounds = 0
+        self._narrow = None
 
     # -------------------------------------------------------------------- layout
     def _rebuild(self) -> None:
@@ -73,7 +74,8 @@ class Collider:
                 tstart.append(tstart[-1] + len(t_local))
                 estart.append(estart[-1] + len(e_local))
                 self.owner.append((group, slot))
-            self.parts.append((group, wp.array(slots.astype(np.int32), dtype=int, device=d), base, len(slots)))
+            self.parts.append((group, wp.array(slots.astype(np.int32), dtype=int, device=d), base, len(slots),
+                               len(self.owner) - len(slots)))
             base += len(slots) * group.n
         self.n_fliers = len(self.owner)
         self.n_verts = base
@@ -98,12 +100,15 @@ class Collider:
         self.active = wp.zeros(nf, dtype=int, device=d)
         self.touched = wp.zeros(nf, dtype=int, device=d)
         self.hits = wp.zeros(1, dtype=int, device=d)
+        self.counts = wp.zeros(2, dtype=int, device=d)  # particles pushed, stopped
+        self._narrow = None
         self.toi = wp.full(nv, 1.0e30, dtype=wp.float64, device=d)
+        self.dirty = wp.zeros(nv, dtype=int, device=d)
         self.flier_bvh = wp.Bvh(self.box_lo, self.box_hi) if self.n_fliers else None
         self.version = board._topology
 
     def _transfer(self, x) -> None:
-        for group, slots, base, k in self.parts:
+        for group, slots, base, k, _ in self.parts:
             gather, _ = collide.transfer_kernels(group.scalar)
             wp.launch(gather, dim=(group.n, k), device=self.board.device,
                       inputs=[group.pos, group.inv_mass, slots, base], outputs=[x, self.w])
@@ -117,15 +122,19 @@ class Collider:
             self._transfer(self.x0)
 
     def finish(self) -> None:
-        """After the step: push, check and put back until no paper passes through paper."""
-        self.stats = {"active": 0, "rounds": 0, "stopped": 0, "pushed": 0}
+        """After the step: push, check and stop short until no paper passes through paper.
+
+        Reads back only the active flags and, per round of the continuous check, its hit
+        count; the statistics stay on the device until :attr:`stats` is read."""
+        self._rounds, self._active = 0, 0
         if not self.n_fliers:
             return
         board, d = self.board, self.board.device
         gap = max(0.5 * board.config.thickness, 1e-6)
+        single = int(board.config.precision == "float32")
         self._transfer(self.x1)
         nf = self.n_fliers
-        for a in (self.folded, self.active, self.touched, self.stopped, self.changed):
+        for a in (self.folded, self.active, self.touched, self.stopped, self.changed, self.counts):
             a.zero_()
         wp.launch(collide.flier_boxes, dim=nf, device=d, inputs=[self.x0, self.x1, self.flier_vstart, gap],
                   outputs=[self.box_lo, self.box_hi, self.moving])
@@ -135,62 +144,84 @@ class Collider:
         wp.launch(collide.flag_active, dim=nf, device=d,
                   inputs=[self.flier_bvh.id, self.box_lo, self.box_hi, self.moving, self.folded], outputs=[self.active])
         act = np.flatnonzero(self.active.numpy())
-        self.stats["active"] = len(act)
+        self._active = len(act)
         if len(act) == 0:
             return
-        vert_ids = wp.array(_ranges(self.vstart, act), dtype=int, device=d)
-        tri_ids = wp.array(_ranges(self.tstart, act), dtype=int, device=d)
-        edge_ids = wp.array(_ranges(self.estart, act), dtype=int, device=d)
-        nt = tri_ids.shape[0]
-        lo = wp.zeros(nt, dtype=wp.vec3, device=d)
-        hi = wp.zeros(nt, dtype=wp.vec3, device=d)
+        n = self._narrow_arrays(act)
+        vert_ids, tri_ids, edge_ids = n["verts"], n["tris"], n["edges"]
+        nv, nt, ne = vert_ids.shape[0], tri_ids.shape[0], edge_ids.shape[0]
 
-        def triangle_bvh():
+        def boxes():
             wp.launch(collide.triangle_boxes, dim=nt, device=d, inputs=[self.x0, self.x1, self.tris, tri_ids, gap],
-                      outputs=[lo, hi])
-            return wp.Bvh(lo, hi)
+                      outputs=[n["lo"], n["hi"]])
+            wp.launch(collide.edge_boxes, dim=ne, device=d, inputs=[self.x0, self.x1, self.edges, edge_ids, gap],
+                      outputs=[n["elo"], n["ehi"]])
+
+        def bvhs():
+            boxes()
+            if "bvh" in n:
+                n["bvh"].refit()
+                n["edge_bvh"].refit()
+            else:
+                n["bvh"], n["edge_bvh"] = wp.Bvh(n["lo"], n["hi"]), wp.Bvh(n["elo"], n["ehi"])
 
         # 1. proximity
-        bvh = triangle_bvh()
-        pushed = wp.zeros(vert_ids.shape[0], dtype=wp.vec3d, device=d)
-        wp.launch(collide.proximity_push, dim=vert_ids.shape[0], device=d,
+        bvhs()
+        wp.launch(collide.proximity_push, dim=nv, device=d,
                   inputs=[self.x0, self.x1, self.w, vert_ids, self.vert_flier, self.tris, tri_ids, self.tri_flier,
-                          self.folded, bvh.id, gap], outputs=[pushed, self.changed, self.touched])
-        single = int(board.config.precision == "float32")
-        wp.launch(collide.write_pushed, dim=vert_ids.shape[0], device=d, inputs=[vert_ids, pushed, single],
-                  outputs=[self.x1])
-        self.stats["pushed"] = int(self.changed.numpy().sum())
-        # 2-3. continuous check and fail-safe, until nothing collides
+                          self.folded, n["bvh"].id, gap], outputs=[n["pushed"], self.changed, self.touched, self.counts])
+        wp.launch(collide.write_pushed, dim=nv, device=d, inputs=[vert_ids, n["pushed"], single], outputs=[self.x1])
+        # 2-3. continuous check and stopping short, until nothing collides
         for rounds in range(1, 10 * MAX_ROUNDS):
-            if rounds > 1:
-                wp.launch(collide.triangle_boxes, dim=nt, device=d, inputs=[self.x0, self.x1, self.tris, tri_ids, gap],
-                          outputs=[lo, hi])
-                bvh.refit()
+            bvhs()
             self.hits.zero_()
-            wp.launch(collide.vertex_face_ccd, dim=vert_ids.shape[0], device=d,
+            first = int(rounds == 1)
+            wp.launch(collide.vertex_face_ccd, dim=nv, device=d,
                       inputs=[self.x0, self.x1, vert_ids, self.vert_flier, self.tris, tri_ids, self.tri_flier,
-                              self.folded, bvh.id, gap], outputs=[self.toi, self.touched, self.hits])
-            wp.launch(collide.edge_edge_ccd, dim=edge_ids.shape[0], device=d,
-                      inputs=[self.x0, self.x1, self.edges, edge_ids, self.edge_flier, self.tris, tri_ids,
-                              self.tri_flier, self.folded, bvh.id, gap], outputs=[self.toi, self.touched, self.hits])
-            self.stats["rounds"] = rounds
+                              self.folded, n["bvh"].id, gap, self.dirty, first],
+                      outputs=[self.toi, self.touched, self.hits])
+            wp.launch(collide.edge_edge_ccd, dim=ne, device=d,
+                      inputs=[self.x0, self.x1, self.edges, edge_ids, self.edge_flier, self.folded, n["edge_bvh"].id,
+                              n["elo"], n["ehi"], self.dirty, first], outputs=[self.toi, self.touched, self.hits])
+            self._rounds = rounds
             if int(self.hits.numpy()[0]) == 0:
                 break
             if rounds >= MAX_ROUNDS:  # slow to settle: whole fliers in contact go back to their start
-                wp.launch(collide.stop_fliers, dim=vert_ids.shape[0], device=d,
+                wp.launch(collide.stop_fliers, dim=nv, device=d,
                           inputs=[vert_ids, self.vert_flier, self.touched], outputs=[self.toi])
             share = STOP_SHARE if rounds <= SHORT_ROUNDS else 0.0
-            wp.launch(collide.stop_short, dim=vert_ids.shape[0], device=d,
-                      inputs=[vert_ids, self.x0, share, single, self.toi], outputs=[self.x1, self.stopped, self.changed])
+            self.dirty.zero_()
+            wp.launch(collide.stop_short, dim=nv, device=d, inputs=[vert_ids, self.x0, share, single, self.toi],
+                      outputs=[self.x1, self.stopped, self.changed, self.dirty, self.counts])
         else:
             raise RuntimeError("collision fail-safe did not settle")  # unreachable: fliers at their start cannot collide
-        self.stats["stopped"] = int(self.stopped.numpy().sum())
-        for group, slots, base, k in self.parts:
+        for group, slots, base, k, first in self.parts:
             _, scatter = collide.transfer_kernels(group.scalar)
-            wp.launch(scatter, dim=(group.n, k), device=d,
-                      inputs=[self.x1, self.stopped, self.changed, slots, base],
+            wp.launch(scatter, dim=(group.n, k), device=d, inputs=[self.x1, self.stopped, self.changed, slots, base],
                       outputs=[group.pos, group.prev])
-        touched = np.flatnonzero(self.touched.numpy())
-        for f in touched.tolist():  # paper touched by moving paper wakes up
-            group, slot = self.owner[f]
-            board._wake_slots(group, [slot])
+            wp.launch(collide.wake_touched, dim=k, device=d, inputs=[self.touched, first, slots],
+                      outputs=[group.active, group.rest_frames])
+
+    def _narrow_arrays(self, act: np.ndarray) -> dict:
+        """Index lists, boxes and BVHs of the narrow phase for active fliers ``act``, kept while the
+        active set stays the same (the BVHs are then refitted, not rebuilt)."""
+        key = act.tobytes()
+        if self._narrow is not None and self._narrow["key"] == key:
+            return self._narrow
+        d = self.board.device
+        n = {"key": key,
+             "verts": wp.array(_ranges(self.vstart, act), dtype=int, device=d),
+             "tris": wp.array(_ranges(self.tstart, act), dtype=int, device=d),
+             "edges": wp.array(_ranges(self.estart, act), dtype=int, device=d)}
+        nt, ne = n["tris"].shape[0], n["edges"].shape[0]
+        n["lo"], n["hi"] = wp.zeros(nt, dtype=wp.vec3, device=d), wp.zeros(nt, dtype=wp.vec3, device=d)
+        n["elo"], n["ehi"] = wp.zeros(ne, dtype=wp.vec3, device=d), wp.zeros(ne, dtype=wp.vec3, device=d)
+        n["pushed"] = wp.zeros(n["verts"].shape[0], dtype=wp.vec3d, device=d)
+        self._narrow = n
+        return n
+
+    @property
+    def stats(self) -> dict:
+        """The last frame's collision work (reads two counters back from the device)."""
+        pushed, stopped = (int(c) for c in self.counts.numpy()[:2]) if self._active else (0, 0)
+        return {"active": self._active, "rounds": self._rounds, "stopped": stopped, "pushed": pushed}

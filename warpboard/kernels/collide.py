@@ -16,6 +16,8 @@ import functools
 
 import warp as wp
 
+from .sleep import ASLEEP, AWAKE
+
 wp.set_module_options({"enable_backward": False})
 
 FOLDED_NZ = 0.3  # a flier with a triangle whose unit normal's z is under this can fold onto itself
@@ -146,7 +148,7 @@ def proximity_push(x0: wp.array(dtype=wp.vec3d), x1: wp.array(dtype=wp.vec3d), w
                    vert_ids: wp.array(dtype=int), vert_flier: wp.array(dtype=int), tris: wp.array(dtype=wp.vec3i),
                    tri_ids: wp.array(dtype=int), tri_flier: wp.array(dtype=int), folded: wp.array(dtype=int),
                    bvh: wp.uint64, gap: float, out: wp.array(dtype=wp.vec3d), changed: wp.array(dtype=int),
-                   touched: wp.array(dtype=int)):
+                   touched: wp.array(dtype=int), counts: wp.array(dtype=int)):
     """Push a free particle to ``gap`` from the nearest triangle face it is closer than ``gap`` to,
     on the side it started the frame on (``out``: the pushed positions of ``vert_ids``)."""
     j = wp.tid()
@@ -205,6 +207,7 @@ def proximity_push(x0: wp.array(dtype=wp.vec3d), x1: wp.array(dtype=wp.vec3d), w
         out[j] = p + push
         changed[v] = 1
         touched[f] = 1
+        wp.atomic_add(counts, 0, 1)
 
 
 @wp.func
@@ -365,6 +368,49 @@ def edge_edge_time(p0: wp.vec3d, p1: wp.vec3d, q0: wp.vec3d, q1: wp.vec3d, r0: w
 
 
 @wp.func
+def segment_distance(p: wp.vec3d, q: wp.vec3d, r: wp.vec3d, s: wp.vec3d) -> wp.float64:
+    """Distance between segments pq and rs (Ericson, Real-Time Collision Detection, 5.1.9)."""
+    d1 = q - p
+    d2 = s - r
+    w = p - r
+    a = wp.dot(d1, d1)
+    e = wp.dot(d2, d2)
+    f = wp.dot(d2, w)
+    zero = wp.float64(0.0)
+    one = wp.float64(1.0)
+    u = zero
+    v = zero
+    if a <= wp.float64(1.0e-30) and e <= wp.float64(1.0e-30):
+        return wp.length(w)
+    if a <= wp.float64(1.0e-30):
+        v = wp.clamp(f / e, zero, one)
+    else:
+        c = wp.dot(d1, w)
+        if e <= wp.float64(1.0e-30):
+            u = wp.clamp(-c / a, zero, one)
+        else:
+            b = wp.dot(d1, d2)
+            den = a * e - b * b
+            if den > zero:
+                u = wp.clamp((b * f - c * e) / den, zero, one)
+            v = (b * u + f) / e
+            if v < zero:
+                v = zero
+                u = wp.clamp(-c / a, zero, one)
+            elif v > one:
+                v = one
+                u = wp.clamp((b - c) / a, zero, one)
+    return wp.length((p + u * d1) - (r + v * d2))
+
+
+@wp.func
+def far_apart(gap0: wp.float64, m0: wp.float64, m1: wp.float64) -> bool:
+    """Whether two features ``gap0`` apart at the start, whose points move at most ``m0`` and
+    ``m1`` over the frame, cannot meet (a conservative skip of the cubic)."""
+    return gap0 > m0 + m1 + wp.float64(EDGE_TOL)
+
+
+@wp.func
 def clamp_pair(v0: int, v1: int, v2: int, v3: int, t: wp.float64, x0: wp.array(dtype=wp.vec3d),
                x1: wp.array(dtype=wp.vec3d), toi: wp.array(dtype=wp.float64), hits: wp.array(dtype=int)):
     """A contact at time ``t`` of a pair whose particles are v0..v3: each of them will stop short
@@ -389,8 +435,11 @@ def clamp_pair(v0: int, v1: int, v2: int, v3: int, t: wp.float64, x0: wp.array(d
 def vertex_face_ccd(x0: wp.array(dtype=wp.vec3d), x1: wp.array(dtype=wp.vec3d), vert_ids: wp.array(dtype=int),
                     vert_flier: wp.array(dtype=int), tris: wp.array(dtype=wp.vec3i), tri_ids: wp.array(dtype=int),
                     tri_flier: wp.array(dtype=int), folded: wp.array(dtype=int), bvh: wp.uint64, gap: float,
-                    toi: wp.array(dtype=wp.float64), touched: wp.array(dtype=int), hits: wp.array(dtype=int)):
-    """Each particle of the active fliers against the triangles near its path over the frame."""
+                    dirty: wp.array(dtype=int), first: int, toi: wp.array(dtype=wp.float64),
+                    touched: wp.array(dtype=int), hits: wp.array(dtype=int)):
+    """Each particle of the active fliers against the triangles near its path over the frame.
+    After the ``first`` round, only pairs with a particle moved by the last round (``dirty``):
+    the others' motions, and so their verdicts (no contact), are unchanged."""
     v = vert_ids[wp.tid()]
     f = vert_flier[v]
     lo = wp.min(wp.vec3(x0[v]), wp.vec3(x1[v])) - wp.vec3(gap, gap, gap)
@@ -402,8 +451,17 @@ def vertex_face_ccd(x0: wp.array(dtype=wp.vec3d), x1: wp.array(dtype=wp.vec3d), 
         i = tris[t]
         if i[0] == v or i[1] == v or i[2] == v or skip_pair(f, tri_flier[t], folded):
             continue
+        if first == 0 and dirty[v] == 0 and dirty[i[0]] == 0 and dirty[i[1]] == 0 and dirty[i[2]] == 0:
+            continue
         if not differ(x0[v], x1[v]) and not differ(x0[i[0]], x1[i[0]]) and not differ(x0[i[1]], x1[i[1]]) and not differ(x0[i[2]], x1[i[2]]):
             continue  # nothing moves: no new contact
+        # conservative skip: the triangle's bounding sphere (about its centroid) stays out of reach
+        cen = (x0[i[0]] + x0[i[1]] + x0[i[2]]) / wp.float64(3.0)
+        rad = wp.max(wp.max(wp.length(x0[i[0]] - cen), wp.length(x0[i[1]] - cen)), wp.length(x0[i[2]] - cen))
+        m_t = wp.max(wp.max(wp.length(x1[i[0]] - x0[i[0]]), wp.length(x1[i[1]] - x0[i[1]])),
+                     wp.length(x1[i[2]] - x0[i[2]]))
+        if far_apart(wp.length(x0[v] - cen) - rad, wp.length(x1[v] - x0[v]), m_t):
+            continue
         th = vertex_face_time(x0[v], x1[v], x0[i[0]], x1[i[0]], x0[i[1]], x1[i[1]], x0[i[2]], x1[i[2]])
         if th >= wp.float64(0.0):
             clamp_pair(v, i[0], i[1], i[2], th, x0, x1, toi, hits)
@@ -412,44 +470,61 @@ def vertex_face_ccd(x0: wp.array(dtype=wp.vec3d), x1: wp.array(dtype=wp.vec3d), 
 
 
 @wp.kernel
+def edge_boxes(x0: wp.array(dtype=wp.vec3d), x1: wp.array(dtype=wp.vec3d), edges: wp.array(dtype=wp.vec2i),
+               edge_ids: wp.array(dtype=int), gap: float, lower: wp.array(dtype=wp.vec3),
+               upper: wp.array(dtype=wp.vec3)):
+    """Swept box over the frame of each edge of the active fliers (``edge_ids``), grown by the gap."""
+    j = wp.tid()
+    e = edges[edge_ids[j]]
+    lo = wp.min(wp.min(wp.vec3(x0[e[0]]), wp.vec3(x1[e[0]])), wp.min(wp.vec3(x0[e[1]]), wp.vec3(x1[e[1]])))
+    hi = wp.max(wp.max(wp.vec3(x0[e[0]]), wp.vec3(x1[e[0]])), wp.max(wp.vec3(x0[e[1]]), wp.vec3(x1[e[1]])))
+    g = wp.vec3(gap, gap, gap) * 1.001 + wp.vec3(1.0e-6, 1.0e-6, 1.0e-6)
+    lower[j] = lo - g
+    upper[j] = hi + g
+
+
+@wp.kernel
 def edge_edge_ccd(x0: wp.array(dtype=wp.vec3d), x1: wp.array(dtype=wp.vec3d), edges: wp.array(dtype=wp.vec2i),
-                  edge_ids: wp.array(dtype=int), edge_flier: wp.array(dtype=int), tris: wp.array(dtype=wp.vec3i),
-                  tri_ids: wp.array(dtype=int), tri_flier: wp.array(dtype=int), folded: wp.array(dtype=int),
-                  bvh: wp.uint64, gap: float, toi: wp.array(dtype=wp.float64), touched: wp.array(dtype=int),
-                  hits: wp.array(dtype=int)):
-    """Each edge of the active fliers against the edges of the triangles near its swept box."""
-    k = edge_ids[wp.tid()]
+                  edge_ids: wp.array(dtype=int), edge_flier: wp.array(dtype=int), folded: wp.array(dtype=int),
+                  bvh: wp.uint64, lower: wp.array(dtype=wp.vec3), upper: wp.array(dtype=wp.vec3),
+                  dirty: wp.array(dtype=int), first: int, toi: wp.array(dtype=wp.float64),
+                  touched: wp.array(dtype=int), hits: wp.array(dtype=int)):
+    """Each edge of the active fliers against the edges whose swept boxes overlap its own (each
+    pair once; after the ``first`` round, only pairs with a particle moved by the last round)."""
+    j = wp.tid()
+    k = edge_ids[j]
     f = edge_flier[k]
     a = edges[k][0]
     b = edges[k][1]
-    g = wp.vec3(gap, gap, gap)
-    lo = wp.min(wp.min(wp.vec3(x0[a]), wp.vec3(x1[a])), wp.min(wp.vec3(x0[b]), wp.vec3(x1[b]))) - g
-    hi = wp.max(wp.max(wp.vec3(x0[a]), wp.vec3(x1[a])), wp.max(wp.vec3(x0[b]), wp.vec3(x1[b]))) + g
-    q = wp.bvh_query_aabb(bvh, lo, hi)
-    j = int(0)
-    while wp.bvh_query_next(q, j):
-        t = tri_ids[j]
-        if skip_pair(f, tri_flier[t], folded):
+    q = wp.bvh_query_aabb(bvh, lower[j], upper[j])
+    m = int(0)
+    while wp.bvh_query_next(q, m):
+        k2 = edge_ids[m]
+        if k2 <= k or skip_pair(f, edge_flier[k2], folded):
             continue
-        i = tris[t]
-        for e in range(3):
-            c = i[e]
-            d = i[(e + 1) % 3]
-            if c == a or c == b or d == a or d == b:
-                continue
-            if not differ(x0[a], x1[a]) and not differ(x0[b], x1[b]) and not differ(x0[c], x1[c]) and not differ(x0[d], x1[d]):
-                continue
-            th = edge_edge_time(x0[a], x1[a], x0[b], x1[b], x0[c], x1[c], x0[d], x1[d])
-            if th >= wp.float64(0.0):
-                clamp_pair(a, b, c, d, th, x0, x1, toi, hits)
-                touched[f] = 1
-                touched[tri_flier[t]] = 1
+        c = edges[k2][0]
+        d = edges[k2][1]
+        if c == a or c == b or d == a or d == b:
+            continue
+        if first == 0 and dirty[a] == 0 and dirty[b] == 0 and dirty[c] == 0 and dirty[d] == 0:
+            continue
+        if not differ(x0[a], x1[a]) and not differ(x0[b], x1[b]) and not differ(x0[c], x1[c]) and not differ(x0[d], x1[d]):
+            continue
+        m_ab = wp.max(wp.length(x1[a] - x0[a]), wp.length(x1[b] - x0[b]))
+        m_cd = wp.max(wp.length(x1[c] - x0[c]), wp.length(x1[d] - x0[d]))
+        if far_apart(segment_distance(x0[a], x0[b], x0[c], x0[d]), m_ab, m_cd):
+            continue
+        th = edge_edge_time(x0[a], x1[a], x0[b], x1[b], x0[c], x1[c], x0[d], x1[d])
+        if th >= wp.float64(0.0):
+            clamp_pair(a, b, c, d, th, x0, x1, toi, hits)
+            touched[f] = 1
+            touched[edge_flier[k2]] = 1
 
 
 @wp.kernel
 def stop_short(vert_ids: wp.array(dtype=int), x0: wp.array(dtype=wp.vec3d), share: wp.float64, single: int,
                toi: wp.array(dtype=wp.float64), x1: wp.array(dtype=wp.vec3d), stopped: wp.array(dtype=int),
-               changed: wp.array(dtype=int)):
+               changed: wp.array(dtype=int), dirty: wp.array(dtype=int), counts: wp.array(dtype=int)):
     """Move each particle with a contact at time ``toi`` back to ``share * toi`` of its way (0:
     back to its start), and reset ``toi`` for the next round."""
     v = vert_ids[wp.tid()]
@@ -459,6 +534,9 @@ def stop_short(vert_ids: wp.array(dtype=int), x0: wp.array(dtype=wp.vec3d), shar
         if differ(x1[v], x0[v]):
             x1[v] = stored(x0[v] + s * (x1[v] - x0[v]), single)
             changed[v] = 1
+            dirty[v] = 1
+        if stopped[v] == 0:
+            wp.atomic_add(counts, 1, 1)
         stopped[v] = 1
         toi[v] = wp.float64(1.0e30)
 
@@ -470,3 +548,16 @@ def stop_fliers(vert_ids: wp.array(dtype=int), vert_flier: wp.array(dtype=int), 
     v = vert_ids[wp.tid()]
     if touched[vert_flier[v]] != 0:
         toi[v] = wp.float64(0.0)
+
+
+@wp.kernel
+def wake_touched(touched: wp.array(dtype=int), first: int, slots: wp.array(dtype=int), state: wp.array(dtype=int),
+                 rest: wp.array(dtype=int)):
+    """Paper touched by moving paper wakes up (a group's fliers are ``first + i`` for slot ``slots[i]``)."""
+    i = wp.tid()
+    if touched[first + i] != 0:
+        f = slots[i]
+        if state[f] == ASLEEP:
+            state[f] = AWAKE
+        rest[f] = 0
+
