@@ -20,6 +20,7 @@ from .kernels import collide
 SHORT_ROUNDS = 4  #: rounds in which colliding particles stop short of the contact (then: at their start)
 MAX_ROUNDS = 32  #: rounds of the continuous check before whole fliers in contact go back to their start
 STOP_SHARE = 0.8  #: a particle stops at this share of its time to contact
+REBUILD_FRAMES = 60  #: frames between rebuilds of the flier BVH (refitted in between)
 
 
 def _edges(tris: np.ndarray) -> np.ndarray:
@@ -104,7 +105,8 @@ class Collider:
         self._narrow = None
         self.toi = wp.full(nv, 1.0e30, dtype=wp.float64, device=d)
         self.dirty = wp.zeros(nv, dtype=int, device=d)
-        self.flier_bvh = wp.Bvh(self.box_lo, self.box_hi) if self.n_fliers else None
+        self.flier_bvh = None  # built on the first frame's boxes (a tree built on empty boxes stays bad)
+        self._bvh_age = 0
         self.version = board._topology
 
     def _transfer(self, x) -> None:
@@ -140,7 +142,11 @@ class Collider:
                   outputs=[self.box_lo, self.box_hi, self.moving])
         wp.launch(collide.flag_folded, dim=self.tris.shape[0], device=d,
                   inputs=[self.x0, self.x1, self.tris, self.tri_flier], outputs=[self.folded])
-        self.flier_bvh.refit()
+        if self.flier_bvh is None or self._bvh_age >= REBUILD_FRAMES:
+            self.flier_bvh, self._bvh_age = wp.Bvh(self.box_lo, self.box_hi), 0
+        else:
+            self.flier_bvh.refit()  # same tree, new boxes; rebuilt every REBUILD_FRAMES as fliers wander
+            self._bvh_age += 1
         wp.launch(collide.flag_active, dim=nf, device=d,
                   inputs=[self.flier_bvh.id, self.box_lo, self.box_hi, self.moving, self.folded], outputs=[self.active])
         act = np.flatnonzero(self.active.numpy())

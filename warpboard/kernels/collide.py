@@ -142,6 +142,23 @@ def skip_pair(fa: int, fb: int, folded: wp.array(dtype=int)) -> bool:
     return fa == fb and folded[fa] == 0
 
 
+@wp.func
+def inside_triangle(r: wp.vec3d, e1: wp.vec3d, e2: wp.vec3d, tol: wp.float64) -> bool:
+    """Whether ``a + r`` lies within ``tol`` (barycentric) of triangle (a, a + e1, a + e2), ``r``
+    in its plane."""
+    d11 = wp.dot(e1, e1)
+    d12 = wp.dot(e1, e2)
+    d22 = wp.dot(e2, e2)
+    den = d11 * d22 - d12 * d12
+    if den <= wp.float64(0.0):
+        return False
+    r1 = wp.dot(r, e1)
+    r2 = wp.dot(r, e2)
+    u = (d22 * r1 - d12 * r2) / den
+    s = (d11 * r2 - d12 * r1) / den
+    return u >= -tol and s >= -tol and u + s <= wp.float64(1.0) + tol
+
+
 # ------------------------------------------------------------------------ proximity
 @wp.kernel
 def proximity_push(x0: wp.array(dtype=wp.vec3d), x1: wp.array(dtype=wp.vec3d), w: wp.array(dtype=wp.float64),
@@ -183,23 +200,8 @@ def proximity_push(x0: wp.array(dtype=wp.vec3d), x1: wp.array(dtype=wp.vec3d), w
         d = wp.dot(p - a, n)  # signed distance on the starting side
         if d >= h or d < -h:
             continue  # far, or crossed by more than the gap: left to the continuous check
-        # is the foot of the perpendicular inside the triangle?
-        c = p - d * n
-        e1 = x1[i[1]] - a
-        e2 = x1[i[2]] - a
-        r = c - a
-        d11 = wp.dot(e1, e1)
-        d12 = wp.dot(e1, e2)
-        d22 = wp.dot(e2, e2)
-        r1 = wp.dot(r, e1)
-        r2 = wp.dot(r, e2)
-        den = d11 * d22 - d12 * d12
-        if den <= wp.float64(0.0):
-            continue
-        b1 = (d22 * r1 - d12 * r2) / den
-        b2 = (d11 * r2 - d12 * r1) / den
-        if b1 < wp.float64(0.0) or b2 < wp.float64(0.0) or b1 + b2 > wp.float64(1.0):
-            continue
+        if not inside_triangle(p - d * n - a, x1[i[1]] - a, x1[i[2]] - a, wp.float64(0.0)):
+            continue  # the foot of the perpendicular is outside: left to the continuous check
         if h - d > best:
             best = h - d
             push = n * (h - d)
@@ -314,55 +316,9 @@ def vertex_face_time(p0: wp.vec3d, p1: wp.vec3d, a0: wp.vec3d, a1: wp.vec3d, b0:
         t = ts[k]
         if t < wp.float64(0.0):
             continue
-        p = p0 + t * (p1 - p0)
         a = a0 + t * (a1 - a0)
-        e1 = b0 + t * (b1 - b0) - a
-        e2 = c0 + t * (c1 - c0) - a
-        r = p - a
-        d11 = wp.dot(e1, e1)
-        d12 = wp.dot(e1, e2)
-        d22 = wp.dot(e2, e2)
-        den = d11 * d22 - d12 * d12
-        if den <= wp.float64(0.0):
-            continue
-        r1 = wp.dot(r, e1)
-        r2 = wp.dot(r, e2)
-        u = (d22 * r1 - d12 * r2) / den
-        s = (d11 * r2 - d12 * r1) / den
-        tol = wp.float64(BARY_TOL)
-        if u >= -tol and s >= -tol and u + s <= wp.float64(1.0) + tol:
-            return t
-    return wp.float64(-1.0)
-
-
-@wp.func
-def edge_edge_time(p0: wp.vec3d, p1: wp.vec3d, q0: wp.vec3d, q1: wp.vec3d, r0: wp.vec3d, r1: wp.vec3d,
-                   s0: wp.vec3d, s1: wp.vec3d) -> wp.float64:
-    """The first time in [0, 1] at which edges pq and rs meet while their ends move in straight
-    lines over the frame, or -1."""
-    ts = coplanar_times(r0 - p0, (r1 - p1) - (r0 - p0), q0 - p0, (q1 - p1) - (q0 - p0), s0 - r0,
-                        (s1 - r1) - (s0 - r0))
-    for k in range(3):
-        t = ts[k]
-        if t < wp.float64(0.0):
-            continue
-        p = p0 + t * (p1 - p0)
-        u = q0 + t * (q1 - q0) - p
-        r = r0 + t * (r1 - r0)
-        v = s0 + t * (s1 - s0) - r
-        w0 = p - r
-        a = wp.dot(u, u)
-        b = wp.dot(u, v)
-        c = wp.dot(v, v)
-        d = wp.dot(u, w0)
-        e = wp.dot(v, w0)
-        den = a * c - b * b
-        if den <= wp.float64(1.0e-30) * a * c:
-            continue  # parallel: left to the vertex-face tests
-        sa = wp.clamp((b * e - c * d) / den, wp.float64(0.0), wp.float64(1.0))
-        sb = wp.clamp((a * e - b * d) / den, wp.float64(0.0), wp.float64(1.0))
-        gap = (p + sa * u) - (r + sb * v)
-        if wp.length(gap) <= wp.float64(EDGE_TOL):
+        if inside_triangle(p0 + t * (p1 - p0) - a, b0 + t * (b1 - b0) - a, c0 + t * (c1 - c0) - a,
+                           wp.float64(BARY_TOL)):
             return t
     return wp.float64(-1.0)
 
@@ -401,6 +357,23 @@ def segment_distance(p: wp.vec3d, q: wp.vec3d, r: wp.vec3d, s: wp.vec3d) -> wp.f
                 v = one
                 u = wp.clamp((b - c) / a, zero, one)
     return wp.length((p + u * d1) - (r + v * d2))
+
+
+@wp.func
+def edge_edge_time(p0: wp.vec3d, p1: wp.vec3d, q0: wp.vec3d, q1: wp.vec3d, r0: wp.vec3d, r1: wp.vec3d,
+                   s0: wp.vec3d, s1: wp.vec3d) -> wp.float64:
+    """The first time in [0, 1] at which edges pq and rs meet while their ends move in straight
+    lines over the frame, or -1."""
+    ts = coplanar_times(r0 - p0, (r1 - p1) - (r0 - p0), q0 - p0, (q1 - p1) - (q0 - p0), s0 - r0,
+                        (s1 - r1) - (s0 - r0))
+    for k in range(3):
+        t = ts[k]
+        if t < wp.float64(0.0):
+            continue
+        gap = segment_distance(p0 + t * (p1 - p0), q0 + t * (q1 - q0), r0 + t * (r1 - r0), s0 + t * (s1 - s0))
+        if gap <= wp.float64(EDGE_TOL):
+            return t
+    return wp.float64(-1.0)
 
 
 @wp.func
