@@ -23,6 +23,10 @@ def play(scene, collisions, frames=FRAMES, **cfg):
         board.step()
         pen = wb.penetrations(board)
         per_frame.append(pen["self"] + pen["between"])
+        for f in board.fliers:  # and nothing is pushed behind the board or off it
+            x = board.positions(f)
+            assert np.isfinite(x).all() and (x[..., 2] >= 0.0).all()
+            assert (x[..., 0] >= 0.0).all() and (x[..., 0] <= board.size[0]).all() and (x[..., 1] >= 0.0).all()
     return board, np.array(per_frame)
 
 
@@ -44,8 +48,8 @@ def test_stacking_order_is_kept():
     under = board.positions(lower).reshape(-1, 3)
     inside = (np.abs(under[:, 0] - 1.0) < 0.13) & (np.abs(under[:, 1] - 0.6) < 0.08)
     assert inside.any()  # the lower flier was dragged under it
-    z_upper = board.positions(upper)[..., 2].min()
-    assert (under[inside, 2] <= z_upper + 1e-6).all()
+    for x, y, _ in under[inside]:  # wherever it went under, the upper flier is the one seen from above
+        assert board.pick((float(x), float(y))).flier is upper
 
 
 def test_collisions_cost_nothing_where_nothing_meets():

@@ -105,6 +105,7 @@ class Collider:
         self._narrow = None
         self.toi = wp.full(nv, 1.0e30, dtype=wp.float64, device=d)
         self.dirty = wp.zeros(nv, dtype=int, device=d)
+        self.normal = wp.zeros(nv, dtype=wp.vec3d, device=d)
         self.flier_bvh = None  # built on the first frame's boxes (a tree built on empty boxes stays bad)
         self._bvh_age = 0
         self.version = board._topology
@@ -134,6 +135,7 @@ class Collider:
         board, d = self.board, self.board.device
         gap = max(0.5 * board.config.thickness, 1e-6)
         single = int(board.config.precision == "float32")
+        bounds = wp.vec3d(board.size[0], board.size[1], board.config.depth)
         self._transfer(self.x1)
         nf = self.n_fliers
         for a in (self.folded, self.active, self.touched, self.stopped, self.changed, self.counts):
@@ -175,7 +177,8 @@ class Collider:
         bvhs()
         wp.launch(collide.proximity_push, dim=nv, device=d,
                   inputs=[self.x0, self.x1, self.w, vert_ids, self.vert_flier, self.tris, tri_ids, self.tri_flier,
-                          self.folded, n["bvh"].id, gap], outputs=[n["pushed"], self.changed, self.touched, self.counts])
+                          self.folded, n["bvh"].id, gap, bounds],
+                  outputs=[n["pushed"], self.changed, self.touched, self.counts])
         wp.launch(collide.write_pushed, dim=nv, device=d, inputs=[vert_ids, n["pushed"], single], outputs=[self.x1])
         # 2-3. continuous check and stopping short, until nothing collides
         for rounds in range(1, 10 * MAX_ROUNDS):
@@ -185,10 +188,11 @@ class Collider:
             wp.launch(collide.vertex_face_ccd, dim=nv, device=d,
                       inputs=[self.x0, self.x1, vert_ids, self.vert_flier, self.tris, tri_ids, self.tri_flier,
                               self.folded, n["bvh"].id, gap, self.dirty, first],
-                      outputs=[self.toi, self.touched, self.hits])
+                      outputs=[self.toi, self.normal, self.touched, self.hits])
             wp.launch(collide.edge_edge_ccd, dim=ne, device=d,
                       inputs=[self.x0, self.x1, self.edges, edge_ids, self.edge_flier, self.folded, n["edge_bvh"].id,
-                              n["elo"], n["ehi"], self.dirty, first], outputs=[self.toi, self.touched, self.hits])
+                              n["elo"], n["ehi"], self.dirty, first],
+                      outputs=[self.toi, self.normal, self.touched, self.hits])
             self._rounds = rounds
             if int(self.hits.numpy()[0]) == 0:
                 break
@@ -197,8 +201,9 @@ class Collider:
                           inputs=[vert_ids, self.vert_flier, self.touched], outputs=[self.toi])
             share = STOP_SHARE if rounds <= SHORT_ROUNDS else 0.0
             self.dirty.zero_()
-            wp.launch(collide.stop_short, dim=nv, device=d, inputs=[vert_ids, self.x0, share, single, self.toi],
-                      outputs=[self.x1, self.stopped, self.changed, self.dirty, self.counts])
+            wp.launch(collide.stop_short, dim=nv, device=d,
+                      inputs=[vert_ids, self.x0, share, single, bounds, self.toi],
+                      outputs=[self.normal, self.x1, self.stopped, self.changed, self.dirty, self.counts])
         else:
             raise RuntimeError("collision fail-safe did not settle")  # unreachable: fliers at their start cannot collide
         for group, slots, base, k, first in self.parts:

@@ -164,7 +164,8 @@ def inside_triangle(r: wp.vec3d, e1: wp.vec3d, e2: wp.vec3d, tol: wp.float64) ->
 def proximity_push(x0: wp.array(dtype=wp.vec3d), x1: wp.array(dtype=wp.vec3d), w: wp.array(dtype=wp.float64),
                    vert_ids: wp.array(dtype=int), vert_flier: wp.array(dtype=int), tris: wp.array(dtype=wp.vec3i),
                    tri_ids: wp.array(dtype=int), tri_flier: wp.array(dtype=int), folded: wp.array(dtype=int),
-                   bvh: wp.uint64, gap: float, out: wp.array(dtype=wp.vec3d), changed: wp.array(dtype=int),
+                   bvh: wp.uint64, gap: float, bounds: wp.vec3d, out: wp.array(dtype=wp.vec3d),
+                   changed: wp.array(dtype=int),
                    touched: wp.array(dtype=int), counts: wp.array(dtype=int)):
     """Push a free particle to ``gap`` from the nearest triangle face it is closer than ``gap`` to,
     on the side it started the frame on (``out``: the pushed positions of ``vert_ids``)."""
@@ -205,8 +206,11 @@ def proximity_push(x0: wp.array(dtype=wp.vec3d), x1: wp.array(dtype=wp.vec3d), w
         if h - d > best:
             best = h - d
             push = n * (h - d)
-    if best > wp.float64(0.0):
-        out[j] = p + push
+    # a push (at most twice the gap) may lift paper but never below where it was, nor off the board
+    moved = p + push
+    top = wp.vec3d(moved[0], moved[1], wp.max(moved[2], wp.max(x0[v][2], p[2])))
+    if best > wp.float64(0.0) and within(moved, x0[v], top, bounds):  # z in [lowest of start and end, up]
+        out[j] = moved
         changed[v] = 1
         touched[f] = 1
         wp.atomic_add(counts, 0, 1)
@@ -384,10 +388,33 @@ def far_apart(gap0: wp.float64, m0: wp.float64, m1: wp.float64) -> bool:
 
 
 @wp.func
-def clamp_pair(v0: int, v1: int, v2: int, v3: int, t: wp.float64, x0: wp.array(dtype=wp.vec3d),
-               x1: wp.array(dtype=wp.vec3d), toi: wp.array(dtype=wp.float64), hits: wp.array(dtype=int)):
-    """A contact at time ``t`` of a pair whose particles are v0..v3: each of them will stop short
-    of ``t`` (the earliest over its contacts); counted if any of them moves."""
+def within(x: wp.vec3d, a: wp.vec3d, b: wp.vec3d, bounds: wp.vec3d) -> bool:
+    """Whether a particle moved by the collision stage to ``x`` stays on the board (x, y within
+    ``bounds``) and between the heights it had at the frame's start ``a`` and end ``b`` (so never
+    behind its flier's floor nor beyond the glass)."""
+    zero = wp.float64(0.0)
+    return (x[0] >= zero and x[0] <= bounds[0] and x[1] >= zero and x[1] <= bounds[1]
+            and x[2] >= wp.min(a[2], b[2]) and x[2] <= wp.max(a[2], b[2]))
+
+
+@wp.func
+def unit(v: wp.vec3d) -> wp.vec3d:
+    l = wp.length(v)
+    if l > wp.float64(0.0):
+        return v / l
+    return v
+
+
+@wp.func
+def clamp_pair(v0: int, v1: int, v2: int, v3: int, t: wp.float64, n: wp.vec3d, x0: wp.array(dtype=wp.vec3d),
+               x1: wp.array(dtype=wp.vec3d), toi: wp.array(dtype=wp.float64), normal: wp.array(dtype=wp.vec3d),
+               hits: wp.array(dtype=int)):
+    """A contact at time ``t`` with normal ``n`` of a pair whose particles are v0..v3: each of
+    them will stop short of ``t`` (the earliest over its contacts) and slide on along the contact
+    planes; counted if any of them moves."""
+    nn = n
+    if n[2] < wp.float64(0.0):  # one orientation, so that contact normals add up
+        nn = -n
     m = int(0)
     for k in range(4):
         v = v0
@@ -398,6 +425,7 @@ def clamp_pair(v0: int, v1: int, v2: int, v3: int, t: wp.float64, x0: wp.array(d
         elif k == 3:
             v = v3
         wp.atomic_min(toi, v, t)
+        wp.atomic_add(normal, v, nn)
         if differ(x0[v], x1[v]):
             m = 1
     if m != 0:
@@ -409,7 +437,7 @@ def vertex_face_ccd(x0: wp.array(dtype=wp.vec3d), x1: wp.array(dtype=wp.vec3d), 
                     vert_flier: wp.array(dtype=int), tris: wp.array(dtype=wp.vec3i), tri_ids: wp.array(dtype=int),
                     tri_flier: wp.array(dtype=int), folded: wp.array(dtype=int), bvh: wp.uint64, gap: float,
                     dirty: wp.array(dtype=int), first: int, toi: wp.array(dtype=wp.float64),
-                    touched: wp.array(dtype=int), hits: wp.array(dtype=int)):
+                    normal: wp.array(dtype=wp.vec3d), touched: wp.array(dtype=int), hits: wp.array(dtype=int)):
     """Each particle of the active fliers against the triangles near its path over the frame.
     After the ``first`` round, only pairs with a particle moved by the last round (``dirty``):
     the others' motions, and so their verdicts (no contact), are unchanged."""
@@ -437,7 +465,9 @@ def vertex_face_ccd(x0: wp.array(dtype=wp.vec3d), x1: wp.array(dtype=wp.vec3d), 
             continue
         th = vertex_face_time(x0[v], x1[v], x0[i[0]], x1[i[0]], x0[i[1]], x1[i[1]], x0[i[2]], x1[i[2]])
         if th >= wp.float64(0.0):
-            clamp_pair(v, i[0], i[1], i[2], th, x0, x1, toi, hits)
+            e1 = (x0[i[1]] + th * (x1[i[1]] - x0[i[1]])) - (x0[i[0]] + th * (x1[i[0]] - x0[i[0]]))
+            e2 = (x0[i[2]] + th * (x1[i[2]] - x0[i[2]])) - (x0[i[0]] + th * (x1[i[0]] - x0[i[0]]))
+            clamp_pair(v, i[0], i[1], i[2], th, unit(wp.cross(e1, e2)), x0, x1, toi, normal, hits)
             touched[f] = 1
             touched[tri_flier[t]] = 1
 
@@ -461,7 +491,7 @@ def edge_edge_ccd(x0: wp.array(dtype=wp.vec3d), x1: wp.array(dtype=wp.vec3d), ed
                   edge_ids: wp.array(dtype=int), edge_flier: wp.array(dtype=int), folded: wp.array(dtype=int),
                   bvh: wp.uint64, lower: wp.array(dtype=wp.vec3), upper: wp.array(dtype=wp.vec3),
                   dirty: wp.array(dtype=int), first: int, toi: wp.array(dtype=wp.float64),
-                  touched: wp.array(dtype=int), hits: wp.array(dtype=int)):
+                  normal: wp.array(dtype=wp.vec3d), touched: wp.array(dtype=int), hits: wp.array(dtype=int)):
     """Each edge of the active fliers against the edges whose swept boxes overlap its own (each
     pair once; after the ``first`` round, only pairs with a particle moved by the last round)."""
     j = wp.tid()
@@ -489,23 +519,36 @@ def edge_edge_ccd(x0: wp.array(dtype=wp.vec3d), x1: wp.array(dtype=wp.vec3d), ed
             continue
         th = edge_edge_time(x0[a], x1[a], x0[b], x1[b], x0[c], x1[c], x0[d], x1[d])
         if th >= wp.float64(0.0):
-            clamp_pair(a, b, c, d, th, x0, x1, toi, hits)
+            ea = (x0[b] + th * (x1[b] - x0[b])) - (x0[a] + th * (x1[a] - x0[a]))
+            ec = (x0[d] + th * (x1[d] - x0[d])) - (x0[c] + th * (x1[c] - x0[c]))
+            clamp_pair(a, b, c, d, th, unit(wp.cross(ea, ec)), x0, x1, toi, normal, hits)
             touched[f] = 1
             touched[edge_flier[k2]] = 1
 
 
 @wp.kernel
 def stop_short(vert_ids: wp.array(dtype=int), x0: wp.array(dtype=wp.vec3d), share: wp.float64, single: int,
-               toi: wp.array(dtype=wp.float64), x1: wp.array(dtype=wp.vec3d), stopped: wp.array(dtype=int),
-               changed: wp.array(dtype=int), dirty: wp.array(dtype=int), counts: wp.array(dtype=int)):
-    """Move each particle with a contact at time ``toi`` back to ``share * toi`` of its way (0:
-    back to its start), and reset ``toi`` for the next round."""
+               bounds: wp.vec3d, toi: wp.array(dtype=wp.float64), normal: wp.array(dtype=wp.vec3d), x1: wp.array(dtype=wp.vec3d),
+               stopped: wp.array(dtype=int), changed: wp.array(dtype=int), dirty: wp.array(dtype=int),
+               counts: wp.array(dtype=int)):
+    """Move each particle with a contact at time ``toi`` back to ``share * toi`` of its way, then
+    on by the rest of its way with the part along its contact normal taken out (it slides; with
+    ``share`` 0 it goes back to its start), and reset ``toi`` for the next round."""
     v = vert_ids[wp.tid()]
     t = toi[v]
+    n = unit(normal[v])
+    normal[v] = wp.vec3d(0.0, 0.0, 0.0)
     if t < wp.float64(1.0e30):
         s = share * t
         if differ(x1[v], x0[v]):
-            x1[v] = stored(x0[v] + s * (x1[v] - x0[v]), single)
+            step = x1[v] - x0[v]
+            x = x0[v] + s * step  # on the frame's path: inside the board's box, as both ends are
+            if share > wp.float64(0.0):
+                rest = (wp.float64(1.0) - s) * step
+                slid = x + rest - wp.dot(rest, n) * n
+                if within(slid, x0[v], x1[v], bounds):  # never slides out of the box or behind its floor
+                    x = slid
+            x1[v] = stored(x, single)
             changed[v] = 1
             dirty[v] = 1
         if stopped[v] == 0:
