@@ -233,7 +233,7 @@ def recovering_scenes(draw):
 @pytest.mark.xfail(strict=False, reason="open: without self-collision a sheet can end tangled through itself in a "
                    "state whose lengths cannot all be met (1.4 % RMS, 8 % max one second after violence at 2 x 43 "
                    "sweeps, dt 1/59 s; benchmarks/RESULTS.md, section 4); these scenes run without "
-                   "SimConfig(collisions=True), whose stopping response can itself jam paper (RESULTS.md, section 5)")
+                   "SimConfig(collisions=True), and the property is not proven with it")
 @settings(phases=[Phase.explicit, Phase.reuse, Phase.generate])  # a known failure: no minutes of shrinking it
 @given(recovering_scenes(), st.data())
 def test_stretch_recovers_within_a_second_after_violence(scene, data):

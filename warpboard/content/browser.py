@@ -20,7 +20,6 @@ import itertools
 import os
 import shutil
 import threading
-import time
 from dataclasses import dataclass
 
 from ..config import check_real
@@ -362,13 +361,3 @@ class PageHost:
         p.poke.set()
         self._loop.call_later(0.15, p.poke.set)  # and again once a navigation has had time to paint
 
-
-def wait_for_version(host: PageHost, pid: str, above: int, timeout: float = 10.0) -> int:
-    """Block until page ``pid``'s version exceeds ``above``; returns it (TimeoutError if not)."""
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        version = host.info(pid).version
-        if version > above:
-            return version
-        time.sleep(0.05)
-    raise TimeoutError(f"page {pid} stayed at version <= {above} for {timeout:g} s")
