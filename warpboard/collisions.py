@@ -105,7 +105,8 @@ class Collider:
         self._narrow = None
         self.toi = wp.full(nv, 1.0e30, dtype=wp.float64, device=d)
         self.dirty = wp.zeros(nv, dtype=int, device=d)
-        self.normal = wp.zeros(nv, dtype=wp.vec3d, device=d)
+        self.normal = wp.zeros(nv, dtype=wp.vec3d, device=d)  # contact normals of this round
+        self.contact_n = wp.zeros(nv, dtype=wp.vec3d, device=d)  # and of the frame
         self.flier_bvh = None  # built on the first frame's boxes (a tree built on empty boxes stays bad)
         self._bvh_age = 0
         self.version = board._topology
@@ -138,7 +139,7 @@ class Collider:
         bounds = wp.vec3d(board.size[0], board.size[1], board.config.depth)
         self._transfer(self.x1)
         nf = self.n_fliers
-        for a in (self.folded, self.active, self.touched, self.stopped, self.changed, self.counts):
+        for a in (self.folded, self.active, self.touched, self.stopped, self.changed, self.counts, self.contact_n):
             a.zero_()
         wp.launch(collide.flier_boxes, dim=nf, device=d, inputs=[self.x0, self.x1, self.flier_vstart, gap],
                   outputs=[self.box_lo, self.box_hi, self.moving])
@@ -203,12 +204,14 @@ class Collider:
             self.dirty.zero_()
             wp.launch(collide.stop_short, dim=nv, device=d,
                       inputs=[vert_ids, self.x0, share, single, bounds, self.toi],
-                      outputs=[self.normal, self.x1, self.stopped, self.changed, self.dirty, self.counts])
+                      outputs=[self.normal, self.x1, self.stopped, self.changed, self.dirty, self.counts,
+                               self.contact_n])
         else:
             raise RuntimeError("collision fail-safe did not settle")  # unreachable: fliers at their start cannot collide
         for group, slots, base, k, first in self.parts:
             _, scatter = collide.transfer_kernels(group.scalar)
-            wp.launch(scatter, dim=(group.n, k), device=d, inputs=[self.x1, self.stopped, self.changed, slots, base],
+            wp.launch(scatter, dim=(group.n, k), device=d,
+                      inputs=[self.x1, self.stopped, self.contact_n, self.changed, slots, base],
                       outputs=[group.pos, group.prev])
             wp.launch(collide.wake_touched, dim=k, device=d, inputs=[self.touched, first, slots],
                       outputs=[group.active, group.rest_frames])

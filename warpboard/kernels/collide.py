@@ -47,15 +47,27 @@ def transfer_kernels(scalar):
         w[v] = wp.float64(inv_mass[p, slots[i]])
 
     @wp.kernel
-    def scatter(x1: wp.array(dtype=wp.vec3d), stopped: wp.array(dtype=int),
+    def scatter(x1: wp.array(dtype=wp.vec3d), stopped: wp.array(dtype=int), contact_n: wp.array(dtype=wp.vec3d),
                 changed: wp.array(dtype=int), slots: wp.array(dtype=int), base: int,
                 pos: wp.array2d(dtype=vec3), prev: wp.array2d(dtype=vec3)):
         p, i = wp.tid()
         v = base + i * pos.shape[0] + p
+        f = slots[i]
+        if stopped[v] != 0:
+            # stopped short by a contact: it keeps the part of its velocity along the contact
+            # plane and loses the part into it (an inelastic, frictionless contact); put back by
+            # the fail-safe (no normal), it starts the next frame at rest
+            n = wp.vec3d(0.0, 0.0, 0.0)
+            ln = wp.length(contact_n[v])
+            if ln > wp.float64(0.0):
+                n = contact_n[v] / ln
+            step = wp.vec3d(pos[p, f]) - wp.vec3d(prev[p, f])
+            glide = step - wp.dot(step, n) * n
+            if ln == wp.float64(0.0):
+                glide = wp.vec3d(0.0, 0.0, 0.0)
+            prev[p, f] = vec3(x1[v] - glide)
         if changed[v] != 0:
-            pos[p, slots[i]] = vec3(x1[v])
-        if stopped[v] != 0:  # stopped short by a contact: it starts the next frame at rest
-            prev[p, slots[i]] = vec3(x1[v])
+            pos[p, f] = vec3(x1[v])
 
     return gather, scatter
 
@@ -528,15 +540,19 @@ def edge_edge_ccd(x0: wp.array(dtype=wp.vec3d), x1: wp.array(dtype=wp.vec3d), ed
 
 @wp.kernel
 def stop_short(vert_ids: wp.array(dtype=int), x0: wp.array(dtype=wp.vec3d), share: wp.float64, single: int,
-               bounds: wp.vec3d, toi: wp.array(dtype=wp.float64), normal: wp.array(dtype=wp.vec3d), x1: wp.array(dtype=wp.vec3d),
-               stopped: wp.array(dtype=int), changed: wp.array(dtype=int), dirty: wp.array(dtype=int),
-               counts: wp.array(dtype=int)):
+               bounds: wp.vec3d, toi: wp.array(dtype=wp.float64), normal: wp.array(dtype=wp.vec3d),
+               x1: wp.array(dtype=wp.vec3d), stopped: wp.array(dtype=int), changed: wp.array(dtype=int),
+               dirty: wp.array(dtype=int), counts: wp.array(dtype=int), contact_n: wp.array(dtype=wp.vec3d)):
     """Move each particle with a contact at time ``toi`` back to ``share * toi`` of its way, then
     on by the rest of its way with the part along its contact normal taken out (it slides; with
     ``share`` 0 it goes back to its start), and reset ``toi`` for the next round."""
     v = vert_ids[wp.tid()]
     t = toi[v]
     n = unit(normal[v])
+    if share > wp.float64(0.0):
+        contact_n[v] = contact_n[v] + normal[v]
+    else:
+        contact_n[v] = wp.vec3d(0.0, 0.0, 0.0)  # back to its start: no glide either
     normal[v] = wp.vec3d(0.0, 0.0, 0.0)
     if t < wp.float64(1.0e30):
         s = share * t
