@@ -111,12 +111,15 @@ class Posting:
         self.flier: Flier | None = None
         self.page: PageInfo | None = None
         self._live, self._future, self._place = live, future, place
+        self._failed: BaseException | None = None  # the board refused the flier
 
     def done(self) -> bool:
         return self._future.done()
 
     @property
     def error(self) -> BaseException | None:
+        if self._failed is not None:
+            return self._failed
         return self._future.exception() if self._future.done() else None
 
     def wait(self, timeout: float | None = None) -> Flier:
@@ -221,7 +224,10 @@ class LiveContent:
             fresh, self._fresh = self._fresh, {}
         for posting in finished:
             if posting.error is None:
-                self._add(posting)
+                try:
+                    self._add(posting)
+                except (ValueError, TypeError) as exc:  # the board refused it: the frame loop goes on
+                    posting._failed = exc
         applied = 0
         for pid, (version, pixels) in fresh.items():
             flier = self._fliers.get(pid)
