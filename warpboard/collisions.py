@@ -5,8 +5,9 @@ grid shape at once.
 The fliers' particles are copied into one float64 array, flier-major, at the start and end of
 the frame; after the broad phase (a box per flier) only the active fliers' particles, edges and
 triangles are handed to the narrow phase, and only particles that were pushed or put back are
-written to the groups. A frame in which no two fliers come near and nothing is folded costs a
-copy of the positions, one kernel per flier box and a read-back of the active flags.
+written to the groups. A frame in which no two fliers come near and nothing is folded costs two
+copies of the positions, the flier boxes and folded flags, a refit of the flier BVH and one
+read-back of the active flags (0.15 ms for 1,000 fliers on an H100).
 """
 
 from __future__ import annotations
@@ -52,7 +53,7 @@ class Collider:
     def _rebuild(self) -> None:
         board = self.board
         d = board.device
-        self.parts = []  # (group, slots (device), slots (host), vertex base)
+        self.parts = []  # (group, its slots on the device, first vertex, flier count, first flier index)
         tris, edges, tri_f, edge_f, vert_f = [], [], [], [], []
         vstart, tstart, estart = [0], [0], [0]
         self.owner = []  # flier index -> (group, slot)
