@@ -24,12 +24,6 @@ STOP_SHARE = 0.8  #: a particle stops at this share of its time to contact
 REBUILD_FRAMES = 60  #: frames between rebuilds of the flier BVH (refitted in between)
 
 
-def _edges(tris: np.ndarray) -> np.ndarray:
-    """The unique edges of triangles ``tris`` (each once), shape (E, 2)."""
-    e = np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]])
-    return np.unique(np.sort(e, axis=1), axis=0).astype(np.int32)
-
-
 def _ranges(starts: np.ndarray, ids: np.ndarray) -> np.ndarray:
     """Concatenated ``arange(starts[f], starts[f + 1])`` for each f in ``ids``."""
     lo, hi = starts[ids], starts[ids + 1]
@@ -63,7 +57,7 @@ class Collider:
             if len(slots) == 0:
                 continue
             t_local = grid.triangles(group.nx, group.ny)
-            e_local = _edges(t_local)
+            e_local = grid.edges(group.nx, group.ny)
             for i, slot in enumerate(slots.tolist()):
                 f = len(self.owner)
                 off = base + i * group.n
@@ -112,11 +106,11 @@ class Collider:
         self._bvh_age = 0
         self.version = board._topology
 
-    def _transfer(self, x) -> None:
+    def _transfer(self, x, with_w: bool = False) -> None:
         for group, slots, base, k, _ in self.parts:
             gather, _ = collide.transfer_kernels(group.scalar)
             wp.launch(gather, dim=(group.n, k), device=self.board.device,
-                      inputs=[group.pos, group.inv_mass, slots, base], outputs=[x, self.w])
+                      inputs=[group.pos, group.inv_mass, slots, base, int(with_w)], outputs=[x, self.w])
 
     # -------------------------------------------------------------------- per frame
     def begin(self) -> None:
@@ -138,7 +132,7 @@ class Collider:
         gap = max(0.5 * board.config.thickness, 1e-6)
         single = int(board.config.precision == "float32")
         bounds = wp.vec3d(board.size[0], board.size[1], board.config.depth)
-        self._transfer(self.x1)
+        self._transfer(self.x1, with_w=True)
         nf = self.n_fliers
         for a in (self.folded, self.active, self.touched, self.stopped, self.changed, self.counts, self.contact_n):
             a.zero_()

@@ -186,6 +186,16 @@ def triangles(nx: int, ny: int) -> np.ndarray:
     return tris
 
 
+def edges(nx: int, ny: int) -> np.ndarray:
+    """The edges of :func:`triangles` (rows, columns, one diagonal per cell), each once, shape (E, 2)."""
+    idx = np.arange(nx * ny, dtype=np.int32).reshape(ny, nx)
+    return np.concatenate([
+        np.stack([idx[:, :-1].ravel(), idx[:, 1:].ravel()], axis=1),
+        np.stack([idx[:-1].ravel(), idx[1:].ravel()], axis=1),
+        np.stack([idx[:-1, :-1].ravel(), idx[1:, 1:].ravel()], axis=1),
+    ])
+
+
 def constraint_colors(nx: int, ny: int) -> np.ndarray:
     """A colour per constraint (in :func:`build_constraints` order) such that no two constraints
     of one colour share a particle, so a colour can be projected in parallel (Gauss-Seidel by

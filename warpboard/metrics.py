@@ -93,16 +93,6 @@ def compound_pendulum_period(masses: np.ndarray, points: np.ndarray, pivot, grav
     return 2.0 * np.pi * np.sqrt(inertia / (total * gravity * d))
 
 
-def _grid_edges(nx: int, ny: int) -> np.ndarray:
-    """The triangle mesh's edges of an ``nx * ny`` grid (rows, columns, one diagonal per cell)."""
-    idx = np.arange(nx * ny).reshape(ny, nx)
-    return np.concatenate([
-        np.stack([idx[:, :-1].ravel(), idx[:, 1:].ravel()], axis=1),
-        np.stack([idx[:-1].ravel(), idx[1:].ravel()], axis=1),
-        np.stack([idx[:-1, :-1].ravel(), idx[1:, 1:].ravel()], axis=1),
-    ])
-
-
 def segment_triangle_crossings(p, q, a, b, c, skip=None) -> np.ndarray:
     """Which segments ``p[e]-q[e]`` (E, 3) pass through the inside of which triangles ``a[t] b[t]
     c[t]`` (T, 3): a boolean (E, T) array, in float64. Touching (an end on the plane, or the
@@ -134,7 +124,7 @@ def penetrations(board) -> dict[str, int]:
     meshes = []
     for group, slots, pos, _ in board._group_arrays():
         tris = grid.triangles(group.nx, group.ny)
-        edges = _grid_edges(group.nx, group.ny)
+        edges = grid.edges(group.nx, group.ny)
         shared = (edges[:, None, :, None] == tris[None, :, None, :]).any(axis=(2, 3))
         for k in range(len(slots)):
             x = pos[:, k].astype(np.float64)

@@ -941,7 +941,7 @@ class Board:
         apart (``pushed``)."""
         if self._collider is None:
             return {"active": 0, "rounds": 0, "stopped": 0, "pushed": 0}
-        return dict(self._collider.stats)
+        return self._collider.stats
 
     def _run_frames(self, frames: int) -> None:
         if not self.use_graph:

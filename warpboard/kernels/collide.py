@@ -40,11 +40,12 @@ def transfer_kernels(scalar):
 
     @wp.kernel
     def gather(pos: wp.array2d(dtype=vec3), inv_mass: wp.array2d(dtype=scalar), slots: wp.array(dtype=int), base: int,
-               x: wp.array(dtype=wp.vec3d), w: wp.array(dtype=wp.float64)):
+               with_w: int, x: wp.array(dtype=wp.vec3d), w: wp.array(dtype=wp.float64)):
         p, i = wp.tid()
         v = base + i * pos.shape[0] + p
         x[v] = wp.vec3d(pos[p, slots[i]])
-        w[v] = wp.float64(inv_mass[p, slots[i]])
+        if with_w != 0:  # inverse masses change only between frames: read once, with the end positions
+            w[v] = wp.float64(inv_mass[p, slots[i]])
 
     @wp.kernel
     def scatter(x1: wp.array(dtype=wp.vec3d), stopped: wp.array(dtype=int), contact_n: wp.array(dtype=wp.vec3d),
