@@ -8,7 +8,7 @@ with wind and four grabs at the default quality, timed after warm-up with synchr
 18x18 fliers; a board without wind, awake, and the same board once every flier has come to rest
 and fallen asleep (issue 5: a resting board costs at most 5% of the board in motion). Compile/load
 time is reported apart. Prints a table last and writes JSON. ``--sections`` picks parts
-(scale, textures, calm, designs, variants; default all but variants).
+(scale, textures, calm, designs, agree, variants; default all but variants).
 """
 
 from __future__ import annotations
@@ -133,6 +133,8 @@ def main(argv=None):
     ap.add_argument("--sections", default="scale,textures,calm,designs", help="comma-separated parts to run")
     ap.add_argument("--sizes", default=None, help="comma-separated flier counts of the scale and calm parts")
     ap.add_argument("--design-sizes", default="1000,10000,100000,1000000", help="flier counts of the designs part")
+    ap.add_argument("--design-quality", default="seed,default", help="seed (1 x 15) and/or default (3 x 4) in the designs part")
+    ap.add_argument("--default-sizes", default=None, help="flier counts of the designs part at the default quality")
     ap.add_argument("--out", default=os.environ.get("OUT", os.path.join(os.path.dirname(__file__), "results")))
     args = ap.parse_args(argv)
     wp.config.quiet = True
@@ -195,23 +197,45 @@ def main(argv=None):
         for n in (sizes if args.sizes else [10000] if args.quick else [1000, 100000, 1000000]):
             record(512, n, awake, "no wind, awake", graphs=(True,), grabs=0)
             record(512, n, wb.SimConfig(**base), "no wind, resting (asleep)", graphs=(True,), grabs=0, settle=True)
-    # designs, on one scene without wind (the tiled kernel has no wind stage): the generic fused
-    # kernel (one thread per flier, flier in memory), the generated one (one thread per flier, flier
-    # in registers) and the tiled one (one block per flier, flier in shared memory)
+    # designs, on the issue's scene (wind, four grabs): the generic fused kernel (one thread per
+    # flier, flier in memory), the generated one (one thread per flier, flier in registers; first
+    # with the previous positions in registers too, then through memory) and the tiled one (one
+    # block per flier, flier in shared memory, one thread per constraint of a colour row)
     if "designs" in sections:
-        from warpboard.kernels import step_tiled
+        import functools
 
-        for n in ([1000] if args.quick else [int(x) for x in args.design_sizes.split(",")]):
-            calm = dict(sleep_speed=0.0, **base)
-            record(512, n, wb.SimConfig(kernel="generic", **calm), "design: generic", graphs=(True,))
-            record(512, n, wb.SimConfig(**calm), "design: unrolled", graphs=(True,))
-            if n <= 100000:  # (fewer builds of a million fliers: each takes about a minute on the host)
-                record(512, n, wb.SimConfig(solver="colored", **calm), "design: unrolled, colour order", graphs=(True,))
-            for bd in ((64, 32) if n <= 100000 else (64,)):
-                step_tiled.BLOCK_DIM = bd
-                record(512, n, wb.SimConfig(kernel="tiled", solver="colored", **calm), f"design: tiled {bd} thr",
-                       graphs=(True,))
-            step_tiled.BLOCK_DIM = 64
+        from warpboard.kernels import step_unrolled
+
+        generated = step_unrolled.unrolled_step_kernel
+        qualities = {"seed": dict(SEED), "default": {}}
+        for qname in args.design_quality.split(","):
+            q = qualities[qname]
+            sizes_q = [1000] if args.quick else [int(x) for x in args.design_sizes.split(",")]
+            if qname == "default" and args.default_sizes:
+                sizes_q = [int(x) for x in args.default_sizes.split(",")]
+            for n in sizes_q:
+                kw = dict(wind=wind, **q)
+                if n <= 100000:  # (a million fliers in memory take 60-70 ms a frame: measured before)
+                    record(512, n, wb.SimConfig(kernel="generic", **kw), f"{qname}: generic", graphs=(True,))
+                step_unrolled.unrolled_step_kernel = functools.partial(generated, prev_in_registers=True)
+                record(512, n, wb.SimConfig(**kw), f"{qname}: unrolled, prev in regs", graphs=(True,))
+                step_unrolled.unrolled_step_kernel = generated
+                record(512, n, wb.SimConfig(**kw), f"{qname}: unrolled", graphs=(True,))
+                record(512, n, wb.SimConfig(kernel="tiled", solver="colored", **kw), f"{qname}: tiled",
+                       graphs=(True,) if n > 1000 else (True, False))
+    # the optimised kernels against the generic one on this device: largest position difference
+    # after 60 windy frames with grabs (same order: generic in grid order for the unrolled kernel,
+    # in colour order for the tiled one)
+    if "agree" in sections:
+        for kernel, solver in (("unrolled", "gauss-seidel"), ("tiled", "colored")):
+            out = []
+            for k in ("generic", kernel):
+                board, _ = build(100, 512, wb.SimConfig(kernel=k, solver=solver, wind=wind), device)
+                board.step(60)
+                out.append(np.stack([board.positions(f) for f in board.fliers]))
+            diff = float(np.abs(out[0] - out[1]).max())
+            res.setdefault("agree", {})[kernel] = diff
+            print(f"agree: {kernel} against generic ({solver}), 100 fliers x 60 frames: max |dx| = {diff:.3g} m", flush=True)
     # the solver variants of the accuracy benchmark, timed on this device
     if "variants" in sections:
         from accuracy import VARIANTS

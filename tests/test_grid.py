@@ -68,3 +68,24 @@ def test_fliers_of_different_sizes_share_a_board():
     board.step(5)
     for f in fs:
         assert np.isfinite(board.positions(f)).all()
+
+
+@pytest.mark.parametrize("nx, ny", [(2, 2), (5, 5), (7, 7), (11, 11), (18, 18), (3, 17)])
+def test_tiled_slot_rows_hold_each_constraint_once_with_no_shared_particle(nx, ny):
+    """The tiled kernel's rows: every constraint exactly once, in colour order, and no particle
+    twice in a row (a row is projected in parallel)."""
+    from warpboard.kernels import step_tiled
+
+    lanes = step_tiled.lanes_for(nx, ny)
+    rows = step_tiled.slot_table(nx, ny, lanes)
+    assert rows.shape[1] == lanes and lanes % 32 == 0
+    mask = (1 << step_tiled.INDEX_BITS) - 1
+    ci, cj, ck = grid.build_constraints(nx, ny)
+    order = grid.colored_order(nx, ny)
+    got = []
+    for row in rows:
+        used = row[row >= 0]
+        i, j, k = used & mask, (used >> step_tiled.INDEX_BITS) & mask, used >> (2 * step_tiled.INDEX_BITS)
+        assert len(np.unique(np.concatenate([i, j]))) == 2 * len(used)
+        got += list(zip(i.tolist(), j.tolist(), k.tolist()))
+    assert got == list(zip(ci[order].tolist(), cj[order].tolist(), ck[order].tolist()))

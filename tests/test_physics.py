@@ -210,7 +210,7 @@ def test_unrolled_kernel_matches_generic_kernel(tex, wind, sqrt):
     """The register-resident kernel generated per grid shape against the generic fused kernel."""
 
     def run(kernel):
-        cfg = wb.SimConfig(kernel=kernel, sqrt=sqrt, substeps=2, iterations=5,
+        cfg = wb.SimConfig(kernel=kernel, sqrt=sqrt, substeps=3, iterations=5,  # 3: h * 3 rounds
                            wind=wb.Wind(velocity=(2.0, 0.0, 0.6), seed=2) if wind else None)
         board = wb.Board(config=cfg, device="cpu")
         f = board.add_flier(A4, tex, center=(0.6, 0.7), angle=0.2, pins=[(0.0, 1.0)])
@@ -225,17 +225,17 @@ def test_unrolled_kernel_matches_generic_kernel(tex, wind, sqrt):
         return np.stack([board.positions(x) for x in board.fliers])
 
     generic, unrolled = run("generic"), run("unrolled")
-    np.testing.assert_allclose(unrolled, generic, atol=1e-5)
+    assert unrolled.tobytes() == generic.tobytes()  # same operations in the same order, on the CPU
 
 
 @pytest.mark.parametrize("sqrt", ["approx", "exact"])
 def test_tiled_kernel_matches_generic_kernel_in_colour_order(device, sqrt):
     """The block-per-flier kernel (shared memory, a colour group's constraints in parallel) gives
-    the generic kernel's Gauss-Seidel in colour order; windy frames go to the generic kernel; both
-    put the same fliers to sleep."""
+    the generic kernel's Gauss-Seidel in colour order, bit for bit on the CPU, windy frames (the
+    wind's own launch first) included; both put the same fliers to sleep."""
 
     def run(kernel):
-        cfg = wb.SimConfig(kernel=kernel, solver="colored", sqrt=sqrt, substeps=2, iterations=5)
+        cfg = wb.SimConfig(kernel=kernel, solver="colored", sqrt=sqrt, substeps=3, iterations=5)
         board = wb.Board(config=cfg, device=device)
         f = board.add_flier(A4, (512, 512), center=(0.6, 0.7), angle=0.2, pins=[(0.0, 1.0)])
         board.add_flier(A4, (1024, 1024), center=(1.3, 0.7), pins=[(0.0, 1.0), (1.0, 1.0)])
@@ -253,6 +253,8 @@ def test_tiled_kernel_matches_generic_kernel_in_colour_order(device, sqrt):
         return np.stack([board.positions(x).reshape(-1, 3) for x in board.fliers[::2]]), board.asleep_count
 
     (generic, asleep_g), (tiled, asleep_t) = run("generic"), run("tiled")
+    if device == "cpu":
+        assert tiled.tobytes() == generic.tobytes()
     np.testing.assert_allclose(tiled, generic, atol=1e-5)
     assert asleep_t == asleep_g >= 1
 

@@ -27,7 +27,7 @@ from .kernels import sleep as sleep_kernels
 from .kernels import step_tiled, step_unrolled
 from .kernels.step import MAX_ATTACH, StepFlags, advance_clock, step_kernel
 from .kernels.types import scalar_type, vec_types
-from .kernels.wind import GUST_MODES
+from .kernels.wind import GUST_MODES, wind_fliers
 
 MAX_TEXTURE_PX = 16384
 _FRONT, _BACK = "front", "back"
@@ -140,7 +140,8 @@ class _FlierGroup:
         self.unrolled = wants and step_unrolled.supports(nx, ny, config)
         self.tiled = config.kernel == "tiled" and step_tiled.supports(nx, ny, config)
         if self.tiled:
-            self.colour_start = wp.array(step_tiled.colour_offsets(nx, ny), dtype=int, device=device)
+            self.lanes = step_tiled.lanes_for(nx, ny)
+            self.slot_rows = wp.array(step_tiled.slot_table(nx, ny, self.lanes), dtype=int, device=device)
         self.n_con = len(ci)
         self.scalar = scalar_type(config.precision)
         self.vec2, self.vec3, self.vec4 = vec_types(self.scalar)
@@ -995,16 +996,19 @@ class Board:
             held = self._held.get(key)
             if held is not None:
                 grab_kernels.launch_hold(*held, group.pos, group.prev)
-            if group.tiled and not flags.has_wind:
+            if group.tiled:
+                if flags.has_wind:  # the tiled kernel has no wind stage: the impulse goes first
+                    wp.launch(wind_fliers, dim=group.capacity, device=self.device,
+                              inputs=[group.nx, group.ny, self._clock, h, cfg.substeps, v0, amp, coef, modes],
+                              outputs=[group.active, group.inv_mass, group.pos, group.prev])
                 n_pad = max(32, 1 << (group.n - 1).bit_length())
                 wp.launch_tiled(
                     step_tiled.tiled_step_kernel(n_pad, flags.exact_sqrt, flags.sleeping),
                     dim=[group.capacity],
-                    block_dim=step_tiled.BLOCK_DIM,
+                    block_dim=group.lanes,
                     device=self.device,
-                    inputs=[group.con_i, group.con_j, group.con_kind, group.colour_start, group.rest, group.z_floor,
-                            bounds, cfg.substeps, cfg.iterations, damp, accel_h2, max_move, friction, sleep_move2,
-                            sleep_frames],
+                    inputs=[group.slot_rows, group.rest, group.z_floor, bounds, cfg.substeps, cfg.iterations, damp,
+                            accel_h2, max_move, friction, sleep_move2, sleep_frames],
                     outputs=[group.active, group.rest_frames, group.inv_mass, group.pos, group.prev],
                 )
                 continue

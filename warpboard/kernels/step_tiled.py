@@ -22,30 +22,47 @@ from .constraints import distance_scales
 from .integrate import verlet_move
 from .sleep import ASLEEP, AWAKE, HELD, settle
 
-BLOCK_DIM = 64  # threads per flier
+MAX_PARTICLES = 1024  # particle indices are packed in 10 bits (see slot_table)
+INDEX_BITS = 10
 
 _contact = board_contact_func(wp.float32)
 _move = verlet_move(wp.float32)
 _exact, _approx = distance_scales(wp.float32)
 
 
-def colour_offsets(nx: int, ny: int) -> np.ndarray:
-    """Start of each colour group in the colour-sorted constraint list, and its end (int32)."""
-    counts = np.bincount(grid.constraint_colors(nx, ny))
-    return np.concatenate([[0], np.cumsum(counts)]).astype(np.int32)
+def lanes_for(nx: int, ny: int) -> int:
+    """Threads per flier: the largest colour group rounded up to a warp multiple (32 to 128)."""
+    largest = int(np.bincount(grid.constraint_colors(nx, ny)).max())
+    return int(min(128, max(32, 32 * -(-largest // 32))))
+
+
+def slot_table(nx: int, ny: int, lanes: int) -> np.ndarray:
+    """The constraints in colour order as rows of at most ``lanes`` constraints of one colour,
+    shape ``(rows, lanes)`` (int32): ``i | j << 10 | kind << 20``, -1 for an empty slot. No two
+    constraints of a row share a particle, so a row is projected in parallel, one per thread, and
+    the rows in order give Gauss-Seidel in colour order bit for bit."""
+    ci, cj, ck = grid.build_constraints(nx, ny)
+    colours = grid.constraint_colors(nx, ny)
+    rows = []
+    for colour in range(int(colours.max()) + 1):
+        members = np.flatnonzero(colours == colour)  # build order within a colour, as colored_order
+        for r in range(0, len(members), lanes):
+            row = np.full(lanes, -1, dtype=np.int64)
+            m = members[r:r + lanes]
+            row[:len(m)] = ci[m] | (cj[m] << INDEX_BITS) | (ck[m] << (2 * INDEX_BITS))
+            rows.append(row)
+    return np.asarray(rows, dtype=np.int32)
 
 
 @functools.cache
 def tiled_step_kernel(n_pad: int, exact_sqrt: bool, sleeping: bool):
     """The block-per-flier step kernel for grids of at most ``n_pad`` particles (cached)."""
     scale = _exact if exact_sqrt else _approx
+    mask = (1 << INDEX_BITS) - 1
 
     @wp.kernel(module="unique", enable_backward=False)
     def step_fliers_tiled(
-        con_i: wp.array(dtype=int),
-        con_j: wp.array(dtype=int),
-        con_kind: wp.array(dtype=int),
-        colour_start: wp.array(dtype=int),
+        slots: wp.array2d(dtype=int),
         rest: wp.array2d(dtype=float),
         z_floor: wp.array(dtype=float),
         bounds: wp.vec3,
@@ -67,12 +84,16 @@ def tiled_step_kernel(n_pad: int, exact_sqrt: bool, sleeping: bool):
         state = active[f]
         if state != AWAKE and state != HELD:  # the whole block leaves together
             return
-        bd = wp.block_dim()
+        bd = wp.block_dim()  # the slots' width on CUDA (one thread per slot), 1 on the CPU
         n = pos.shape[0]
+        lanes = slots.shape[1]
         zf = z_floor[f]
         tx = wp.tile_zeros(shape=n_pad, dtype=wp.vec3, storage="shared")
         tq = wp.tile_zeros(shape=n_pad, dtype=wp.vec3, storage="shared")
         tw = wp.tile_zeros(shape=n_pad, dtype=float, storage="shared")
+        tr = wp.tile_zeros(shape=wp.static(grid.KIND_COUNT), dtype=float, storage="shared")
+        for k in range(lane, wp.static(grid.KIND_COUNT), bd):
+            wp.tile_scatter_masked(tr, k, rest[k, f], True)
         for r in range(0, n, bd):  # load the flier once
             p = r + lane
             ok = p < n
@@ -86,7 +107,7 @@ def tiled_step_kernel(n_pad: int, exact_sqrt: bool, sleeping: bool):
             wp.tile_scatter_masked(tx, p, x, ok)
             wp.tile_scatter_masked(tq, p, q, ok)
             wp.tile_scatter_masked(tw, p, w, ok)
-        n_colours = colour_start.shape[0] - 1
+        n_rows = slots.shape[0]
         for s in range(substeps):
             for r in range(0, n, bd):  # Verlet
                 p = r + lane
@@ -102,26 +123,24 @@ def tiled_step_kernel(n_pad: int, exact_sqrt: bool, sleeping: bool):
                 wp.tile_scatter_masked(tx, p, x, ok)
                 wp.tile_scatter_masked(tq, p, q, ok)
             for it in range(iterations):
-                for k in range(n_colours):  # one colour group at a time, its constraints in parallel
-                    c0 = colour_start[k]
-                    c1 = colour_start[k + 1]
-                    for r in range(c0, c1, bd):
-                        c = r + lane
-                        ok = c < c1
+                for row in range(n_rows):  # a row's constraints share no particle: one per thread
+                    for l in range(lane, lanes, bd):
+                        c = slots[row, l]
+                        ok = c >= 0
                         i = int(0)
                         j = int(0)
                         xi = wp.vec3(0.0)
                         xj = wp.vec3(0.0)
                         if ok:
-                            i = con_i[c]
-                            j = con_j[c]
+                            i = c & wp.static(mask)
+                            j = (c >> wp.static(INDEX_BITS)) & wp.static(mask)
                             wi = tw[i]
                             wj = tw[j]
                             xi = tx[i]
                             xj = tx[j]
                             if wi + wj > 0.0:
                                 d = xj - xi
-                                kk = scale(d, rest[con_kind[c], f], wi + wj)
+                                kk = scale(d, tr[c >> wp.static(2 * INDEX_BITS)], wi + wj)
                                 xi = xi + (wi * kk) * d
                                 xj = xj - (wj * kk) * d
                         wp.tile_scatter_masked(tx, i, xi, ok)
@@ -161,7 +180,7 @@ def tiled_step_kernel(n_pad: int, exact_sqrt: bool, sleeping: bool):
 
 
 def supports(nx: int, ny: int, config) -> bool:
-    """Whether a group of ``nx * ny`` fliers under ``config`` can use the tiled kernel (frames with
-    wind go to the generic kernel, which projects in the same colour order)."""
-    return (config.precision == "float32" and config.solver == "colored" and not config.xpbd
-            and not config.long_range)
+    """Whether a group of ``nx * ny`` fliers under ``config`` can use the tiled kernel (the wind's
+    impulse, when there is wind, is a thread-per-flier launch before it: wind.wind_fliers)."""
+    return (nx * ny <= MAX_PARTICLES and config.precision == "float32" and config.solver == "colored"
+            and not config.xpbd and not config.long_range)

@@ -16,6 +16,7 @@ import warp as wp
 
 wp.set_module_options({"enable_backward": False})  # no gradients: half the code to compile
 
+from .sleep import AWAKE, HELD
 from .types import vec_types
 
 GUST_MODES = 4  # sine waves per velocity component
@@ -129,3 +130,30 @@ def wind_stage(scalar):
                 wind_triangle(a, a + nx + 1, a + nx, f, v_air, coef_h2, inv_h, inv_mass, pos, prev)
 
     return apply_wind
+
+
+@wp.kernel(enable_backward=False)
+def wind_fliers(
+    nx: int,
+    ny: int,
+    clock: wp.array(dtype=float),
+    h: float,
+    substeps: int,
+    wind_v0: wp.vec3,
+    wind_amp: float,
+    wind_coef: float,
+    wind_modes: wp.array(dtype=wp.vec4),
+    active: wp.array(dtype=int),
+    inv_mass: wp.array2d(dtype=float),
+    pos: wp.array2d(dtype=wp.vec3),
+    prev: wp.array2d(dtype=wp.vec3),
+):
+    """The frame's wind impulse on every awake flier of a group, one thread per flier, as its own
+    launch before a step kernel without a wind stage (the tiled one): the same function and order
+    as the fused kernels' first stage (float32)."""
+    f = wp.tid()
+    state = active[f]
+    if state != AWAKE and state != HELD:
+        return
+    wp.static(wind_stage(wp.float32))(f, nx, ny, clock[0], h, h * float(substeps), wind_v0, wind_amp, wind_coef,
+                                      wind_modes, inv_mass, pos, prev)
