@@ -5,7 +5,7 @@
 #   SimConfig(collisions=True): cost and penetrations (benchmarks/collisions.py).
 #   crossover (SECTIONS=crossover): the tiled and unrolled kernels between 1k and 30k fliers.
 #   designs (SECTIONS=designs): every design on the scene (wind, four grabs), 1k to 1M
-#   fliers at the seed's quality and 1k to 1M at the default one, and their agreement with the
+#   fliers at the seed's quality and 1k and 100k at the default one, and their agreement with the
 #   generic kernel on this card.
 set -u
 OUT=${OUT:-benchmarks/results}
@@ -26,7 +26,7 @@ if [[ $SECTIONS == *crossover* ]]; then
 fi
 if [[ $SECTIONS == *designs* ]]; then
     timeout 560 python3 benchmarks/gpu_scale.py --device cuda:0 --frames 100 --sections designs,agree \
-        --design-sizes 1000,10000,100000,1000000 --design-quality default,seed --default-sizes 1000,10000,100000,1000000 \
+        --design-sizes 1000,10000,100000,1000000 --design-quality seed,default --default-sizes 1000,100000 \
         --out "$OUT" > "$OUT/designs.log" 2>&1
     echo "designs rc $?"
     tail -32 "$OUT/designs.log"
