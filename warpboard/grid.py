@@ -14,6 +14,8 @@ constraint list and store five rest lengths each (see :data:`KIND_OFFSETS`).
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 #: Grid offsets (dc, dr) of each constraint kind; the rest length of kind k for a flier of
@@ -196,32 +198,40 @@ def edges(nx: int, ny: int) -> np.ndarray:
     ])
 
 
+def colour_capacity(nx: int, ny: int) -> int:
+    """Most constraints of one colour: a multiple of 32 (a warp) chosen so that the colours number
+    about 14, which is near the fewest possible (a particle has up to 12 constraints)."""
+    n_con = sum(constraint_counts(nx, ny).values())
+    return 32 * max(1, -(-n_con // (32 * 14)))
+
+
+@functools.cache
+def _colors(nx: int, ny: int) -> tuple[int, ...]:
+    i, j, _ = build_constraints(nx, ny)
+    cap = colour_capacity(nx, ny)
+    taken = [set() for _ in range(nx * ny)]  # colours already touching each particle
+    counts: list[int] = []
+    colors = []
+    for a, b in zip(i.tolist(), j.tolist()):
+        c = 0
+        while c < len(counts) and (c in taken[a] or c in taken[b] or counts[c] >= cap):
+            c += 1
+        if c == len(counts):
+            counts.append(0)
+        counts[c] += 1
+        taken[a].add(c)
+        taken[b].add(c)
+        colors.append(c)
+    return tuple(colors)
+
+
 def constraint_colors(nx: int, ny: int) -> np.ndarray:
     """A colour per constraint (in :func:`build_constraints` order) such that no two constraints
     of one colour share a particle, so a colour can be projected in parallel (Gauss-Seidel by
-    colour groups). Uses 20 colours at most: 2 per structural direction, 8 for shear, 4 per
-    bending direction."""
-    i, j, kind = build_constraints(nx, ny)
-    r, c = i // nx, i % nx
-    colors = np.empty(len(i), dtype=np.int32)
-    base = 0
-    for k, ncol in ((0, 2), (1, 2), (2, 8), (3, 4), (4, 4)):
-        sel = kind == k
-        rr, cc, jj = r[sel], c[sel], j[sel]
-        if k == 0:
-            col = cc % 2
-        elif k == 1:
-            col = rr % 2
-        elif k == 2:  # the second diagonal of a cell starts at its lower-right corner
-            second = (jj % nx) < cc
-            col = (rr % 2) * 2 + (np.where(second, cc - 1, cc) % 2) + 4 * second
-        elif k == 3:
-            col = cc % 4
-        else:
-            col = rr % 4
-        colors[sel] = base + col
-        base += ncol
-    return colors
+    colour groups). Greedy in build order, each constraint taking the lowest colour free at both
+    its particles that has fewer than :func:`colour_capacity` members: 12 colours for a 7x7 or an
+    11x11 grid (the fewest possible), 16 for 18x18."""
+    return np.asarray(_colors(nx, ny), dtype=np.int32)
 
 
 def colored_order(nx: int, ny: int) -> np.ndarray:

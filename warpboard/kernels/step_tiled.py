@@ -31,9 +31,8 @@ _exact, _approx = distance_scales(wp.float32)
 
 
 def lanes_for(nx: int, ny: int) -> int:
-    """Threads per flier: the largest colour group rounded up to a warp multiple (32 to 128)."""
-    largest = int(np.bincount(grid.constraint_colors(nx, ny)).max())
-    return int(min(128, max(32, 32 * -(-largest // 32))))
+    """Threads per flier: the most constraints of a colour (a warp multiple, see grid.colour_capacity)."""
+    return grid.colour_capacity(nx, ny)
 
 
 def slot_table(nx: int, ny: int, lanes: int) -> np.ndarray:

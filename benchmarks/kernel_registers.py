@@ -1,0 +1,98 @@
+"""Registers and spill frame of the step kernels as compiled for a CUDA architecture.
+
+    python benchmarks/kernel_registers.py [--arch 90] [--grids 4,5,6,7]
+
+Needs no GPU: Warp compiles ahead of time with NVRTC (``wp.compile_aot_module``) and the
+script reads the register count and the local-memory frame of each kernel from the cubin's
+``.nv.info`` attributes (EIATTR_REGCOUNT, EIATTR_FRAME_SIZE). A frame above zero means that
+the kernel spills registers to local memory, which is what keeps the register-resident design
+off its floor for grids of more than 16 particles.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import struct
+import sys
+import tempfile
+import time
+
+import warp as wp
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+from warpboard import grid  # noqa: E402
+from warpboard.kernels import step_tiled, step_unrolled  # noqa: E402
+
+EIATTR_FRAME_SIZE = 0x11
+EIATTR_REGCOUNT = 0x2F
+
+
+def cubin_resources(path: str) -> dict:
+    """``{"registers": int, "frame_bytes": int}`` of the (single) kernel of a cubin."""
+    data = open(path, "rb").read()
+    shoff = struct.unpack_from("<Q", data, 0x28)[0]
+    shentsize, shnum, shstrndx = struct.unpack_from("<HHH", data, 0x3A)
+    sections = [struct.unpack_from("<IIQQQQIIQQ", data, shoff + i * shentsize) for i in range(shnum)]
+    names = sections[shstrndx][4]
+
+    def name(offset):
+        return data[names + offset:data.index(b"\0", names + offset)].decode()
+
+    out = {}
+    for sec in sections:
+        if name(sec[0]) != ".nv.info":
+            continue
+        p, end = sec[4], sec[4] + sec[5]
+        while p < end:
+            fmt, attr = data[p], data[p + 1]
+            if fmt == 4:  # EIFMT_SVAL: u16 size, then (symbol u32, value u32)
+                size = struct.unpack_from("<H", data, p + 2)[0]
+                value = struct.unpack_from("<I", data, p + 8)[0]
+                if attr == EIATTR_REGCOUNT:
+                    out["registers"] = max(out.get("registers", 0), value)
+                elif attr == EIATTR_FRAME_SIZE:
+                    out["frame_bytes"] = max(out.get("frame_bytes", 0), value)
+                p += 4 + size
+            elif fmt == 3:  # EIFMT_HVAL
+                p += 4
+            else:
+                p += 2
+    return out
+
+
+def compiled(kernel, arch: int) -> dict:
+    with tempfile.TemporaryDirectory() as d:
+        t0 = time.perf_counter()
+        paths = wp.compile_aot_module(kernel.module, arch=arch, module_dir=d, use_ptx=False)
+        res = cubin_resources(next(str(p) for p in paths if str(p).endswith(".cubin")))
+        res["compile_s"] = time.perf_counter() - t0
+    return res
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--arch", type=int, default=90, help="SM architecture (90: H100 and H200)")
+    ap.add_argument("--grids", default="4,5,6,7", help="particles per edge of the square grids")
+    args = ap.parse_args(argv)
+    wp.config.quiet = True
+    wp.init()
+    rows = []
+    for nx in (int(x) for x in args.grids.split(",")):
+        order = tuple(range(len(grid.build_constraints(nx, nx)[0])))
+        for label, kernel in (
+            ("unrolled, prev in registers", step_unrolled.unrolled_step_kernel(nx, nx, order, True, False, False, True)),
+            ("unrolled", step_unrolled.unrolled_step_kernel(nx, nx, order, True, False, False)),
+        ):
+            rows.append((f"{nx}x{nx}", label, compiled(kernel, args.arch)))
+            print(rows[-1], flush=True)
+    n_pad = 64
+    rows.append(("<= 8x8", "tiled", compiled(step_tiled.tiled_step_kernel(n_pad, False, False), args.arch)))
+    print(f"\nsm_{args.arch}, Warp {wp.__version__}, with wind, approximate root\n")
+    print(f"{'grid':7s} {'design':30s} {'registers':>9s} {'spill frame B':>13s} {'compile s':>9s}")
+    for g, label, r in rows:
+        print(f"{g:7s} {label:30s} {r.get('registers', 0):9d} {r.get('frame_bytes', 0):13d} {r['compile_s']:9.1f}")
+
+
+if __name__ == "__main__":
+    main()
