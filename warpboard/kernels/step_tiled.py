@@ -1,14 +1,17 @@
 # One frame of every flier with one thread block per flier (as NVIDIA's NvCloth does): the
-# block loads its flier's positions and previous positions into shared memory once, runs all
-# substeps and sweeps there, with the constraints of one colour group projected in parallel by
-# the block's threads (no two constraints of a colour share a particle, so the result is the
-# Gauss-Seidel sweep in colour order, the "colored" solver), and stores the flier once at the end.
+# block loads its flier's positions, previous positions, inverse masses and rest lengths into
+# shared memory once, runs all substeps and sweeps there, and stores the flier once at the end.
+# A sweep is the colour-ordered constraint list cut into rows of at most one constraint per
+# thread, no two of a row sharing a particle (slot_table): each thread projects its slot of a
+# row, then the block synchronises, so the rows in order give the generic kernel's Gauss-Seidel
+# in colour order bit for bit (the "colored" solver). 12 rows a sweep for a 7x7 flier.
 #
-# It is the design for boards of few fliers: a 7x7 flier gives the card 49 to 64 threads instead
-# of one, so 1,000 fliers fill more of it. It covers float32 Gauss-Seidel by colour without wind
-# or long-range attachments (windy frames fall back to the generic kernel, same order); a scene
-# asks for it with ``SimConfig(kernel="tiled", solver="colored")``.
-# On the CPU a block runs as one lane (Warp's CPU tile semantics), which loops over everything.
+# It is the design for boards of few fliers: a 7x7 flier gives the card 32 threads instead of
+# one, so 1,000 fliers fill more of it. It covers float32 Gauss-Seidel by colour without
+# long-range attachments; the frame's wind impulse is a thread-per-flier launch before it
+# (wind.wind_fliers, the fused kernels' own wind stage). A scene asks for it with
+# ``SimConfig(kernel="tiled", solver="colored")``.
+# On the CPU a block runs as one lane (Warp's CPU tile semantics), which loops over every slot.
 import functools
 
 import numpy as np
