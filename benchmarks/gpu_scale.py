@@ -218,9 +218,9 @@ def main(argv=None):
                 if n <= 100000:  # (a million fliers in memory take 60-70 ms a frame: measured before)
                     record(512, n, wb.SimConfig(kernel="generic", **kw), f"{qname}: generic", graphs=(True,))
                 step_unrolled.unrolled_step_kernel = functools.partial(generated, prev_in_registers=True)
-                record(512, n, wb.SimConfig(**kw), f"{qname}: unrolled, prev in regs", graphs=(True,))
+                record(512, n, wb.SimConfig(kernel="unrolled", **kw), f"{qname}: unrolled, prev in regs", graphs=(True,))
                 step_unrolled.unrolled_step_kernel = generated
-                record(512, n, wb.SimConfig(**kw), f"{qname}: unrolled", graphs=(True,))
+                record(512, n, wb.SimConfig(kernel="unrolled", **kw), f"{qname}: unrolled", graphs=(True,))
                 record(512, n, wb.SimConfig(kernel="tiled", solver="colored", **kw), f"{qname}: tiled",
                        graphs=(True,) if n > 1000 else (True, False))
     # the optimised kernels against the generic one on this device: largest position difference

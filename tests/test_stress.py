@@ -230,10 +230,10 @@ def recovering_scenes(draw):
     return dataclasses.replace(cfg, iterations=max(cfg.iterations, need), damping=damping), fliers, wind
 
 
-@pytest.mark.xfail(strict=False, reason="open: without self-collision a sheet can end tangled through itself in a "
-                   "state whose lengths cannot all be met (1.4 % RMS, 8 % max one second after violence at 2 x 43 "
-                   "sweeps, dt 1/59 s; benchmarks/RESULTS.md, section 4); these scenes run without "
-                   "SimConfig(collisions=True), and the property is not proven with it")
+@pytest.mark.xfail(strict=False, reason="open: a sheet can end in a state whose lengths cannot all be met while it "
+                   "lies in the board's plane: tangled through itself (1.4 % RMS at 2 x 43 sweeps), or a narrow "
+                   "strip twisted or flipped and pressed flat (1.08 % RMS on one pin; its width 8 % short on two); "
+                   "benchmarks/RESULTS.md, section 4. Collisions do not cure it")
 @settings(phases=[Phase.explicit, Phase.reuse, Phase.generate])  # a known failure: no minutes of shrinking it
 @given(recovering_scenes(), st.data())
 def test_stretch_recovers_within_a_second_after_violence(scene, data):
