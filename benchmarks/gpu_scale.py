@@ -135,6 +135,7 @@ def main(argv=None):
     ap.add_argument("--design-sizes", default="1000,10000,100000,1000000", help="flier counts of the designs part")
     ap.add_argument("--design-quality", default="seed,default", help="seed (1 x 15) and/or default (3 x 4) in the designs part")
     ap.add_argument("--default-sizes", default=None, help="flier counts of the designs part at the default quality")
+    ap.add_argument("--design-kernels", default="generic,unrolled-prev,unrolled,tiled", help="designs to time")
     ap.add_argument("--out", default=os.environ.get("OUT", os.path.join(os.path.dirname(__file__), "results")))
     args = ap.parse_args(argv)
     wp.config.quiet = True
@@ -215,19 +216,25 @@ def main(argv=None):
                 sizes_q = [int(x) for x in args.default_sizes.split(",")]
             for n in sizes_q:
                 kw = dict(wind=wind, **q)
-                if n <= 100000:  # (a million fliers in memory take 60-70 ms a frame: measured before)
+                which = args.design_kernels.split(",")
+                if n <= 100000 and "generic" in which:  # (a million fliers in memory take 60-70 ms a frame: measured before)
                     record(512, n, wb.SimConfig(kernel="generic", **kw), f"{qname}: generic", graphs=(True,))
-                step_unrolled.unrolled_step_kernel = functools.partial(generated, prev_in_registers=True)
-                record(512, n, wb.SimConfig(kernel="unrolled", **kw), f"{qname}: unrolled, prev in regs", graphs=(True,))
-                step_unrolled.unrolled_step_kernel = generated
-                record(512, n, wb.SimConfig(kernel="unrolled", **kw), f"{qname}: unrolled", graphs=(True,))
-                record(512, n, wb.SimConfig(kernel="tiled", solver="colored", **kw), f"{qname}: tiled",
+                if "unrolled-prev" in which:
+                    step_unrolled.unrolled_step_kernel = functools.partial(generated, prev_in_registers=True)
+                    record(512, n, wb.SimConfig(kernel="unrolled", **kw), f"{qname}: unrolled, prev in regs", graphs=(True,))
+                    step_unrolled.unrolled_step_kernel = generated
+                if "unrolled" in which:
+                    record(512, n, wb.SimConfig(kernel="unrolled", **kw), f"{qname}: unrolled", graphs=(True,))
+                if "tiled" in which:
+                    record(512, n, wb.SimConfig(kernel="tiled", solver="colored", **kw), f"{qname}: tiled",
                        graphs=(True,) if n > 1000 else (True, False))
     # the optimised kernels against the generic one on this device: largest position difference
     # after 60 windy frames with grabs (same order: generic in grid order for the unrolled kernel,
     # in colour order for the tiled one)
     if "agree" in sections:
         for kernel, solver in (("unrolled", "gauss-seidel"), ("tiled", "colored")):
+            if kernel not in args.design_kernels.split(","):
+                continue
             out = []
             for k in ("generic", kernel):
                 board, _ = build(100, 512, wb.SimConfig(kernel=k, solver=solver, wind=wind), device)

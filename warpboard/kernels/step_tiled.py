@@ -94,8 +94,13 @@ def tiled_step_kernel(n_pad: int, exact_sqrt: bool, sleeping: bool):
         tq = wp.tile_zeros(shape=n_pad, dtype=wp.vec3, storage="shared")
         tw = wp.tile_zeros(shape=n_pad, dtype=float, storage="shared")
         tr = wp.tile_zeros(shape=wp.static(grid.KIND_COUNT), dtype=float, storage="shared")
-        for k in range(lane, wp.static(grid.KIND_COUNT), bd):
-            wp.tile_scatter_masked(tr, k, rest[k, f], True)
+        for r in range(0, wp.static(grid.KIND_COUNT), bd):  # every thread reaches each scatter's barrier
+            k = r + lane
+            ok = k < wp.static(grid.KIND_COUNT)
+            length = float(0.0)
+            if ok:
+                length = rest[k, f]
+            wp.tile_scatter_masked(tr, k, length, ok)
         for r in range(0, n, bd):  # load the flier once
             p = r + lane
             ok = p < n
