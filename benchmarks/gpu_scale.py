@@ -135,7 +135,7 @@ def main(argv=None):
     ap.add_argument("--design-sizes", default="1000,10000,100000,1000000", help="flier counts of the designs part")
     ap.add_argument("--design-quality", default="seed,default", help="seed (1 x 15) and/or default (3 x 4) in the designs part")
     ap.add_argument("--default-sizes", default=None, help="flier counts of the designs part at the default quality")
-    ap.add_argument("--design-kernels", default="generic,unrolled-prev,unrolled,tiled", help="designs to time")
+    ap.add_argument("--design-kernels", default="generic,unrolled,unrolled-prev,tiled", help="designs to time")
     ap.add_argument("--out", default=os.environ.get("OUT", os.path.join(os.path.dirname(__file__), "results")))
     args = ap.parse_args(argv)
     wp.config.quiet = True
@@ -219,12 +219,13 @@ def main(argv=None):
                 which = args.design_kernels.split(",")
                 if n <= 100000 and "generic" in which:  # (a million fliers in memory take 60-70 ms a frame: measured before)
                     record(512, n, wb.SimConfig(kernel="generic", **kw), f"{qname}: generic", graphs=(True,))
-                if "unrolled-prev" in which:
-                    step_unrolled.unrolled_step_kernel = functools.partial(generated, prev_in_registers=True)
-                    record(512, n, wb.SimConfig(kernel="unrolled", **kw), f"{qname}: unrolled, prev in regs", graphs=(True,))
-                    step_unrolled.unrolled_step_kernel = generated
                 if "unrolled" in which:
                     record(512, n, wb.SimConfig(kernel="unrolled", **kw), f"{qname}: unrolled", graphs=(True,))
+                if "unrolled-prev" in which:  # the previous positions through memory
+                    step_unrolled.unrolled_step_kernel = functools.partial(generated, prev_in_registers=False)
+                    record(512, n, wb.SimConfig(kernel="unrolled", **kw), f"{qname}: unrolled, prev in memory",
+                           graphs=(True,))
+                    step_unrolled.unrolled_step_kernel = generated
                 if "tiled" in which:
                     record(512, n, wb.SimConfig(kernel="tiled", solver="colored", **kw), f"{qname}: tiled",
                        graphs=(True,) if n > 1000 else (True, False))

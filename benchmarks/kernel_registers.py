@@ -81,8 +81,8 @@ def main(argv=None):
     for nx in (int(x) for x in args.grids.split(",")):
         order = tuple(range(len(grid.build_constraints(nx, nx)[0])))
         for label, kernel in (
-            ("unrolled, prev in registers", step_unrolled.unrolled_step_kernel(nx, nx, order, True, False, False, True)),
             ("unrolled", step_unrolled.unrolled_step_kernel(nx, nx, order, True, False, False)),
+            ("unrolled, prev in memory", step_unrolled.unrolled_step_kernel(nx, nx, order, True, False, False, False)),
         ):
             rows.append((f"{nx}x{nx}", label, compiled(kernel, args.arch)))
             print(rows[-1], flush=True)

@@ -33,7 +33,7 @@ wp.set_module_options({"enable_backward": False})
 
 
 def _source(nx: int, ny: int, order: tuple[int, ...], has_wind: bool, exact_sqrt: bool, sleeping: bool,
-            prev_in_registers: bool = False) -> str:
+            prev_in_registers: bool = True) -> str:
     n = nx * ny
     ci, cj, ck = grid.build_constraints(nx, ny)
     ci, cj, ck = ci[list(order)], cj[list(order)], ck[list(order)]
@@ -126,11 +126,14 @@ def _cache_dir() -> str:
 
 @functools.cache
 def unrolled_step_kernel(nx: int, ny: int, order: tuple[int, ...], has_wind: bool, exact_sqrt: bool,
-                         sleeping: bool = False, prev_in_registers: bool = False):
+                         sleeping: bool = False, prev_in_registers: bool = True):
     """The register-resident step kernel of an ``nx * ny`` grid (generated, cached).
 
-    ``prev_in_registers`` keeps the previous positions in registers too (the first version of this
-    design, kept for the benchmark's comparison): twice the registers, which spill on CUDA."""
+    ``prev_in_registers=False`` sends the previous positions through memory, read and written once
+    a substep (read on the ledge or a side only in the sweeps), for fewer registers: 1,304 bytes of
+    spill frame a thread instead of 1,528 for a windy 7x7 grid on sm_90, and the same 0.69 ms for
+    1,000 fliers on an H100 (benchmarks/kernel_registers.py, RESULTS.md). It is kept for the
+    benchmark until it is measured at a million fliers."""
     if nx * ny > MAX_PARTICLES:
         raise ValueError(f"unrolled kernels are for grids of at most {MAX_PARTICLES} particles, got {nx}x{ny}")
     src = _source(nx, ny, order, has_wind, exact_sqrt, sleeping, prev_in_registers)
