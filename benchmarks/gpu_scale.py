@@ -135,7 +135,7 @@ def main(argv=None):
     ap.add_argument("--design-sizes", default="1000,10000,100000,1000000", help="flier counts of the designs part")
     ap.add_argument("--design-quality", default="seed,default", help="seed (1 x 15) and/or default (3 x 4) in the designs part")
     ap.add_argument("--default-sizes", default=None, help="flier counts of the designs part at the default quality")
-    ap.add_argument("--design-kernels", default="generic,unrolled,unrolled-prev,tiled", help="designs to time")
+    ap.add_argument("--design-kernels", default="generic,unrolled,unrolled-prev,tiled,split", help="designs to time")
     ap.add_argument("--out", default=os.environ.get("OUT", os.path.join(os.path.dirname(__file__), "results")))
     args = ap.parse_args(argv)
     wp.config.quiet = True
@@ -170,7 +170,7 @@ def main(argv=None):
             r = time_board(board, args.frames, use_graph)
             nx = grid.particles_per_edge(tex)
             cost = flier_step_cost(nx, nx, config.iterations, config.substeps, wind=config.wind is not None)
-            r.update(label=label, kernel="tiled" if g.tiled else "unrolled" if g.unrolled else "generic", texture_px=tex, grid=f"{nx}x{nx}", fliers=n, grabs=grabs, graph=use_graph,
+            r.update(label=label, kernel="tiled" if g.tiled else "split" if g.split else "unrolled" if g.unrolled else "generic", texture_px=tex, grid=f"{nx}x{nx}", fliers=n, grabs=grabs, graph=use_graph,
                      asleep=board.asleep_count,
                      build_s=build_s, bytes_per_flier=mem / g.capacity,
                      flier_steps_per_s=n / (r["ms_per_frame_batch"] * 1e-3),
@@ -199,9 +199,10 @@ def main(argv=None):
             record(512, n, awake, "no wind, awake", graphs=(True,), grabs=0)
             record(512, n, wb.SimConfig(**base), "no wind, resting (asleep)", graphs=(True,), grabs=0, settle=True)
     # designs, on the scene (wind, four grabs): the generic fused kernel (one thread per
-    # flier, flier in memory), the generated one (one thread per flier, flier in registers; first
-    # with the previous positions in registers too, then through memory) and the tiled one (one
-    # block per flier, flier in shared memory, one thread per constraint of a colour row)
+    # flier, flier in memory), the generated one (one thread per flier, flier in registers; with
+    # the previous positions in registers, then through memory), the tiled one (one block per
+    # flier, flier in shared memory, one thread per constraint of a colour row) and the split one
+    # (a launch per stage and colour group, one thread per constraint of every flier)
     if "designs" in sections:
         import functools
 
@@ -228,12 +229,15 @@ def main(argv=None):
                     step_unrolled.unrolled_step_kernel = generated
                 if "tiled" in which:
                     record(512, n, wb.SimConfig(kernel="tiled", solver="colored", **kw), f"{qname}: tiled",
-                       graphs=(True,) if n > 1000 else (True, False))
+                           graphs=(True,) if n > 1000 else (True, False))
+                if "split" in which:
+                    record(512, n, wb.SimConfig(kernel="split", solver="colored", **kw), f"{qname}: split",
+                           graphs=(True,))
     # the optimised kernels against the generic one on this device: largest position difference
     # after 60 windy frames with grabs (same order: generic in grid order for the unrolled kernel,
     # in colour order for the tiled one)
     if "agree" in sections:
-        for kernel, solver in (("unrolled", "gauss-seidel"), ("tiled", "colored")):
+        for kernel, solver in (("unrolled", "gauss-seidel"), ("tiled", "colored"), ("split", "colored")):
             if kernel not in args.design_kernels.split(","):
                 continue
             out = []

@@ -4,9 +4,10 @@
 #   collisions: the scripted scenes, the demo board and 1,000 separated fliers, with and without
 #   SimConfig(collisions=True): cost and penetrations (benchmarks/collisions.py).
 #   crossover (SECTIONS=crossover): the tiled and unrolled kernels between 1k and 30k fliers.
-#   designs (SECTIONS=designs): every design on the scene (wind, four grabs), 1k to 1M
-#   fliers at the seed's quality and 1k and 100k at the default one, and their agreement with the
-#   generic kernel on this card.
+#   designs-small, designs-large (SECTIONS=designs-small,designs-large, two calls on one warm
+#   machine): every design (generic, unrolled and its through-memory variant, tiled, split) on
+#   the scene (wind, four grabs) at 1k and 10k fliers, then 100k and 1M, at the seed's
+#   quality and the default one, and their agreement with the generic kernel on this card.
 set -u
 OUT=${OUT:-benchmarks/results}
 SECTIONS=${SECTIONS:-collisions}
@@ -24,10 +25,17 @@ if [[ $SECTIONS == *crossover* ]]; then
     echo "crossover rc $?"
     tail -25 "$OUT/crossover.log"
 fi
-if [[ $SECTIONS == *designs* ]]; then
+if [[ $SECTIONS == *designs-small* ]]; then  # about 3 minutes, compiles included
     timeout 560 python3 benchmarks/gpu_scale.py --device cuda:0 --frames 100 --sections designs,agree \
-        --design-sizes 1000,10000,100000,1000000 --design-quality seed,default --default-sizes 1000,100000 \
-        --out "$OUT" > "$OUT/designs.log" 2>&1
-    echo "designs rc $?"
-    tail -32 "$OUT/designs.log"
+        --design-sizes 1000,10000 --design-quality seed,default \
+        --out "$OUT/small" > "$OUT/designs_small.log" 2>&1
+    echo "designs-small rc $?"
+    tail -24 "$OUT/designs_small.log"
+fi
+if [[ $SECTIONS == *designs-large* ]]; then  # about 5 minutes on a warm machine (kernels compiled)
+    timeout 560 python3 benchmarks/gpu_scale.py --device cuda:0 --frames 100 --sections designs \
+        --design-sizes 100000,1000000 --design-quality seed,default --default-sizes 100000 \
+        --out "$OUT/large" > "$OUT/designs_large.log" 2>&1
+    echo "designs-large rc $?"
+    tail -20 "$OUT/designs_large.log"
 fi

@@ -236,11 +236,13 @@ def test_unrolled_kernel_matches_generic_kernel(tex, wind, sqrt, prev_in_registe
     assert unrolled.tobytes() == generic.tobytes()  # same operations in the same order, on the CPU
 
 
+@pytest.mark.parametrize("design", ["tiled", "split"])
 @pytest.mark.parametrize("sqrt", ["approx", "exact"])
-def test_tiled_kernel_matches_generic_kernel_in_colour_order(device, sqrt):
-    """The block-per-flier kernel (shared memory, a colour group's constraints in parallel) gives
-    the generic kernel's Gauss-Seidel in colour order, bit for bit on the CPU, windy frames (the
-    wind's own launch first) included; both put the same fliers to sleep."""
+def test_colour_order_designs_match_generic_kernel(device, sqrt, design):
+    """The block-per-flier kernel (shared memory, a colour group's constraints in parallel) and the
+    split one (a launch per stage and colour, thread per constraint of every flier) give the
+    generic kernel's Gauss-Seidel in colour order, bit for bit on the CPU, windy frames (the
+    wind's own launch first) included; they put the same fliers to sleep."""
 
     def run(kernel):
         cfg = wb.SimConfig(kernel=kernel, solver="colored", sqrt=sqrt, substeps=3, iterations=5)
@@ -257,10 +259,10 @@ def test_tiled_kernel_matches_generic_kernel_in_colour_order(device, sqrt):
         board.step(5)
         board.set_wind(None)
         board.step(200)
-        assert f._group.tiled == (kernel == "tiled")
+        assert getattr(f._group, design) == (kernel == design)
         return np.stack([board.positions(x).reshape(-1, 3) for x in board.fliers[::2]]), board.asleep_count
 
-    (generic, asleep_g), (tiled, asleep_t) = run("generic"), run("tiled")
+    (generic, asleep_g), (tiled, asleep_t) = run("generic"), run(design)
     if device == "cpu":
         assert tiled.tobytes() == generic.tobytes()
     np.testing.assert_allclose(tiled, generic, atol=1e-5)

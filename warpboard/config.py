@@ -9,7 +9,7 @@ from numbers import Real
 SQRT_MODES = ("approx", "exact")
 SOLVERS = ("gauss-seidel", "colored", "jacobi")
 PRECISIONS = ("float32", "float64")
-KERNELS = ("auto", "generic", "unrolled", "tiled")
+KERNELS = ("auto", "generic", "unrolled", "tiled", "split")
 
 
 def check_real(name: str, value, *, low=None, high=None, low_open=False, integer=False):
@@ -101,7 +101,9 @@ class SimConfig:
     #: "auto": the register-resident kernel generated per grid shape on CUDA for grids of up to 64
     #: particles (float32 Gauss-Seidel without long-range attachments), the generic kernel otherwise;
     #: "unrolled" asks for the generated kernel on any device wherever it applies; "generic" never;
-    #: "tiled": one thread block per flier, its particles in shared memory (needs solver="colored").
+    #: "tiled": one thread block per flier, its particles in shared memory (needs solver="colored");
+    #: "split": a launch per stage and colour group, thread per particle or constraint (needs
+    #: solver="colored"; the benchmark's third design, slower: its launches grow with the sweeps).
     kernel: str = "auto"
     gravity: tuple[float, float, float] = (0.0, -9.81, 0.0)  #: m/s^2
     damping: float = 0.5  #: velocity decay rate, 1/s (velocity scales by exp(-damping * t))

@@ -24,7 +24,7 @@ from . import grid
 from .config import SimConfig, Wind, check_real, check_vector
 from .kernels import edit, grab as grab_kernels
 from .kernels import sleep as sleep_kernels
-from .kernels import step_tiled, step_unrolled
+from .kernels import step_split, step_tiled, step_unrolled
 from .kernels.step import MAX_ATTACH, StepFlags, advance_clock, step_kernel
 from .kernels.types import scalar_type, vec_types
 from .kernels.wind import GUST_MODES, wind_fliers
@@ -139,6 +139,10 @@ class _FlierGroup:
         wants = config.kernel == "unrolled" or (config.kernel == "auto" and wp.get_device(device).is_cuda)
         self.unrolled = wants and step_unrolled.supports(nx, ny, config)
         self.tiled = config.kernel == "tiled" and step_tiled.supports(nx, ny, config)
+        self.split = config.kernel == "split" and step_split.supports(nx, ny, config)
+        if self.split:  # colour groups of the colour-sorted constraint list: (start, count)
+            counts = np.bincount(grid.constraint_colors(nx, ny))
+            self.colour_groups = [(int(a), int(c)) for a, c in zip(np.cumsum(counts) - counts, counts)]
         if self.tiled:
             self.lanes = step_tiled.lanes_for(nx, ny)
             self.slot_rows = wp.array(step_tiled.slot_table(nx, ny, self.lanes), dtype=int, device=device)
@@ -1012,6 +1016,10 @@ class Board:
                     outputs=[group.active, group.rest_frames, group.inv_mass, group.pos, group.prev],
                 )
                 continue
+            if group.split:
+                self._launch_split(group, flags, h, damp, accel_h2, max_move, friction, bounds, sleep_move2,
+                                   sleep_frames)
+                continue
             if group.unrolled:
                 wp.launch(
                     step_unrolled.unrolled_step_kernel(group.nx, group.ny, group.order, flags.has_wind, flags.exact_sqrt,
@@ -1034,6 +1042,30 @@ class Board:
                 outputs=[group.active, group.rest_frames, group.inv_mass, group.pos, group.prev, group.delta, group.lam],
             )
         wp.launch(advance_clock, dim=1, inputs=[self._clock, self._clock.dtype(cfg.dt)], device=self.device)
+
+    def _launch_split(self, group, flags, h, damp, accel_h2, max_move, friction, bounds, sleep_move2,
+                      sleep_frames) -> None:
+        """A frame of the split design (kernels/step_split.py): a launch per stage and colour group."""
+        cfg, d, cap = self._config, self.device, group.capacity
+        state = [group.active, group.inv_mass, group.pos, group.prev]
+        if flags.has_wind:
+            v0, amp, coef, modes = self._wind_arrays
+            wp.launch(wind_fliers, dim=cap, device=d, inputs=[group.nx, group.ny, self._clock, h, cfg.substeps, v0, amp,
+                                                              coef, modes], outputs=state)
+        project = step_split.project_colour_kernel(flags.exact_sqrt)
+        for _ in range(cfg.substeps):
+            wp.launch(step_split.verlet_particles, dim=(group.n, cap), device=d, inputs=[damp, accel_h2, max_move],
+                      outputs=state)
+            for _ in range(cfg.iterations):
+                for start, count in group.colour_groups:
+                    wp.launch(project, dim=(count, cap), device=d,
+                              inputs=[start, group.con_i, group.con_j, group.con_kind, group.rest],
+                              outputs=[group.active, group.inv_mass, group.pos])
+                wp.launch(step_split.contact_particles, dim=(group.n, cap), device=d,
+                          inputs=[group.z_floor, bounds, friction], outputs=[group.active, group.pos, group.prev])
+        if flags.sleeping:
+            wp.launch(step_split.settle_fliers, dim=cap, device=d, inputs=[group.n, sleep_move2, sleep_frames],
+                      outputs=[group.active, group.rest_frames, group.pos, group.prev])
 
     # ----------------------------------------------------------------------------- read back
     def positions(self, flier: Flier) -> np.ndarray:

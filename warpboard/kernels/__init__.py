@@ -7,4 +7,8 @@
 - :mod:`.grab`: kinematic particles held by fingers and pins.
 - :mod:`.edit`: writing fliers into, and reading them out of, the device arrays.
 - :mod:`.step`: one frame of every flier, the stages fused into one launch per grid shape.
+- :mod:`.step_unrolled`: the same, generated per grid shape with the flier in registers (CUDA default).
+- :mod:`.step_tiled`: the same, one thread block per flier in shared memory (``kernel="tiled"``).
+- :mod:`.step_split`: a launch per stage and colour group, thread per constraint (``kernel="split"``).
+- :mod:`.collide`: paper-paper proximity and continuous collision (``collisions=True``).
 """

@@ -1,0 +1,119 @@
+# One frame of every flier as a launch per stage, one thread per particle or per constraint of
+# every flier at once: Verlet (thread per particle), then for each sweep one launch per colour
+# group (thread per constraint of that colour, of every flier; no two constraints of a colour
+# share a particle) and the board contact (thread per particle). The frame is captured as a CUDA
+# graph like any other, but its launch count grows with the substeps, sweeps and colours:
+# substeps x (1 + sweeps x (colours + 1)), 159 for a 7x7 grid at the default 3 x 4.
+#
+# It is the third design of issue 5, kept for the benchmark's comparison: every launch reads and
+# writes its particles in memory, so a frame moves the flier through DRAM once per colour group
+# of every sweep. Same operations in the same order as the generic kernel in colour order (bit
+# for bit on the CPU); float32 Gauss-Seidel by colour without long-range attachments; a scene
+# asks for it with ``SimConfig(kernel="split", solver="colored")``.
+import functools
+
+import warp as wp
+
+wp.set_module_options({"enable_backward": False})  # no gradients: half the code to compile
+
+from .board_contact import board_contact_func
+from .constraints import constraint_projector
+from .integrate import verlet_integrator
+from .sleep import ASLEEP, AWAKE, HELD, settle
+
+_contact = board_contact_func(wp.float32)
+_verlet = verlet_integrator(wp.float32)
+
+
+@wp.func
+def stepped(state: int):
+    """Whether a flier of this slot state is stepped (awake or held)."""
+    return state == AWAKE or state == HELD
+
+
+@wp.kernel(enable_backward=False)
+def verlet_particles(
+    damp: float,
+    accel_h2: wp.vec3,
+    max_move: float,
+    active: wp.array(dtype=int),
+    inv_mass: wp.array2d(dtype=float),
+    pos: wp.array2d(dtype=wp.vec3),
+    prev: wp.array2d(dtype=wp.vec3),
+):
+    """One Verlet step of every particle of every stepped flier (thread per particle)."""
+    p, f = wp.tid()
+    if stepped(active[f]):
+        _verlet(p, f, damp, accel_h2, max_move, inv_mass, pos, prev)
+
+
+@wp.kernel(enable_backward=False)
+def contact_particles(
+    z_floor: wp.array(dtype=float),
+    bounds: wp.vec3,
+    friction: float,
+    active: wp.array(dtype=int),
+    pos: wp.array2d(dtype=wp.vec3),
+    prev: wp.array2d(dtype=wp.vec3),
+):
+    """Board contact of every particle of every stepped flier (thread per particle)."""
+    p, f = wp.tid()
+    if stepped(active[f]):
+        pos[p, f] = _contact(pos[p, f], prev[p, f], z_floor[f], bounds, friction)
+
+
+@functools.cache
+def project_colour_kernel(exact_sqrt: bool):
+    """The projection of one colour group of every flier, thread per constraint (cached)."""
+    project = constraint_projector(exact_sqrt, wp.float32)
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def project_colour(
+        start: int,
+        con_i: wp.array(dtype=int),
+        con_j: wp.array(dtype=int),
+        con_kind: wp.array(dtype=int),
+        rest: wp.array2d(dtype=float),
+        active: wp.array(dtype=int),
+        inv_mass: wp.array2d(dtype=float),
+        pos: wp.array2d(dtype=wp.vec3),
+    ):
+        k, f = wp.tid()
+        if stepped(active[f]):
+            c = start + k
+            project(con_i[c], con_j[c], f, rest[con_kind[c], f], inv_mass, pos)
+
+    return project_colour
+
+
+@wp.kernel(enable_backward=False)
+def settle_fliers(
+    n: int,
+    sleep_move2: float,
+    sleep_frames: int,
+    active: wp.array(dtype=int),
+    rest_frames: wp.array(dtype=int),
+    pos: wp.array2d(dtype=wp.vec3),
+    prev: wp.array2d(dtype=wp.vec3),
+):
+    """The fused kernels' sleep stage, thread per flier: an awake flier still for long enough
+    falls asleep at rest."""
+    f = wp.tid()
+    state = active[f]
+    if state != AWAKE:
+        return
+    m2 = float(0.0)
+    for p in range(n):
+        m2 = wp.max(m2, wp.length_sq(pos[p, f] - prev[p, f]))
+    new_state, count = settle(state, rest_frames[f], m2 < sleep_move2, sleep_frames)
+    rest_frames[f] = count
+    if new_state == ASLEEP:
+        active[f] = ASLEEP
+        for p in range(n):
+            prev[p, f] = pos[p, f]
+
+
+def supports(nx: int, ny: int, config) -> bool:
+    """Whether a group of ``nx * ny`` fliers under ``config`` can use the split design."""
+    return (config.precision == "float32" and config.solver == "colored" and not config.xpbd
+            and not config.long_range)
