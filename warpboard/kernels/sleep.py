@@ -4,6 +4,8 @@
 # it is grabbed, pinned or unpinned, when the wind rises, and on request; a grabbed flier is
 # HELD and never sleeps. Sleeping is compiled out of the step kernels when the scene turns it
 # off or has wind (wind moves every flier).
+import functools
+
 import warp as wp
 
 wp.set_module_options({"enable_backward": False})  # no gradients: half the code to compile
@@ -27,6 +29,30 @@ def settle(state: int, rest: int, still: bool, sleep_frames: int):
     if r >= sleep_frames:
         return ASLEEP, 0
     return AWAKE, r
+
+
+@functools.cache
+def sleep_stage(scalar):
+    """``settle_flier(f, n, sleep_move2, sleep_frames, active, rest_frames, pos, prev)`` for
+    ``scalar`` precision: the last stage of a frame of an AWAKE flier in memory."""
+    vec3 = wp.types.vector(3, scalar)
+
+    @wp.func
+    def settle_flier(f: int, n: int, sleep_move2: scalar, sleep_frames: int, active: wp.array(dtype=int),
+                     rest_frames: wp.array(dtype=int), pos: wp.array2d(dtype=vec3), prev: wp.array2d(dtype=vec3)):
+        """Count a still frame of flier ``f`` (its largest move in the last substep under
+        ``sqrt(sleep_move2)``); put it to sleep, at rest, after ``sleep_frames`` of them."""
+        m2 = scalar(0.0)
+        for p in range(n):
+            m2 = wp.max(m2, wp.length_sq(pos[p, f] - prev[p, f]))
+        new_state, count = settle(AWAKE, rest_frames[f], m2 < sleep_move2, sleep_frames)
+        rest_frames[f] = count
+        if new_state == ASLEEP:
+            active[f] = ASLEEP
+            for p in range(n):
+                prev[p, f] = pos[p, f]
+
+    return settle_flier
 
 
 @wp.kernel

@@ -26,7 +26,7 @@ wp.set_module_options({"enable_backward": False})  # no gradients: half the code
 from .board_contact import board_contact_func
 from .constraints import constraint_projector, distance_scales
 from .integrate import verlet_integrator
-from .sleep import ASLEEP, AWAKE, HELD, settle
+from .sleep import AWAKE, HELD, sleep_stage
 from .types import vec_types
 from .wind import wind_stage
 
@@ -95,6 +95,7 @@ def step_kernel(flags: StepFlags):
     board_contact = board_contact_func(scalar)
     apply_wind = wind_stage(scalar)
     attach_particles = attacher(scalar)
+    settle_flier = sleep_stage(scalar)
 
     @wp.kernel(module="unique", enable_backward=False)
     def step_fliers(
@@ -204,15 +205,7 @@ def step_kernel(flags: StepFlags):
                     pos[p, f] = wp.static(board_contact)(pos[p, f], prev[p, f], zf, bounds, friction)
         if wp.static(flags.sleeping):
             if state == AWAKE:
-                m2 = scalar(0.0)
-                for p in range(n):
-                    m2 = wp.max(m2, wp.length_sq(pos[p, f] - prev[p, f]))
-                new_state, count = settle(state, rest_frames[f], m2 < sleep_move2, sleep_frames)
-                rest_frames[f] = count
-                if new_state == ASLEEP:
-                    active[f] = ASLEEP
-                    for p in range(n):
-                        prev[p, f] = pos[p, f]
+                wp.static(settle_flier)(f, n, sleep_move2, sleep_frames, active, rest_frames, pos, prev)
 
     return step_fliers
 

@@ -19,7 +19,7 @@ wp.set_module_options({"enable_backward": False})  # no gradients: half the code
 from .board_contact import board_contact_func
 from .constraints import constraint_projector
 from .integrate import verlet_integrator
-from .sleep import ASLEEP, AWAKE, HELD, settle
+from .sleep import AWAKE, HELD, sleep_stage
 
 _contact = board_contact_func(wp.float32)
 _verlet = verlet_integrator(wp.float32)
@@ -86,6 +86,9 @@ def project_colour_kernel(exact_sqrt: bool):
     return project_colour
 
 
+_settle = sleep_stage(wp.float32)
+
+
 @wp.kernel(enable_backward=False)
 def settle_fliers(
     n: int,
@@ -96,21 +99,10 @@ def settle_fliers(
     pos: wp.array2d(dtype=wp.vec3),
     prev: wp.array2d(dtype=wp.vec3),
 ):
-    """The fused kernels' sleep stage, thread per flier: an awake flier still for long enough
-    falls asleep at rest."""
+    """The fused kernels' sleep stage, thread per flier."""
     f = wp.tid()
-    state = active[f]
-    if state != AWAKE:
-        return
-    m2 = float(0.0)
-    for p in range(n):
-        m2 = wp.max(m2, wp.length_sq(pos[p, f] - prev[p, f]))
-    new_state, count = settle(state, rest_frames[f], m2 < sleep_move2, sleep_frames)
-    rest_frames[f] = count
-    if new_state == ASLEEP:
-        active[f] = ASLEEP
-        for p in range(n):
-            prev[p, f] = pos[p, f]
+    if active[f] == AWAKE:
+        _settle(f, n, sleep_move2, sleep_frames, active, rest_frames, pos, prev)
 
 
 def supports(nx: int, ny: int, config) -> bool:
