@@ -109,6 +109,9 @@ def test_released_grab_and_unpinned_pin_are_stale_handles(scene):
         ({"damping": -1.0}, "damping"),
         ({"grammage": 0.0}, "grammage"),
         ({"lift": 1.0}, "lift"),
+        ({"kernel": "tiled"}, "solver='gauss-seidel'"),
+        ({"kernel": "split", "solver": "jacobi"}, "solver='jacobi'"),
+        ({"kernel": "fastest"}, "fastest"),
     ],
 )
 def test_bad_config_is_refused(kwargs, text):

@@ -138,6 +138,9 @@ class SimConfig:
             raise ValueError(f"kernel must be one of {KERNELS}, got {self.kernel!r}")
         if self.solver not in SOLVERS:
             raise ValueError(f"solver must be one of {SOLVERS}, got {self.solver!r}")
+        if self.kernel in ("tiled", "split") and self.solver != "colored":
+            raise ValueError(f"kernel={self.kernel!r} projects colour groups in parallel and needs solver='colored', "
+                             f"got solver={self.solver!r}")
         object.__setattr__(self, "relaxation", check_real("relaxation", self.relaxation, low=0.0, low_open=True, high=2.0))
         object.__setattr__(self, "compliance", check_real("compliance", self.compliance, low=0.0))
         object.__setattr__(self, "bending_compliance", check_real("bending_compliance", self.bending_compliance, low=0.0))
