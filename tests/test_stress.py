@@ -6,7 +6,7 @@ Finiteness (positions and velocities), the board's bounds and the flier count ar
 the whole range (1 to 50 substeps and sweeps). Energy that never grows without wind or grabs is
 asserted (in float64) wherever the solver holds the paper. Recovery of the stretch within 1 s is
 asserted for the default solver in a violent scripted scene; over random violent scenes it stays
-an expected failure (tangles without self-collision), with counterexamples in
+an expected failure (tangles, and strips held by symmetry about the board), with counterexamples in
 benchmarks/RESULTS.md, section 4."""
 
 import dataclasses
@@ -230,10 +230,10 @@ def recovering_scenes(draw):
     return dataclasses.replace(cfg, iterations=max(cfg.iterations, need), damping=damping), fliers, wind
 
 
-@pytest.mark.xfail(strict=False, reason="open: a sheet can end in a state whose lengths cannot all be met while it "
-                   "lies in the board's plane: tangled through itself (1.4 % RMS at 2 x 43 sweeps), or a narrow "
-                   "strip twisted or flipped and pressed flat (1.08 % RMS on one pin; its width 8 % short on two); "
-                   "benchmarks/RESULTS.md, section 4. Collisions do not cure it")
+@pytest.mark.xfail(strict=False, reason="open: a sheet can end in a state that is an equilibrium only by symmetry "
+                   "about the board's plane: tangled through itself (1.4 % RMS at 2 x 43 sweeps), a narrow strip "
+                   "standing on its edge as an arch from one pin (1.08 %), or one turned over flat between two pins "
+                   "(its width 8 % short); benchmarks/RESULTS.md, section 4. Collisions do not cure it")
 @settings(phases=[Phase.explicit, Phase.reuse, Phase.generate])  # a known failure: no minutes of shrinking it
 @given(recovering_scenes(), st.data())
 def test_stretch_recovers_within_a_second_after_violence(scene, data):
