@@ -3,7 +3,7 @@
 # outputs under $OUT, the short tables printed last):
 #   collisions: the scripted scenes, the demo board and 1,000 separated fliers, with and without
 #   SimConfig(collisions=True): cost and penetrations (benchmarks/collisions.py).
-#   crossover (SECTIONS=crossover): the tiled and unrolled kernels between 1k and 30k fliers.
+#   crossover (SECTIONS=crossover): the tiled and unrolled kernels between 1k and 30k fliers, in wind.
 #   designs-small, designs-large (SECTIONS=designs-small,designs-large, two calls on one warm
 #   machine): every design (generic, unrolled and its through-memory variant, tiled, split) on
 #   the scene (wind, four grabs) at 1k and 10k fliers, then 100k and 1M, at the seed's
@@ -21,7 +21,8 @@ if [[ $SECTIONS == *collisions* ]]; then
 fi
 if [[ $SECTIONS == *crossover* ]]; then
     timeout 250 python3 benchmarks/gpu_scale.py --device cuda:0 --frames 50 --sections designs \
-        --design-sizes 1000,3000,10000,30000 --out "$OUT" > "$OUT/crossover.log" 2>&1
+        --design-sizes 1000,3000,10000,30000 --design-quality default --design-kernels unrolled,tiled \
+        --out "$OUT" > "$OUT/crossover.log" 2>&1
     echo "crossover rc $?"
     tail -25 "$OUT/crossover.log"
 fi
