@@ -118,3 +118,26 @@ def test_a_new_picture_shows_in_the_next_render():
     after = board.render(200, light=(0.0, 0.0, 1.0), pins=False)
     assert tuple(before) == (255, 255, 255)
     assert tuple(pixel_of(board, after, 0.9, 0.7)) == QUADRANTS[(0, 0)]  # the new picture's top-left
+
+
+def test_an_array_picture_is_converted_once_per_version(monkeypatch):
+    """Frames of an animation reuse a picture's texels until set_image gives a new one."""
+    from warpboard import render as render_module
+
+    board = wb.Board(device="cpu")
+    red = np.zeros((16, 16, 3), np.uint8)
+    red[..., 0] = 255
+    f = board.add_flier((0.3, 0.3), (16, 16), center=(1.0, 0.6), image=red)
+    calls = []
+    original = render_module._texels
+    monkeypatch.setattr(render_module, "_texels", lambda img, m: calls.append(img.shape) or original(img, m))
+    first = board.render(width=80)
+    assert board.render(width=80).tobytes() == first.tobytes()
+    assert len(calls) == 1
+    with pytest.raises(ValueError):  # the board's copy cannot change behind the cache's back
+        f.image[0, 0, 0] = 0
+    blue = np.zeros((16, 16, 3), np.uint8)
+    blue[..., 2] = 255
+    board.set_image(f, blue)
+    again = board.render(width=80)
+    assert len(calls) == 2 and again.tobytes() != first.tobytes()

@@ -9,6 +9,7 @@ folded-over part shows the paper's colour; pushpins are red dots.
 
 from __future__ import annotations
 
+import collections
 import colorsys
 import functools
 import os
@@ -44,7 +45,28 @@ def _texture(flier, max_texture: int) -> np.ndarray:
         return np.array(flier_color(flier.id), dtype=np.float32).reshape(1, 1, 3)
     if isinstance(img, str):
         return _file_texture(img, os.stat(img).st_mtime_ns, max_texture)
-    return _texels(np.asarray(img), max_texture)
+    return _array_texture(img, max_texture)
+
+
+_ARRAY_TEXTURES: collections.OrderedDict = collections.OrderedDict()  # (id, max_texture) -> (image, texels)
+_ARRAY_TEXTURES_MAX = 256
+
+
+def _array_texture(img: np.ndarray, max_texture: int) -> np.ndarray:
+    """Texels of a picture array, converted once per picture: the board keeps its own copy of each
+    picture and replaces it on ``set_image`` rather than changing it, so the array's identity names
+    the version (the entry holds the array, so that its id cannot be reused while cached)."""
+    key = (id(img), max_texture)
+    hit = _ARRAY_TEXTURES.get(key)
+    if hit is not None and hit[0] is img:
+        _ARRAY_TEXTURES.move_to_end(key)
+        return hit[1]
+    texels = _texels(np.asarray(img), max_texture)
+    texels.flags.writeable = False
+    _ARRAY_TEXTURES[key] = (img, texels)
+    while len(_ARRAY_TEXTURES) > _ARRAY_TEXTURES_MAX:
+        _ARRAY_TEXTURES.popitem(last=False)
+    return texels
 
 
 @functools.lru_cache(maxsize=256)

@@ -502,6 +502,9 @@ class Board:
                              f"{len(pin_lists)} pin lists and {len(image_list)} images")
         pin_owner, pin_uv = _pin_table(pin_lists)
         image_list = [_check_image(im) for im in image_list]
+        for im in image_list:
+            if isinstance(im, np.ndarray):
+                im.flags.writeable = False  # the board's own copy: renders and recordings key on it
         ca, sa = np.cos(angle), np.sin(angle)
         half = 0.5 * size
         ext = np.stack([np.abs(ca) * half[:, 0] + np.abs(sa) * half[:, 1],
