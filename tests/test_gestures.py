@@ -179,3 +179,28 @@ def test_pick_with_the_device_broad_phase_matches_a_brute_force_search():
             assert got is None
         else:
             assert got.flier is best[1] and got.uv == best[2][0] and got.side == best[2][2]
+
+
+def test_a_drag_along_a_path_carries_a_loose_flier_to_its_end():
+    """A hand down on a loose flier's centre, dragged along an L-shaped path and held: the flier's
+    grabbed point ends at the path's end (lifted by ``lift``), and the events are timed evenly."""
+    board = wb.Board(config=wb.SimConfig(), device="cpu")
+    f = board.add_flier(A4, (512, 512), center=(0.6, 0.6))
+    path = [(0.6, 0.6), (0.8, 0.6), (1.0, 0.6), (1.0, 0.7)]
+    script = G.drag(path, seconds=0.6, hold=0.5)
+    assert [e.kind for e in script] == ["down", "move", "move", "move", "up"]
+    assert [e.t for e in script] == pytest.approx([0.0, 0.2, 0.4, 0.6, 1.1])
+    player = G.Player(board, script)
+    while board.time < 1.0:  # stop before the finger lifts
+        player.apply_due()
+        board.step()
+    p = board.positions(f)
+    centre = p[p.shape[0] // 2, p.shape[1] // 2]
+    assert centre[:2] == pytest.approx((1.0, 0.7), abs=0.01)
+
+
+@pytest.mark.parametrize("points, text", [([(0.5, 0.5)], "at least 2"), ([(0, 0), (1, float("nan"))], "points[1]"),
+                                          ([(0, 0), (1, 1, 1)], "points[1]")])
+def test_a_bad_drag_is_refused(points, text):
+    with pytest.raises((ValueError, TypeError), match=text.replace("[", r"\[").replace("]", r"\]")):
+        G.drag(points)

@@ -9,8 +9,8 @@ the start of the script, a finger id, a board point (x, y) in metres and a tool:
   elsewhere pins it at the touched (u, v); move and up do nothing.
 
 Scripts are stored as JSON (``{"events": [{"t": 0.0, "kind": "down", "finger": 0, "point":
-[x, y], "tool": "hand"}, ...]}``); :func:`fold_corner`, :func:`drag_around`, :func:`twist` and
-:func:`tap` write the common gestures. :meth:`Board.play` plays a script: each event is applied at
+[x, y], "tool": "hand"}, ...]}``); :func:`drag`, :func:`fold_corner`, :func:`drag_around`,
+:func:`twist` and :func:`tap` write the common gestures. :meth:`Board.play` plays a script: each event is applied at
 the first frame boundary at or after its time, so the same script on the same board gives the
 same bits.
 """
@@ -103,6 +103,19 @@ def _path(finger, start, points, t0, seconds, hold, tool="hand"):
         ev.append(Touch(t0 + seconds * (k + 1) / n, "move", finger, (float(p[0]), float(p[1])), tool))
     ev.append(Touch(t0 + seconds + hold, "up", finger, tuple(points[-1] if n else start), tool))
     return ev
+
+
+def drag(points: Sequence[Sequence[float]], *, seconds: float = 1.0, hold: float = 0.25, t0: float = 0.0,
+         finger: int = 0) -> list[Touch]:
+    """A finger down at ``points[0]`` (x, y), m, moving through the rest of ``points`` evenly over
+    ``seconds``, held ``hold`` s at the last one, then up: any path a hand can drag along."""
+    pts = [check_vector(f"points[{k}]", p, 2) for k, p in enumerate(points)]
+    if len(pts) < 2:
+        raise ValueError(f"a drag needs at least 2 points, got {len(pts)}")
+    seconds = check_real("seconds", seconds, low=0.0, low_open=True)
+    hold = check_real("hold", hold, low=0.0)
+    t0 = check_real("t0", t0, low=0.0)
+    return _path(finger, pts[0], pts[1:], t0, seconds, hold)
 
 
 def fold_corner(corner: Sequence[float], toward: Sequence[float], *, fraction: float = 0.8, seconds: float = 0.5,

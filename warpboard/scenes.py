@@ -17,8 +17,8 @@ BREEZE = Wind(velocity=(1.5, 0.0, 0.3))  #: the demo's gusty breeze
 
 def _drag(start, end, seconds, hold, steps=30):
     (x0, y0), (x1, y1) = start, end
-    pts = [(x0 + (x1 - x0) * k / steps, y0 + (y1 - y0) * k / steps) for k in range(1, steps + 1)]
-    return gestures._path(0, start, pts, 0.0, seconds, hold)
+    pts = [(x0 + (x1 - x0) * k / steps, y0 + (y1 - y0) * k / steps) for k in range(steps + 1)]
+    return gestures.drag(pts, seconds=seconds, hold=hold)
 
 
 def drag_across(config: SimConfig, device="cpu"):
@@ -46,8 +46,8 @@ def crumple(config: SimConfig, device="cpu"):
     board.add_flier((0.1, 0.6), (128, 1024), center=(1.0, 0.31))
     import math
 
-    pts = [(1.0 + 0.05 * math.sin(k / 3), 0.6 - 0.55 * k / 20) for k in range(1, 21)]
-    return board, gestures._path(0, (1.0, 0.6), pts, 0.0, 0.4, 0.8)
+    pts = [(1.0, 0.6)] + [(1.0 + 0.05 * math.sin(k / 3), 0.6 - 0.55 * k / 20) for k in range(1, 21)]
+    return board, gestures.drag(pts, seconds=0.4, hold=0.8)
 
 
 def fold_over(config: SimConfig, device="cpu"):
