@@ -10,6 +10,8 @@ import warp as wp
 
 wp.set_module_options({"enable_backward": False})  # no gradients: half the code to compile
 
+from .types import vec_types
+
 # Flier slot states (the ``active`` array of a group)
 EMPTY = wp.constant(0)  # no flier in the slot
 AWAKE = wp.constant(1)  # stepped, may fall asleep
@@ -35,7 +37,7 @@ def settle(state: int, rest: int, still: bool, sleep_frames: int):
 def sleep_stage(scalar):
     """``settle_flier(f, n, sleep_move2, sleep_frames, active, rest_frames, pos, prev)`` for
     ``scalar`` precision: the last stage of a frame of an AWAKE flier in memory."""
-    vec3 = wp.types.vector(3, scalar)
+    _, vec3, _ = vec_types(scalar)
 
     @wp.func
     def settle_flier(f: int, n: int, sleep_move2: scalar, sleep_frames: int, active: wp.array(dtype=int),
