@@ -1005,9 +1005,7 @@ class Board:
                 grab_kernels.launch_hold(*held, group.pos, group.prev)
             if group.tiled:
                 if flags.has_wind:  # the tiled kernel has no wind stage: the impulse goes first
-                    wp.launch(wind_fliers, dim=group.capacity, device=self.device,
-                              inputs=[group.nx, group.ny, self._clock, h, cfg.substeps, v0, amp, coef, modes],
-                              outputs=[group.active, group.inv_mass, group.pos, group.prev])
+                    self._launch_wind(group, h)
                 n_pad = max(32, 1 << (group.n - 1).bit_length())
                 wp.launch_tiled(
                     step_tiled.tiled_step_kernel(n_pad, flags.exact_sqrt, flags.sleeping),
@@ -1046,15 +1044,20 @@ class Board:
             )
         wp.launch(advance_clock, dim=1, inputs=[self._clock, self._clock.dtype(cfg.dt)], device=self.device)
 
+    def _launch_wind(self, group, h) -> None:
+        """The frame's wind impulse as a launch of its own, for the designs without a wind stage."""
+        v0, amp, coef, modes = self._wind_arrays
+        wp.launch(wind_fliers, dim=group.capacity, device=self.device,
+                  inputs=[group.nx, group.ny, self._clock, h, self._config.substeps, v0, amp, coef, modes],
+                  outputs=[group.active, group.inv_mass, group.pos, group.prev])
+
     def _launch_split(self, group, flags, h, damp, accel_h2, max_move, friction, bounds, sleep_move2,
                       sleep_frames) -> None:
         """A frame of the split design (kernels/step_split.py): a launch per stage and colour group."""
         cfg, d, cap = self._config, self.device, group.capacity
         state = [group.active, group.inv_mass, group.pos, group.prev]
         if flags.has_wind:
-            v0, amp, coef, modes = self._wind_arrays
-            wp.launch(wind_fliers, dim=cap, device=d, inputs=[group.nx, group.ny, self._clock, h, cfg.substeps, v0, amp,
-                                                              coef, modes], outputs=state)
+            self._launch_wind(group, h)
         project = step_split.project_colour_kernel(flags.exact_sqrt)
         for _ in range(cfg.substeps):
             wp.launch(step_split.verlet_particles, dim=(group.n, cap), device=d, inputs=[damp, accel_h2, max_move],
