@@ -8,6 +8,8 @@
 #   machine): every design (generic, unrolled and its through-memory variant, tiled, split) on
 #   the scene (wind, four grabs) at 1k and 10k fliers, then 100k and 1M, at the seed's
 #   quality and the default one, and their agreement with the generic kernel on this card.
+#   profile (SECTIONS=profile): each kernel's GPU time in a frame of the unrolled and tiled designs
+#   at 1k and 10k fliers (benchmarks/frame_profile.py).
 set -u
 OUT=${OUT:-benchmarks/results}
 SECTIONS=${SECTIONS:-collisions}
@@ -39,4 +41,10 @@ if [[ $SECTIONS == *designs-large* ]]; then  # about 5 minutes on a warm machine
         --out "$OUT/large" > "$OUT/designs_large.log" 2>&1
     echo "designs-large rc $?"
     tail -20 "$OUT/designs_large.log"
+fi
+if [[ $SECTIONS == *profile* ]]; then  # about a minute on a warm machine
+    timeout 300 python3 benchmarks/frame_profile.py --device cuda:0 --sizes 1000,10000 --kernels unrolled,tiled \
+        --json "$OUT/frame_profile.json" > "$OUT/frame_profile.log" 2>&1
+    echo "profile rc $?"
+    tail -16 "$OUT/frame_profile.log"
 fi
