@@ -135,7 +135,7 @@ def main(argv=None):
     ap.add_argument("--design-sizes", default="1000,10000,100000,1000000", help="flier counts of the designs part")
     ap.add_argument("--design-quality", default="seed,default", help="seed (1 x 15) and/or default (3 x 4) in the designs part")
     ap.add_argument("--default-sizes", default=None, help="flier counts of the designs part at the default quality")
-    ap.add_argument("--design-kernels", default="generic,unrolled,unrolled-prev,tiled,split", help="designs to time")
+    ap.add_argument("--design-kernels", default="generic,unrolled,tiled,split", help="designs to time")
     ap.add_argument("--out", default=os.environ.get("OUT", os.path.join(os.path.dirname(__file__), "results")))
     args = ap.parse_args(argv)
     wp.config.quiet = True
@@ -204,11 +204,6 @@ def main(argv=None):
     # flier, flier in shared memory, one thread per constraint of a colour row) and the split one
     # (a launch per stage and colour group, one thread per constraint of every flier)
     if "designs" in sections:
-        import functools
-
-        from warpboard.kernels import step_unrolled
-
-        generated = step_unrolled.unrolled_step_kernel
         qualities = {"seed": dict(SEED), "default": {}}
         for qname in args.design_quality.split(","):
             q = qualities[qname]
@@ -222,11 +217,6 @@ def main(argv=None):
                     record(512, n, wb.SimConfig(kernel="generic", **kw), f"{qname}: generic", graphs=(True,))
                 if "unrolled" in which:
                     record(512, n, wb.SimConfig(kernel="unrolled", **kw), f"{qname}: unrolled", graphs=(True,))
-                if "unrolled-prev" in which:  # the previous positions through memory
-                    step_unrolled.unrolled_step_kernel = functools.partial(generated, prev_in_registers=False)
-                    record(512, n, wb.SimConfig(kernel="unrolled", **kw), f"{qname}: unrolled, prev in memory",
-                           graphs=(True,))
-                    step_unrolled.unrolled_step_kernel = generated
                 if "tiled" in which:
                     record(512, n, wb.SimConfig(kernel="tiled", solver="colored", **kw), f"{qname}: tiled",
                            graphs=(True,) if n > 1000 else (True, False))

@@ -205,17 +205,9 @@ def test_captured_frame_replays_the_same_bits():
     assert clock_plain == clock_graph == pytest.approx(40 / 60, rel=1e-6)
 
 
-@pytest.mark.parametrize("prev_in_registers", [True, False])
 @pytest.mark.parametrize("tex, wind, sqrt", [((0, 0), True, "approx"), ((512, 512), False, "exact")])
-def test_unrolled_kernel_matches_generic_kernel(tex, wind, sqrt, prev_in_registers, monkeypatch):
-    """The register-resident kernel generated per grid shape against the generic fused kernel,
-    with the previous positions in registers (the default) or through memory."""
-    import functools
-
-    from warpboard.kernels import step_unrolled
-
-    monkeypatch.setattr(step_unrolled, "unrolled_step_kernel", functools.partial(
-        step_unrolled.unrolled_step_kernel, prev_in_registers=prev_in_registers))
+def test_unrolled_kernel_matches_generic_kernel(tex, wind, sqrt):
+    """The register-resident kernel generated per grid shape against the generic fused kernel."""
 
     def run(kernel):
         cfg = wb.SimConfig(kernel=kernel, sqrt=sqrt, substeps=3, iterations=5,  # 3: h * 3 rounds

@@ -32,8 +32,7 @@ wp.set_module_options({"enable_backward": False})
 '''
 
 
-def _source(nx: int, ny: int, order: tuple[int, ...], has_wind: bool, exact_sqrt: bool, sleeping: bool,
-            prev_in_registers: bool = True) -> str:
+def _source(nx: int, ny: int, order: tuple[int, ...], has_wind: bool, exact_sqrt: bool, sleeping: bool) -> str:
     n = nx * ny
     ci, cj, ck = grid.build_constraints(nx, ny)
     ci, cj, ck = ci[list(order)], cj[list(order)], ck[list(order)]
@@ -59,8 +58,7 @@ def _source(nx: int, ny: int, order: tuple[int, ...], has_wind: bool, exact_sqrt
         L.append(f"    r{k} = rest[{k}, f]")
     for p in range(n):
         L.append(f"    x{p} = pos[{p}, f]")
-        if prev_in_registers:
-            L.append(f"    q{p} = prev[{p}, f]")
+        L.append(f"    q{p} = prev[{p}, f]")
         L.append(f"    w{p} = inv_mass[{p}, f]")
     if has_wind:  # the frame's wind impulse, before its first substep (see wind.py)
         L.append(f"    v_air = F.gust_velocity((x0 + x{nx - 1} + x{n - nx} + x{n - 1}) * 0.25, t0, wind_v0, wind_amp, wind_modes)")
@@ -71,23 +69,13 @@ def _source(nx: int, ny: int, order: tuple[int, ...], has_wind: bool, exact_sqrt
             for c in range(nx - 1):
                 a = r * nx + c
                 tris += [(a, a + 1, a + nx + 1), (a, a + nx + 1, a + nx)]
-        first = {i: min(t for t, tri in enumerate(tris) if i in tri) for i in range(n)}
-        last = {i: max(t for t, tri in enumerate(tris) if i in tri) for i in range(n)}
-        for t, (i0, i1, i2) in enumerate(tris):
-            if not prev_in_registers:  # previous positions live only from their first triangle to their last
-                L += [f"    q{i} = prev[{i}, f]" for i in (i0, i1, i2) if first[i] == t]
+        for i0, i1, i2 in tris:
             L.append(f"    nrm, c, cap = F.triangle_drag(x{i0}, x{i1}, x{i2}, q{i0}, q{i1}, q{i2}, v_air, coef_h2, inv_h)")
             for i in (i0, i1, i2):
                 L.append(f"    q{i} = q{i} - F.drag_limit(w{i} * c, cap) * nrm")
-            if not prev_in_registers:
-                L += [f"    prev[{i}, f] = q{i}" for i in (i0, i1, i2) if last[i] == t]
     L.append("    for s in range(substeps):")
     for p in range(n):
-        if prev_in_registers:
-            L.append(f"        x{p}, q{p} = F.verlet(x{p}, q{p}, w{p}, damp, accel_h2, max_move)")
-        else:  # the previous position goes through memory: read once and written once a substep
-            L.append(f"        x{p}, q = F.verlet(x{p}, prev[{p}, f], w{p}, damp, accel_h2, max_move)")
-            L.append(f"        prev[{p}, f] = q")
+        L.append(f"        x{p}, q{p} = F.verlet(x{p}, q{p}, w{p}, damp, accel_h2, max_move)")
     L.append("        for it in range(iterations):")
     for i, j, k in zip(ci.tolist(), cj.tolist(), ck.tolist()):
         L.append(f"            d = x{j} - x{i}")
@@ -95,26 +83,21 @@ def _source(nx: int, ny: int, order: tuple[int, ...], has_wind: bool, exact_sqrt
         L.append(f"            x{i} = x{i} + (w{i} * k) * d")
         L.append(f"            x{j} = x{j} - (w{j} * k) * d")
     for p in range(n):
-        if prev_in_registers:
-            L.append(f"            x{p} = F.board_contact(x{p}, q{p}, zf, bounds, friction)")
-        else:
-            L.append(f"            x{p} = F.board_contact_prev(x{p}, prev, {p}, f, zf, bounds, friction)")
+        L.append(f"            x{p} = F.board_contact(x{p}, q{p}, zf, bounds, friction)")
     if sleeping:
         L.append("    if state == F.AWAKE:")
         L.append("        m2 = float(0.0)")
         for p in range(n):
-            q = f"q{p}" if prev_in_registers else f"prev[{p}, f]"
-            L.append(f"        m2 = wp.max(m2, wp.length_sq(x{p} - {q}))")
+            L.append(f"        m2 = wp.max(m2, wp.length_sq(x{p} - q{p}))")
         L.append("        new_state, count = F.settle(state, rest_frames[f], m2 < sleep_move2, sleep_frames)")
         L.append("        rest_frames[f] = count")
         L.append("        if new_state == F.ASLEEP:")
         L.append("            active[f] = F.ASLEEP")
         for p in range(n):
-            L.append(f"            q{p} = x{p}" if prev_in_registers else f"            prev[{p}, f] = x{p}")
+            L.append(f"            q{p} = x{p}")
     for p in range(n):
         L.append(f"    pos[{p}, f] = x{p}")
-        if prev_in_registers:
-            L.append(f"    prev[{p}, f] = q{p}")
+        L.append(f"    prev[{p}, f] = q{p}")
     return "\n".join(L) + "\n"
 
 
@@ -126,17 +109,11 @@ def _cache_dir() -> str:
 
 @functools.cache
 def unrolled_step_kernel(nx: int, ny: int, order: tuple[int, ...], has_wind: bool, exact_sqrt: bool,
-                         sleeping: bool = False, prev_in_registers: bool = True):
-    """The register-resident step kernel of an ``nx * ny`` grid (generated, cached).
-
-    ``prev_in_registers=False`` sends the previous positions through memory, read and written once
-    a substep (read on the ledge or a side only in the sweeps), for fewer registers: 1,304 bytes of
-    spill frame a thread instead of 1,528 for a windy 7x7 grid on sm_90, and the same 0.69 ms for
-    1,000 fliers on an H100 (benchmarks/kernel_registers.py, RESULTS.md). It is kept for the
-    benchmark until it is measured at a million fliers."""
+                         sleeping: bool = False):
+    """The register-resident step kernel of an ``nx * ny`` grid (generated, cached)."""
     if nx * ny > MAX_PARTICLES:
         raise ValueError(f"unrolled kernels are for grids of at most {MAX_PARTICLES} particles, got {nx}x{ny}")
-    src = _source(nx, ny, order, has_wind, exact_sqrt, sleeping, prev_in_registers)
+    src = _source(nx, ny, order, has_wind, exact_sqrt, sleeping)
     digest = hashlib.sha1(src.encode()).hexdigest()[:12]
     name = f"warpboard_step_{nx}x{ny}_{'w' if has_wind else 'n'}{'e' if exact_sqrt else 'a'}{'s' if sleeping else ''}_{digest}"
     path = os.path.join(_cache_dir(), name + ".py")

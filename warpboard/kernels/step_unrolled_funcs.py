@@ -26,17 +26,6 @@ def verlet(x: wp.vec3, q: wp.vec3, w: float, damp: float, accel_h2: wp.vec3, max
 
 
 @wp.func
-def board_contact_prev(x: wp.vec3, prev: wp.array2d(dtype=wp.vec3), p: int, f: int, z_floor: float, bounds: wp.vec3,
-                       mu: float):
-    """``board_contact`` of particle ``p`` of flier ``f`` whose previous position is in memory: it is
-    read only on the ledge or against a side, the only places its friction uses it."""
-    q = x
-    if x[1] < 0.0 or x[0] < 0.0 or x[0] > bounds[0]:
-        q = prev[p, f]
-    return board_contact(x, q, z_floor, bounds, mu)
-
-
-@wp.func
 def pair_scale_exact(d: wp.vec3, rest: float, wi: float, wj: float):
     """Scale ``k`` of the exact projection; 0 when both particles are kinematic."""
     if wi + wj <= 0.0:
