@@ -1004,15 +1004,16 @@ class Board:
             if held is not None:
                 grab_kernels.launch_hold(*held, group.pos, group.prev)
             if group.tiled:
+                if flags.has_wind:  # the tiled kernel has no wind stage: the impulse goes first
+                    self._launch_wind(group, h)
                 n_pad = max(32, 1 << (group.n - 1).bit_length())
                 wp.launch_tiled(
-                    step_tiled.tiled_step_kernel(n_pad, flags.exact_sqrt, flags.sleeping, flags.has_wind),
+                    step_tiled.tiled_step_kernel(n_pad, flags.exact_sqrt, flags.sleeping),
                     dim=[group.capacity],
                     block_dim=group.lanes,
                     device=self.device,
-                    inputs=[group.nx, group.slot_rows, group.rest, group.z_floor, bounds, cfg.substeps, cfg.iterations,
-                            damp, accel_h2, max_move, friction, self._clock, h, v0, amp, coef, modes, sleep_move2,
-                            sleep_frames],
+                    inputs=[group.slot_rows, group.rest, group.z_floor, bounds, cfg.substeps, cfg.iterations, damp,
+                            accel_h2, max_move, friction, sleep_move2, sleep_frames],
                     outputs=[group.active, group.rest_frames, group.inv_mass, group.pos, group.prev],
                 )
                 continue
@@ -1044,7 +1045,7 @@ class Board:
         wp.launch(advance_clock, dim=1, inputs=[self._clock, self._clock.dtype(cfg.dt)], device=self.device)
 
     def _launch_wind(self, group, h) -> None:
-        """The frame's wind impulse as a launch of its own, for the split design (no wind stage)."""
+        """The frame's wind impulse as a launch of its own, for the designs without a wind stage."""
         v0, amp, coef, modes = self._wind_arrays
         wp.launch(wind_fliers, dim=group.capacity, device=self.device,
                   inputs=[group.nx, group.ny, self._clock, h, self._config.substeps, v0, amp, coef, modes],

@@ -8,11 +8,8 @@
 #
 # It is the design for boards of few fliers: a 7x7 flier gives the card 32 threads instead of
 # one, so 1,000 fliers fill more of it. It covers float32 Gauss-Seidel by colour without
-# long-range attachments. The frame's wind impulse runs first, on one lane, over the flier in
-# shared memory, triangle by triangle in the wind stage's order (wind.wind_stage): each triangle
-# reads the previous positions the one before it wrote, so it cannot be spread over the lanes
-# without changing the sums, and from global memory (a separate launch) every triangle waited on
-# the last one's stores (half the frame at 1,000 fliers on an H100). A scene asks for it with
+# long-range attachments; the frame's wind impulse is a thread-per-flier launch before it
+# (wind.wind_fliers, the fused kernels' own wind stage). A scene asks for it with
 # ``SimConfig(kernel="tiled", solver="colored")``.
 # On the CPU a block runs as one lane (Warp's CPU tile semantics), which loops over every slot.
 import functools
@@ -27,7 +24,6 @@ from .board_contact import board_contact_func
 from .constraints import distance_scales
 from .integrate import verlet_move
 from .sleep import ASLEEP, AWAKE, HELD, settle
-from .wind import drag_limit, gust_field, triangle_drag_func
 
 MAX_PARTICLES = 1024  # particle indices are packed in 10 bits (see slot_table)
 INDEX_BITS = 10
@@ -35,8 +31,6 @@ INDEX_BITS = 10
 _contact = board_contact_func(wp.float32)
 _move = verlet_move(wp.float32)
 _exact, _approx = distance_scales(wp.float32)
-_gust = gust_field(wp.float32)
-_drag = triangle_drag_func(wp.float32)
 
 
 def lanes_for(nx: int, ny: int) -> int:
@@ -63,14 +57,13 @@ def slot_table(nx: int, ny: int, lanes: int) -> np.ndarray:
 
 
 @functools.cache
-def tiled_step_kernel(n_pad: int, exact_sqrt: bool, sleeping: bool, has_wind: bool = False):
+def tiled_step_kernel(n_pad: int, exact_sqrt: bool, sleeping: bool):
     """The block-per-flier step kernel for grids of at most ``n_pad`` particles (cached)."""
     scale = _exact if exact_sqrt else _approx
     mask = (1 << INDEX_BITS) - 1
 
     @wp.kernel(module="unique", enable_backward=False)
     def step_fliers_tiled(
-        nx: int,
         slots: wp.array2d(dtype=int),
         rest: wp.array2d(dtype=float),
         z_floor: wp.array(dtype=float),
@@ -81,12 +74,6 @@ def tiled_step_kernel(n_pad: int, exact_sqrt: bool, sleeping: bool, has_wind: bo
         accel_h2: wp.vec3,
         max_move: float,
         friction: float,
-        clock: wp.array(dtype=float),
-        h: float,
-        wind_v0: wp.vec3,
-        wind_amp: float,
-        wind_coef: float,
-        wind_modes: wp.array(dtype=wp.vec4),
         sleep_move2: float,
         sleep_frames: int,
         active: wp.array(dtype=int),
@@ -127,36 +114,6 @@ def tiled_step_kernel(n_pad: int, exact_sqrt: bool, sleeping: bool, has_wind: bo
             wp.tile_scatter_masked(tx, p, x, ok)
             wp.tile_scatter_masked(tq, p, q, ok)
             wp.tile_scatter_masked(tw, p, w, ok)
-        if wp.static(has_wind):  # the frame's impulse, in the wind stage's own order (wind.wind_stage)
-            ok = lane == 0  # a serial loop over the triangles, as in the fused kernels, but in shared memory
-            v_air = wp.vec3(0.0)
-            if ok:
-                centre = (tx[0] + tx[nx - 1] + tx[n - nx] + tx[n - 1]) * 0.25
-                v_air = _gust(centre, clock[0], wind_v0, wind_amp, wind_modes)
-            coef_h2 = wind_coef * h * (h * float(substeps)) / 3.0
-            inv_h = 1.0 / h
-            for t in range(2 * (nx - 1) * (n // nx - 1)):  # two triangles a cell, row by row
-                a = (t // 2) // (nx - 1) * nx + (t // 2) % (nx - 1)
-                i0 = a
-                i1 = a + nx + 1
-                i2 = a + nx
-                if t % 2 == 0:
-                    i1 = a + 1
-                    i2 = a + nx + 1
-                q0 = wp.vec3(0.0)
-                q1 = wp.vec3(0.0)
-                q2 = wp.vec3(0.0)
-                if ok:
-                    q0 = tq[i0]
-                    q1 = tq[i1]
-                    q2 = tq[i2]
-                    nrm, impulse, cap = _drag(tx[i0], tx[i1], tx[i2], q0, q1, q2, v_air, coef_h2, inv_h)
-                    q0 = q0 - drag_limit(tw[i0] * impulse, cap) * nrm
-                    q1 = q1 - drag_limit(tw[i1] * impulse, cap) * nrm
-                    q2 = q2 - drag_limit(tw[i2] * impulse, cap) * nrm
-                wp.tile_scatter_masked(tq, i0, q0, ok)
-                wp.tile_scatter_masked(tq, i1, q1, ok)
-                wp.tile_scatter_masked(tq, i2, q2, ok)
         n_rows = slots.shape[0]
         for s in range(substeps):
             for r in range(0, n, bd):  # Verlet
@@ -230,6 +187,7 @@ def tiled_step_kernel(n_pad: int, exact_sqrt: bool, sleeping: bool, has_wind: bo
 
 
 def supports(nx: int, ny: int, config) -> bool:
-    """Whether a group of ``nx * ny`` fliers under ``config`` can use the tiled kernel."""
+    """Whether a group of ``nx * ny`` fliers under ``config`` can use the tiled kernel (the wind's
+    impulse, when there is wind, is a thread-per-flier launch before it: wind.wind_fliers)."""
     return (nx * ny <= MAX_PARTICLES and config.precision == "float32" and config.solver == "colored"
             and not config.xpbd and not config.long_range)

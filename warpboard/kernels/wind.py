@@ -149,7 +149,7 @@ def wind_fliers(
     prev: wp.array2d(dtype=wp.vec3),
 ):
     """The frame's wind impulse on every awake flier of a group, one thread per flier, as its own
-    launch before a step kernel without a wind stage (the split design): the same function and order
+    launch before a step kernel without a wind stage (the tiled one): the same function and order
     as the fused kernels' first stage (float32)."""
     f = wp.tid()
     state = active[f]
