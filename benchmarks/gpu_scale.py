@@ -136,6 +136,7 @@ def main(argv=None):
     ap.add_argument("--design-quality", default="seed,default", help="seed (1 x 15) and/or default (3 x 4) in the designs part")
     ap.add_argument("--default-sizes", default=None, help="flier counts of the designs part at the default quality")
     ap.add_argument("--design-kernels", default="generic,unrolled,tiled,split", help="designs to time")
+    ap.add_argument("--design-textures", default="512", help="texture sizes (px) of the designs part: 512 (7x7), 1024 (11x11), 2048 (18x18)")
     ap.add_argument("--out", default=os.environ.get("OUT", os.path.join(os.path.dirname(__file__), "results")))
     args = ap.parse_args(argv)
     wp.config.quiet = True
@@ -199,8 +200,7 @@ def main(argv=None):
             record(512, n, awake, "no wind, awake", graphs=(True,), grabs=0)
             record(512, n, wb.SimConfig(**base), "no wind, resting (asleep)", graphs=(True,), grabs=0, settle=True)
     # designs, on the scene (wind, four grabs): the generic fused kernel (one thread per
-    # flier, flier in memory), the generated one (one thread per flier, flier in registers; with
-    # the previous positions in registers, then through memory), the tiled one (one block per
+    # flier, flier in memory), the generated one (one thread per flier, flier in registers), the tiled one (one block per
     # flier, flier in shared memory, one thread per constraint of a colour row) and the split one
     # (a launch per stage and colour group, one thread per constraint of every flier)
     if "designs" in sections:
@@ -210,19 +210,20 @@ def main(argv=None):
             sizes_q = [1000] if args.quick else [int(x) for x in args.design_sizes.split(",")]
             if qname == "default" and args.default_sizes:
                 sizes_q = [int(x) for x in args.default_sizes.split(",")]
-            for n in sizes_q:
-                kw = dict(wind=wind, **q)
-                which = args.design_kernels.split(",")
-                if n <= 100000 and "generic" in which:  # (a million fliers in memory take 60-70 ms a frame: measured before)
-                    record(512, n, wb.SimConfig(kernel="generic", **kw), f"{qname}: generic", graphs=(True,))
-                if "unrolled" in which:
-                    record(512, n, wb.SimConfig(kernel="unrolled", **kw), f"{qname}: unrolled", graphs=(True,))
-                if "tiled" in which:
-                    record(512, n, wb.SimConfig(kernel="tiled", solver="colored", **kw), f"{qname}: tiled",
-                           graphs=(True,) if n > 1000 else (True, False))
-                if "split" in which:
-                    record(512, n, wb.SimConfig(kernel="split", solver="colored", **kw), f"{qname}: split",
-                           graphs=(True,))
+            for tex in (int(x) for x in args.design_textures.split(",")):
+                for n in sizes_q:
+                    kw = dict(wind=wind, **q)
+                    which = args.design_kernels.split(",")
+                    if n <= 100000 and "generic" in which:  # (1M fliers in memory take 60-70 ms a frame: measured before)
+                        record(tex, n, wb.SimConfig(kernel="generic", **kw), f"{qname}: generic", graphs=(True,))
+                    if "unrolled" in which:
+                        record(tex, n, wb.SimConfig(kernel="unrolled", **kw), f"{qname}: unrolled", graphs=(True,))
+                    if "tiled" in which:
+                        record(tex, n, wb.SimConfig(kernel="tiled", solver="colored", **kw), f"{qname}: tiled",
+                               graphs=(True,) if n > 1000 else (True, False))
+                    if "split" in which:
+                        record(tex, n, wb.SimConfig(kernel="split", solver="colored", **kw), f"{qname}: split",
+                               graphs=(True,))
     # the optimised kernels against the generic one on this device: largest position difference
     # after 60 windy frames with grabs (same order: generic in grid order for the unrolled kernel,
     # in colour order for the tiled one)
