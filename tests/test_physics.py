@@ -261,6 +261,33 @@ def test_colour_order_designs_match_generic_kernel(device, sqrt, design):
     assert asleep_t == asleep_g >= 1
 
 
+def test_auto_kernel_picks_the_fastest_design_for_the_solver_and_board(monkeypatch):
+    """kernel="auto" on CUDA: the tiled kernel for colour-ordered boards of few fliers (and for
+    any number where the unrolled kernel does not apply), the unrolled one above and for grid
+    order; on the CPU the generic kernel. The pick follows the group's flier count."""
+    from warpboard import scene
+
+    def pick(nx, cuda, **kw):
+        return scene._designs(nx, nx, wb.SimConfig(**kw), cuda)
+
+    assert pick(7, True, solver="colored") == (True, True, False)  # tiled while few, then unrolled
+    assert pick(7, True) == (True, False, False)  # grid-order Gauss-Seidel: unrolled only
+    assert pick(11, True, solver="colored") == (False, True, True)  # 121 particles: tiled at any count
+    assert pick(11, True) == (False, False, False)  # generic
+    assert pick(7, True, solver="colored", long_range=True) == (False, False, False)
+    assert pick(7, False, solver="colored") == (False, False, False)  # CPU: generic
+    assert pick(7, False, solver="colored", kernel="tiled") == (False, True, True)
+    assert pick(7, True, solver="colored", kernel="unrolled") == (True, False, False)
+
+    monkeypatch.setattr(scene, "AUTO_TILED_MAX_FLIERS", 2)
+    group = scene._FlierGroup(7, 7, "cpu", wb.SimConfig(solver="colored"))
+    group.unrolled, group.can_tile, group.always_tiled = scene._designs(7, 7, wb.SimConfig(solver="colored"), True)
+    group.count = 2
+    assert group.tiled
+    group.count = 3
+    assert not group.tiled and group.unrolled
+
+
 def test_default_solver_stretches_less_than_the_seeds_at_rest():
     """The defaults were chosen to beat the seed's 15 iterations: check it on a resting flier."""
     default, f = hanging_board()

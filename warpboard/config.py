@@ -98,10 +98,13 @@ class SimConfig:
     bending_compliance: float = 0.0  #: XPBD compliance of bending constraints, m/N
     long_range: bool = False  #: long-range attachments to pins and grabs (Kim et al. 2012)
     precision: str = "float32"  #: "float32", or "float64" for reference runs with many small substeps
-    #: "auto": the register-resident kernel generated per grid shape on CUDA for grids of up to 64
-    #: particles (float32 Gauss-Seidel without long-range attachments), the generic kernel otherwise;
-    #: "unrolled" asks for the generated kernel on any device wherever it applies; "generic" never;
-    #: "tiled": one thread block per flier, its particles in shared memory (needs solver="colored");
+    #: "auto": on CUDA the fastest kernel that applies: with solver="colored", the tiled one for
+    #: boards of up to 20,000 fliers of a grid shape (any number for grids over 64 particles),
+    #: else the register-resident one generated per grid shape (grids of up to 64 particles,
+    #: float32 Gauss-Seidel without long-range attachments), else the generic one; on the CPU the
+    #: generic kernel. "unrolled" asks for the generated kernel on any device wherever it applies;
+    #: "generic" never; "tiled": one thread block per flier, its particles in shared memory (needs
+    #: solver="colored");
     #: "split": a launch per stage and colour group, thread per particle or constraint (needs
     #: solver="colored"; the benchmark's third design, slower: its launches grow with the sweeps).
     kernel: str = "auto"

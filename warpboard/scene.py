@@ -31,6 +31,22 @@ from .kernels.wind import GUST_MODES, wind_fliers
 
 MAX_TEXTURE_PX = 16384
 _FRONT, _BACK = "front", "back"
+#: On CUDA, ``kernel="auto"`` runs the tiled kernel for groups of at most this many fliers where
+#: the unrolled one applies too, and the unrolled one above. H100, 7x7 fliers in wind at the
+#: seed's quality: tiled 0.156 against 0.702 ms at 1,000 fliers, 0.427 against 0.758 at 10,000,
+#: 3.33 against 2.59 at 100,000 (benchmarks/RESULTS.md, section 2).
+AUTO_TILED_MAX_FLIERS = 20000
+
+
+def _designs(nx: int, ny: int, config: SimConfig, cuda: bool) -> tuple[bool, bool, bool]:
+    """Which step kernels a group of ``nx * ny`` fliers may run: ``(unrolled, tiled, always
+    tiled)``. ``kernel="auto"`` picks on CUDA only: the tiled kernel where the solver allows it
+    (``solver="colored"``; always, where the unrolled kernel does not apply), else the unrolled
+    one, else the generic one. On the CPU, "auto" is the generic kernel."""
+    auto = config.kernel == "auto" and cuda
+    unrolled = (config.kernel == "unrolled" or auto) and step_unrolled.supports(nx, ny, config)
+    tiled = (config.kernel == "tiled" or auto) and step_tiled.supports(nx, ny, config)
+    return unrolled, tiled, tiled and (config.kernel == "tiled" or not unrolled)
 
 
 class Flier:
@@ -136,14 +152,12 @@ class _FlierGroup:
         order = grid.colored_order(nx, ny) if config.solver == "colored" else np.arange(len(ci))
         ci, cj, ck = ci[order], cj[order], ck[order]
         self.order = tuple(int(o) for o in order)
-        wants = config.kernel == "unrolled" or (config.kernel == "auto" and wp.get_device(device).is_cuda)
-        self.unrolled = wants and step_unrolled.supports(nx, ny, config)
-        self.tiled = config.kernel == "tiled" and step_tiled.supports(nx, ny, config)
+        self.unrolled, self.can_tile, self.always_tiled = _designs(nx, ny, config, wp.get_device(device).is_cuda)
         self.split = config.kernel == "split" and step_split.supports(nx, ny, config)
         if self.split:  # colour groups of the colour-sorted constraint list: (start, count)
             counts = np.bincount(grid.constraint_colors(nx, ny))
             self.colour_groups = [(int(a), int(c)) for a, c in zip(np.cumsum(counts) - counts, counts)]
-        if self.tiled:
+        if self.can_tile:
             self.lanes = step_tiled.lanes_for(nx, ny)
             self.slot_rows = wp.array(step_tiled.slot_table(nx, ny, self.lanes), dtype=int, device=device)
         self.n_con = len(ci)
@@ -216,6 +230,12 @@ class _FlierGroup:
         self.slots.extend([None] * (capacity - old))
         self.free.extend(range(capacity - 1, old - 1, -1))
         self.capacity = capacity
+
+    @property
+    def tiled(self) -> bool:
+        """Whether the group's frame runs the tiled kernel (asked for, or "auto" on a board of few
+        fliers: see _designs and AUTO_TILED_MAX_FLIERS)."""
+        return self.can_tile and (self.always_tiled or self.count <= AUTO_TILED_MAX_FLIERS)
 
     def take_slots(self, k: int) -> list[int]:
         if len(self.free) < k:
