@@ -3,7 +3,10 @@
 # outputs under $OUT, the short tables printed last):
 #   collisions: the scripted scenes, the demo board and 1,000 separated fliers, with and without
 #   SimConfig(collisions=True): cost and penetrations (benchmarks/collisions.py).
-#   crossover (SECTIONS=crossover): the tiled and unrolled kernels between 1k and 30k fliers, in wind.
+#   crossover (SECTIONS=crossover): the tiled and unrolled kernels between 10k and 50k fliers, in wind
+#   at the seed's quality, where kernel="auto" switches (scene.AUTO_TILED_MAX_FLIERS).
+#   textures (SECTIONS=textures): the generic and tiled kernels on 11x11 and 18x18 fliers (1024 and
+#   2048 px), 1k and 100k of them, which kernel="auto" with solver="colored" runs tiled.
 #   designs-small, designs-large (SECTIONS=designs-small,designs-large, two calls on one warm
 #   machine): every design (generic, unrolled and its through-memory variant, tiled, split) on
 #   the scene (wind, four grabs) at 1k and 10k fliers, then 100k and 1M, at the seed's
@@ -23,10 +26,17 @@ if [[ $SECTIONS == *collisions* ]]; then
 fi
 if [[ $SECTIONS == *crossover* ]]; then
     timeout 250 python3 benchmarks/gpu_scale.py --device cuda:0 --frames 50 --sections designs \
-        --design-sizes 1000,3000,10000,30000 --design-quality default --design-kernels unrolled,tiled \
-        --out "$OUT" > "$OUT/crossover.log" 2>&1
+        --design-sizes 10000,20000,30000,50000 --design-quality seed --design-kernels unrolled,tiled \
+        --out "$OUT/crossover" > "$OUT/crossover.log" 2>&1
     echo "crossover rc $?"
-    tail -25 "$OUT/crossover.log"
+    tail -10 "$OUT/crossover.log"
+fi
+if [[ $SECTIONS == *textures* ]]; then  # about 2 minutes
+    timeout 270 python3 benchmarks/gpu_scale.py --device cuda:0 --frames 50 --sections designs \
+        --design-sizes 1000,100000 --design-quality seed --design-textures 1024,2048 --design-kernels generic,tiled \
+        --out "$OUT/textures" > "$OUT/textures.log" 2>&1
+    echo "textures rc $?"
+    tail -14 "$OUT/textures.log"
 fi
 if [[ $SECTIONS == *designs-small* ]]; then  # about 3 minutes, compiles included
     timeout 560 python3 benchmarks/gpu_scale.py --device cuda:0 --frames 100 --sections designs,agree \

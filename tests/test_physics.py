@@ -295,3 +295,25 @@ def test_default_solver_stretches_less_than_the_seeds_at_rest():
     default.step(240)
     seed.step(240)
     assert wb.flier_stretch(default, f)["rms"] < 0.85 * wb.flier_stretch(seed, g)["rms"]
+
+
+@pytest.mark.parametrize("kernel", ["generic", "unrolled", "tiled"])
+def test_wind_on_a_flat_flier_gives_the_plate_drag_impulse(kernel):
+    """A loose flat flier at rest, no gravity or push, in a steady wind: along its normal, one
+    frame's momentum is the flat plate's 0.5 rho C_d A U^2 dt (each vertex takes a third of its
+    triangles' area, so the vertices' shares add up to the flier's area); along the sheet, none."""
+    size, u = (0.21, 0.297), 1.5
+    momentum = {}
+    for name, velocity in (("normal", (0.0, 0.0, u)), ("along", (u, 0.0, 0.0))):
+        cfg = wb.SimConfig(kernel=kernel, solver="colored" if kernel == "tiled" else "gauss-seidel",
+                           gravity=(0.0, 0.0, 0.0), push=0.0, damping=0.0,
+                           wind=wb.Wind(velocity=velocity, gust=0.0))
+        board = wb.Board(config=cfg, device="cpu")
+        f = board.add_flier(size, (512, 512), center=(1.0, 0.7))
+        board.step()
+        momentum[name] = (board.masses(f)[..., None] * board.velocities(f)).reshape(-1, 3).sum(axis=0)
+    w = wb.Wind()
+    expected = 0.5 * w.air_density * w.drag * size[0] * size[1] * u * u * board.config.dt
+    assert momentum["normal"][2] == pytest.approx(expected, rel=2e-3)
+    assert np.abs(momentum["normal"][:2]).max() < 1e-4 * expected
+    assert np.abs(momentum["along"]).max() < 1e-6 * expected

@@ -51,9 +51,9 @@ class Wind:
     The air velocity at board point ``x`` and time ``t`` is
     ``velocity + |velocity| * gust * g(x, t)``, where each component of ``g`` is a sum of four
     travelling sine waves of wavelength about ``gust_length`` and period about ``gust_period``
-    with phases drawn from ``seed``. The force on each triangle is the drag of the air's
-    velocity relative to the triangle along its normal:
-    ``F = 0.5 * air_density * drag * area * (v_rel . n) |v_rel . n| n``.
+    with phases drawn from ``seed``. The force on each vertex is the drag of the air's
+    velocity relative to the vertex along the normal of its triangles, on a third of their area:
+    ``F = 0.5 * air_density * drag * area / 3 * (v_rel . n) |v_rel . n| n``.
     """
 
     velocity: tuple[float, float, float] = (1.0, 0.0, 0.0)  #: steady air velocity, m/s

@@ -27,7 +27,7 @@ from .kernels import sleep as sleep_kernels
 from .kernels import step_split, step_tiled, step_unrolled
 from .kernels.step import MAX_ATTACH, StepFlags, advance_clock, step_kernel
 from .kernels.types import scalar_type, vec_types
-from .kernels.wind import GUST_MODES, wind_fliers
+from .kernels.wind import GUST_MODES, wind_particles
 
 MAX_TEXTURE_PX = 16384
 _FRONT, _BACK = "front", "back"
@@ -1067,7 +1067,7 @@ class Board:
     def _launch_wind(self, group, h) -> None:
         """The frame's wind impulse as a launch of its own, for the designs without a wind stage."""
         v0, amp, coef, modes = self._wind_arrays
-        wp.launch(wind_fliers, dim=group.capacity, device=self.device,
+        wp.launch(wind_particles, dim=(group.n, group.capacity), device=self.device,
                   inputs=[group.nx, group.ny, self._clock, h, self._config.substeps, v0, amp, coef, modes],
                   outputs=[group.active, group.inv_mass, group.pos, group.prev])
 

@@ -3,7 +3,7 @@
 - :mod:`.integrate`: Verlet integration (Jakobsen 2001).
 - :mod:`.constraints`: distance-constraint projection (Jakobsen 2001; Provot 1995).
 - :mod:`.board_contact`: the board, its ledge, its frame and its glass.
-- :mod:`.wind`: drag of a gusty wind on each triangle.
+- :mod:`.wind`: drag of a gusty wind on each vertex, by the area and normal of its triangles.
 - :mod:`.grab`: kinematic particles held by fingers and pins.
 - :mod:`.edit`: writing fliers into, and reading them out of, the device arrays.
 - :mod:`.step`: one frame of every flier, the stages fused into one launch per grid shape.

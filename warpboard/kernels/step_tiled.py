@@ -8,8 +8,8 @@
 #
 # It is the design for boards of few fliers: a 7x7 flier gives the card 32 threads instead of
 # one, so 1,000 fliers fill more of it. It covers float32 Gauss-Seidel by colour without
-# long-range attachments; the frame's wind impulse is a thread-per-flier launch before it
-# (wind.wind_fliers, the fused kernels' own wind stage). A scene asks for it with
+# long-range attachments; the frame's wind impulse is a thread-per-particle launch before it
+# (wind.wind_particles, the fused kernels' own wind functions). A scene asks for it with
 # ``SimConfig(kernel="tiled", solver="colored")``.
 # On the CPU a block runs as one lane (Warp's CPU tile semantics), which loops over every slot.
 import functools
@@ -188,6 +188,6 @@ def tiled_step_kernel(n_pad: int, exact_sqrt: bool, sleeping: bool):
 
 def supports(nx: int, ny: int, config) -> bool:
     """Whether a group of ``nx * ny`` fliers under ``config`` can use the tiled kernel (the wind's
-    impulse, when there is wind, is a thread-per-flier launch before it: wind.wind_fliers)."""
+    impulse, when there is wind, is a thread-per-particle launch before it: wind.wind_particles)."""
     return (nx * ny <= MAX_PARTICLES and config.precision == "float32" and config.solver == "colored"
             and not config.xpbd and not config.long_range)

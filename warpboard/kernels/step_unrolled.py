@@ -21,6 +21,7 @@ import sys
 import tempfile
 
 from .. import grid
+from .wind import vertex_triangles
 
 MAX_PARTICLES = 64  # 8x8. Grids above 4x4 already spill on sm_90, and a 7x7 kernel takes 32 s to compile (benchmarks/kernel_registers.py)
 
@@ -62,17 +63,16 @@ def _source(nx: int, ny: int, order: tuple[int, ...], has_wind: bool, exact_sqrt
         L.append(f"    w{p} = inv_mass[{p}, f]")
     if has_wind:  # the frame's wind impulse, before its first substep (see wind.py)
         L.append(f"    v_air = F.gust_velocity((x0 + x{nx - 1} + x{n - nx} + x{n - 1}) * 0.25, t0, wind_v0, wind_amp, wind_modes)")
-        L.append("    coef_h2 = wind_coef * h * (h * float(substeps)) / 3.0  # as wind.apply_wind rounds it")
+        L.append("    coef_h2 = wind_coef * h * (h * float(substeps)) / 3.0  # as wind.flier_air rounds it")
         L.append("    inv_h = 1.0 / h")
-        tris = []
-        for r in range(ny - 1):
-            for c in range(nx - 1):
-                a = r * nx + c
-                tris += [(a, a + 1, a + nx + 1), (a, a + nx + 1, a + nx)]
-        for i0, i1, i2 in tris:
-            L.append(f"    nrm, c, cap = F.triangle_drag(x{i0}, x{i1}, x{i2}, q{i0}, q{i1}, q{i2}, v_air, coef_h2, inv_h)")
-            for i in (i0, i1, i2):
-                L.append(f"    q{i} = q{i} - F.drag_limit(w{i} * c, cap) * nrm")
+        for p in range(n):  # each vertex in wind.wind_vertex's order of its triangles
+            L.append("    e = wp.vec3(0.0)")  # from zero, as the generic stage sums (the sign of a zero)
+            L.append("    a2 = float(0.0)")
+            for i0, i1, i2 in vertex_triangles(p // nx, p % nx, nx, ny):
+                L.append(f"    t = F.tri_cross(x{i0}, x{i1}, x{i2})")
+                L.append("    e = e + t")
+                L.append("    a2 = a2 + wp.length(t)")
+            L.append(f"    q{p} = F.vertex_drag(x{p}, q{p}, w{p}, e, a2, v_air, coef_h2, inv_h)")
     L.append("    for s in range(substeps):")
     for p in range(n):
         L.append(f"        x{p}, q{p} = F.verlet(x{p}, q{p}, w{p}, damp, accel_h2, max_move)")

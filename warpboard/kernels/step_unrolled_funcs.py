@@ -6,12 +6,13 @@ from .board_contact import board_contact_func
 from .constraints import distance_scales
 from .integrate import verlet_move
 from .sleep import ASLEEP, AWAKE, HELD, settle  # noqa: F401 (used by generated code)
-from .wind import drag_limit, gust_field, triangle_drag_func  # noqa: F401 (used by generated code)
+from .wind import gust_field, tri_cross_func, vertex_drag_func
 
 wp.set_module_options({"enable_backward": False})  # no gradients: half the code to compile
 
 gust_velocity = gust_field(wp.float32)
-triangle_drag = triangle_drag_func(wp.float32)
+tri_cross = tri_cross_func(wp.float32)
+vertex_drag = vertex_drag_func(wp.float32)
 board_contact = board_contact_func(wp.float32)
 _move = verlet_move(wp.float32)
 _exact, _approx = distance_scales(wp.float32)

@@ -1,11 +1,19 @@
-# Stage: wind. Gusty air drag on each triangle of a flier, by its area and the air's velocity
-# relative to the triangle along its normal (a flat plate's pressure drag):
-#     F = 0.5 * rho * C_d * A * (v_rel . n) |v_rel . n| n, shared equally by its three vertices.
+# Stage: wind. Gusty air drag on each vertex of a flier, by the area it stands for and the air's
+# velocity relative to it along its normal (a flat plate's pressure drag):
+#     F_v = 0.5 * rho * C_d * (A_v / 3) * (v_rel . n_v) |v_rel . n_v| n_v,
+# with A_v the area of the (up to six) triangles around vertex v, n_v their area-weighted normal
+# and v_rel the air's velocity less the vertex's own. Each cell (a = r * nx + c) is cut into the
+# triangles (a, a+1, a+nx+1) and (a, a+nx+1, a+nx), the render mesh's.
 # The gust field is a sum of travelling sine waves with seeded phases (deterministic), sampled
 # at the flier's centre. Like the seed, the drag is evaluated once per frame (the gusts vary over
 # about a second, far slower than a frame): its impulse a * dt enters Verlet at the frame's first
 # substep as a change of the previous position, x_prev -= a h dt, which raises the velocity by
 # a dt. Evaluating it every substep instead costs as much as a constraint sweep per substep.
+# A vertex's impulse reads only the positions (which the stage does not change) and its own
+# previous position, so the vertices can go in any order or all at once: the fused kernels loop
+# over them, the designs without a wind stage launch a thread per particle (wind_particles), and
+# all give the same bits. (Until 2026-12-14 the drag was per triangle, each triangle reading the
+# previous positions the triangles before it had written: a serial chain, half the tiled frame.)
 # Explicit quadratic drag overshoots when a dt is large against the paper's inertia (light
 # paper, strong wind); the impulse is therefore limited so that it brings each vertex at most to
 # the air's speed along the normal, which keeps it stable at any frame time.
@@ -51,41 +59,71 @@ def gust_field(scalar):
 
 
 @functools.cache
-def triangle_drag_func(scalar):
-    """``triangle_drag(x0, x1, x2, q0, q1, q2, v_air, coef_h2, inv_h)`` for ``scalar`` precision:
-    returns the triangle's unit normal ``n``, the impulse times h / 3 along ``n`` per unit inverse
-    mass ``c``, and its cap (apply ``x_prev -= drag_limit(w * c, cap) * n`` to each vertex)."""
+def vertex_drag_func(scalar):
+    """``vertex_drag(x, q, w, e, a2, v_air, coef_h2, inv_h)`` for ``scalar`` precision: the new
+    previous position of a vertex at ``x`` (previous position ``q``, inverse mass ``w``) whose
+    triangles' cross products sum to ``e`` and their lengths (twice their areas) to ``a2``."""
     _, vec3, _ = vec_types(scalar)
 
     @wp.func
-    def triangle_drag(x0: vec3, x1: vec3, x2: vec3, q0: vec3, q1: vec3, q2: vec3, v_air: vec3,
-                      coef_h2: scalar, inv_h: scalar):
-        e = wp.cross(x1 - x0, x2 - x0)  # 2 * area * normal
-        a2 = wp.length(e)
-        if a2 > scalar(1.0e-12):
-            n = e / a2
-            v_tri = ((x0 - q0) + (x1 - q1) + (x2 - q2)) * (inv_h / scalar(3.0))
-            vn = wp.dot(v_air - v_tri, n)
-            # the cap: drag brings a vertex at most to the air's normal speed, stable at any dt
-            return n, coef_h2 * scalar(0.5) * a2 * vn * wp.abs(vn), wp.abs(vn) / inv_h
-        return vec3(scalar(0.0), scalar(0.0), scalar(0.0)), scalar(0.0), scalar(0.0)
+    def vertex_drag(x: vec3, q: vec3, w: scalar, e: vec3, a2: scalar, v_air: vec3, coef_h2: scalar, inv_h: scalar):
+        le = wp.length(e)
+        if le > scalar(1.0e-12):
+            n = e / le
+            vn = wp.dot(v_air - (x - q) * inv_h, n)
+            c = coef_h2 * scalar(0.5) * a2 * vn * wp.abs(vn)
+            # the cap: drag brings the vertex at most to the air's normal speed, stable at any dt
+            return q - drag_limit(w * c, wp.abs(vn) / inv_h) * n
+        return q
 
-    return triangle_drag
+    return vertex_drag
 
 
 @functools.cache
-def wind_stage(scalar):
-    """``apply_wind`` for ``scalar`` precision."""
-    _, vec3, vec4 = vec_types(scalar)
-    gust_velocity = gust_field(scalar)
-    triangle_drag = triangle_drag_func(scalar)
+def tri_cross_func(scalar):
+    """``tri_cross(x0, x1, x2)``: ``cross(x1 - x0, x2 - x0)``, twice the area times the normal."""
+    _, vec3, _ = vec_types(scalar)
 
     @wp.func
-    def wind_triangle(
-        i0: int,
-        i1: int,
-        i2: int,
+    def tri_cross(x0: vec3, x1: vec3, x2: vec3):
+        return wp.cross(x1 - x0, x2 - x0)
+
+    return tri_cross
+
+
+def vertex_triangles(r: int, c: int, nx: int, ny: int) -> list[tuple[int, int, int]]:
+    """The triangles (particle indices, in their own vertex order) around particle (r, c), in the
+    order the wind stage sums them (host side: the unrolled kernel's code generator and tests)."""
+    a = r * nx + c
+    out = []
+    if r < ny - 1 and c < nx - 1:
+        out += [(a, a + 1, a + nx + 1), (a, a + nx + 1, a + nx)]
+    if r < ny - 1 and c > 0:
+        b = a - 1
+        out.append((b, b + 1, b + nx + 1))
+    if r > 0 and c > 0:
+        b = a - nx - 1
+        out += [(b, b + 1, b + nx + 1), (b, b + nx + 1, b + nx)]
+    if r > 0 and c < nx - 1:
+        b = a - nx
+        out.append((b, b + nx + 1, b + nx))
+    return out
+
+
+@functools.cache
+def wind_vertex_func(scalar):
+    """``wind_vertex(p, f, nx, ny, v_air, coef_h2, inv_h, inv_mass, pos, prev)`` for ``scalar``
+    precision: the frame's impulse on particle ``p`` of flier ``f`` (in place, on ``prev``)."""
+    _, vec3, _ = vec_types(scalar)
+    vertex_drag = vertex_drag_func(scalar)
+    tri_cross = tri_cross_func(scalar)
+
+    @wp.func
+    def wind_vertex(
+        p: int,
         f: int,
+        nx: int,
+        ny: int,
         v_air: vec3,
         coef_h2: scalar,
         inv_h: scalar,
@@ -93,12 +131,65 @@ def wind_stage(scalar):
         pos: wp.array2d(dtype=vec3),
         prev: wp.array2d(dtype=vec3),
     ):
-        """Apply the drag of one triangle; ``coef_h2 = 0.5 * rho * C_d * h * dt / 3``."""
-        n, c, cap = wp.static(triangle_drag)(pos[i0, f], pos[i1, f], pos[i2, f], prev[i0, f], prev[i1, f],
-                                             prev[i2, f], v_air, coef_h2, inv_h)
-        prev[i0, f] = prev[i0, f] - drag_limit(inv_mass[i0, f] * c, cap) * n
-        prev[i1, f] = prev[i1, f] - drag_limit(inv_mass[i1, f] * c, cap) * n
-        prev[i2, f] = prev[i2, f] - drag_limit(inv_mass[i2, f] * c, cap) * n
+        r = p // nx
+        c = p - r * nx
+        e = vec3(scalar(0.0), scalar(0.0), scalar(0.0))
+        a2 = scalar(0.0)
+        if r < ny - 1 and c < nx - 1:  # the order of vertex_triangles
+            t = wp.static(tri_cross)(pos[p, f], pos[p + 1, f], pos[p + nx + 1, f])
+            e += t
+            a2 += wp.length(t)
+            t = wp.static(tri_cross)(pos[p, f], pos[p + nx + 1, f], pos[p + nx, f])
+            e += t
+            a2 += wp.length(t)
+        if r < ny - 1 and c > 0:
+            b = p - 1
+            t = wp.static(tri_cross)(pos[b, f], pos[b + 1, f], pos[b + nx + 1, f])
+            e += t
+            a2 += wp.length(t)
+        if r > 0 and c > 0:
+            b = p - nx - 1
+            t = wp.static(tri_cross)(pos[b, f], pos[b + 1, f], pos[b + nx + 1, f])
+            e += t
+            a2 += wp.length(t)
+            t = wp.static(tri_cross)(pos[b, f], pos[b + nx + 1, f], pos[b + nx, f])
+            e += t
+            a2 += wp.length(t)
+        if r > 0 and c < nx - 1:
+            b = p - nx
+            t = wp.static(tri_cross)(pos[b, f], pos[b + nx + 1, f], pos[b + nx, f])
+            e += t
+            a2 += wp.length(t)
+        prev[p, f] = wp.static(vertex_drag)(pos[p, f], prev[p, f], inv_mass[p, f], e, a2, v_air, coef_h2, inv_h)
+
+    return wind_vertex
+
+
+@functools.cache
+def flier_air_func(scalar):
+    """``flier_air(f, nx, ny, t, h, dt, v0, amp, coef, modes, pos)`` for ``scalar`` precision: the
+    air's velocity at flier ``f``'s centre and the coefficients of its frame's impulse,
+    ``(v_air, coef_h2, inv_h)`` with ``coef_h2 = 0.5 * rho * C_d * h * dt / 3``."""
+    _, vec3, vec4 = vec_types(scalar)
+    gust_velocity = gust_field(scalar)
+
+    @wp.func
+    def flier_air(f: int, nx: int, ny: int, t: scalar, h: scalar, dt: scalar, v0: vec3, amp: scalar, coef: scalar,
+                  modes: wp.array(dtype=vec4), pos: wp.array2d(dtype=vec3)):
+        n = nx * ny
+        centre = (pos[0, f] + pos[nx - 1, f] + pos[n - nx, f] + pos[n - 1, f]) * scalar(0.25)
+        v_air = wp.static(gust_velocity)(centre, t, v0, amp, modes)
+        return v_air, coef * h * dt / scalar(3.0), scalar(1.0) / h
+
+    return flier_air
+
+
+@functools.cache
+def wind_stage(scalar):
+    """``apply_wind`` for ``scalar`` precision."""
+    _, vec3, vec4 = vec_types(scalar)
+    flier_air = flier_air_func(scalar)
+    wind_vertex = wind_vertex_func(scalar)
 
     @wp.func
     def apply_wind(
@@ -116,24 +207,21 @@ def wind_stage(scalar):
         pos: wp.array2d(dtype=vec3),
         prev: wp.array2d(dtype=vec3),
     ):
-        """The impulse of the wind over a frame of ``dt`` seconds at time ``t`` on every triangle of
+        """The impulse of the wind over a frame of ``dt`` seconds at time ``t`` on every vertex of
         flier ``f``, for a substep of ``h`` seconds."""
-        n = nx * ny
-        centre = (pos[0, f] + pos[nx - 1, f] + pos[n - nx, f] + pos[n - 1, f]) * scalar(0.25)
-        v_air = wp.static(gust_velocity)(centre, t, v0, amp, modes)
-        coef_h2 = coef * h * dt / scalar(3.0)
-        inv_h = scalar(1.0) / h
-        for r in range(ny - 1):
-            for c in range(nx - 1):
-                a = r * nx + c
-                wind_triangle(a, a + 1, a + nx + 1, f, v_air, coef_h2, inv_h, inv_mass, pos, prev)
-                wind_triangle(a, a + nx + 1, a + nx, f, v_air, coef_h2, inv_h, inv_mass, pos, prev)
+        v_air, coef_h2, inv_h = wp.static(flier_air)(f, nx, ny, t, h, dt, v0, amp, coef, modes, pos)
+        for p in range(nx * ny):
+            wp.static(wind_vertex)(p, f, nx, ny, v_air, coef_h2, inv_h, inv_mass, pos, prev)
 
     return apply_wind
 
 
+_air32 = flier_air_func(wp.float32)
+_vertex32 = wind_vertex_func(wp.float32)
+
+
 @wp.kernel(enable_backward=False)
-def wind_fliers(
+def wind_particles(
     nx: int,
     ny: int,
     clock: wp.array(dtype=float),
@@ -148,12 +236,13 @@ def wind_fliers(
     pos: wp.array2d(dtype=wp.vec3),
     prev: wp.array2d(dtype=wp.vec3),
 ):
-    """The frame's wind impulse on every awake flier of a group, one thread per flier, as its own
-    launch before a step kernel without a wind stage (the tiled one): the same function and order
-    as the fused kernels' first stage (float32)."""
-    f = wp.tid()
+    """The frame's wind impulse on every particle of every awake flier of a group, one thread per
+    particle, as its own launch before a step kernel without a wind stage (the tiled and split
+    designs): the fused kernels' functions, so the same bits (float32)."""
+    p, f = wp.tid()
     state = active[f]
     if state != AWAKE and state != HELD:
         return
-    wp.static(wind_stage(wp.float32))(f, nx, ny, clock[0], h, h * float(substeps), wind_v0, wind_amp, wind_coef,
-                                      wind_modes, inv_mass, pos, prev)
+    v_air, coef_h2, inv_h = _air32(f, nx, ny, clock[0], h, h * float(substeps), wind_v0, wind_amp, wind_coef,
+                                   wind_modes, pos)
+    _vertex32(p, f, nx, ny, v_air, coef_h2, inv_h, inv_mass, pos, prev)
