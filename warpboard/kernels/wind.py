@@ -135,31 +135,19 @@ def wind_vertex_func(scalar):
         c = p - r * nx
         e = vec3(scalar(0.0), scalar(0.0), scalar(0.0))
         a2 = scalar(0.0)
-        if r < ny - 1 and c < nx - 1:  # the order of vertex_triangles
-            t = wp.static(tri_cross)(pos[p, f], pos[p + 1, f], pos[p + nx + 1, f])
-            e += t
-            a2 += wp.length(t)
-            t = wp.static(tri_cross)(pos[p, f], pos[p + nx + 1, f], pos[p + nx, f])
-            e += t
-            a2 += wp.length(t)
-        if r < ny - 1 and c > 0:
-            b = p - 1
-            t = wp.static(tri_cross)(pos[b, f], pos[b + 1, f], pos[b + nx + 1, f])
-            e += t
-            a2 += wp.length(t)
-        if r > 0 and c > 0:
-            b = p - nx - 1
-            t = wp.static(tri_cross)(pos[b, f], pos[b + 1, f], pos[b + nx + 1, f])
-            e += t
-            a2 += wp.length(t)
-            t = wp.static(tri_cross)(pos[b, f], pos[b + nx + 1, f], pos[b + nx, f])
-            e += t
-            a2 += wp.length(t)
-        if r > 0 and c < nx - 1:
-            b = p - nx
-            t = wp.static(tri_cross)(pos[b, f], pos[b + nx + 1, f], pos[b + nx, f])
-            e += t
-            a2 += wp.length(t)
+        for k in range(6):  # the cells around the vertex and their triangles, in vertex_triangles' order
+            cr = r - int(k >= 3)
+            cc = c - int(k >= 2 and k <= 4)
+            if cr >= 0 and cr < ny - 1 and cc >= 0 and cc < nx - 1:
+                b = cr * nx + cc
+                o = nx + 1  # the cell's lower triangle (b, b+1, b+nx+1), or its upper one (b, b+nx+1, b+nx)
+                m = b + 1
+                if k == 1 or k >= 4:
+                    o = nx
+                    m = b + nx + 1
+                t = wp.static(tri_cross)(pos[b, f], pos[m, f], pos[b + o, f])
+                e += t
+                a2 += wp.length(t)
         prev[p, f] = wp.static(vertex_drag)(pos[p, f], prev[p, f], inv_mass[p, f], e, a2, v_air, coef_h2, inv_h)
 
     return wind_vertex
