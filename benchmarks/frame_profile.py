@@ -31,7 +31,7 @@ import warpboard as wb  # noqa: E402
 def short(name: str) -> str:
     """A kernel's readable name: Warp's generated names end in a hash and carry the module path."""
     base = name.split("_cuda_kernel")[0]
-    for key in ("step_fliers_tiled", "step_fliers_unrolled", "step_fliers", "wind_particles", "wind_fliers", "hold", "advance_clock",
+    for key in ("step_fliers_tiled", "step_fliers_unrolled", "step_fliers", "wind_particles", "hold", "advance_clock",
                 "project_colour", "verlet_particles", "contact_particles", "settle_fliers"):
         if key in base:
             return key
