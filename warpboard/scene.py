@@ -928,8 +928,9 @@ class Board:
     def step(self, frames: int = 1, *, progress: bool | None = None) -> None:
         """Advance the simulation by ``frames`` frames of ``config.dt`` seconds each.
 
-        A frame is one launch per grid shape (plus one for grabbed particles and one for the
-        clock). On CUDA devices the frame is captured once as a CUDA graph and replayed until
+        A frame is one launch per grid shape (plus one for grabbed particles, one for the clock
+        and, in wind, one for the wind's impulse where the kernel has no wind stage: the tiled
+        one; the split design launches per stage and colour). On CUDA devices the frame is captured once as a CUDA graph and replayed until
         the scene changes (a flier, pin, grab or the wind).
 
         ``progress``: show a progress bar (tqdm); None shows one for runs of PROGRESS_FRAMES
