@@ -171,7 +171,11 @@ def test_energy_never_grows_without_wind_or_grabs_while_the_solver_holds_the_pap
     Asserted where the solver holds the paper (all constraints within ``HOLDS`` at every sample).
     Where it does not (one sweep per frame on a large sheet, say), the under-resolved constraints
     act as springs whose elastic energy the sum leaves out, and the sum swings as they stretch
-    and recoil: benchmarks/RESULTS.md, section 4, lists such scenes.
+    and recoil: benchmarks/RESULTS.md, section 4, lists such scenes. Within ``HOLDS`` a long
+    sheet still stores some: from one second to the next the sum may grow by what its relaxing
+    stretch gives back, at most its weight (gravity and push) times the length its worst strain
+    gave up along its diagonal (a 1.28 m strip at rest on one pin rose 3 mm, 1.3e-4 J, as its
+    worst strain fell from 0.49 % to 0.28 %).
 
     The scheme is tested in float64. In float32 the rounding of ``x + (x - x_prev)`` is a random
     walk of the velocity of about ulp(x) / h per substep: with a 3 m sheet at 12 substeps of a
@@ -181,18 +185,27 @@ def test_energy_never_grows_without_wind_or_grabs_while_the_solver_holds_the_pap
     cfg = dataclasses.replace(affordable(cfg, fliers), precision="float64")
     board = build(cfg, fliers)
     per_second = frames_for(board, 1.0)
+    kinds = tuple(range(grid.KIND_COUNT))
+
+    def worst_strains():
+        return np.array([wb.flier_stretch(board, f, kinds=kinds)["max"] for f in board.fliers])
+
     board.step(1)
-    energies, strains = [wb.energy(board)["total"]], []
+    energies, strains = [wb.energy(board)["total"]], [worst_strains()]
     for _ in range(3):
         board.step(per_second)
         energies.append(wb.energy(board)["total"])
-        strains.append(wb.stretch(board, kinds=tuple(range(grid.KIND_COUNT)))["max"])
+        strains.append(worst_strains())
     check_sane(board)
-    assume(max(strains) < HOLDS)
-    mass = sum(float(board.masses(f).sum()) for f in board.fliers)
-    tolerance = 1e-3 * max(abs(e) for e in energies) + mass * 9.81 * 1e-6
-    for a, b in zip(energies, energies[1:]):
-        assert b <= a + tolerance, (energies, strains)
+    assume(max(s.max() for s in strains[1:]) < HOLDS)
+    mass = np.array([float(board.masses(f).sum()) for f in board.fliers])
+    weight = mass * (float(np.linalg.norm(cfg.gravity)) + cfg.push)  # N
+    diagonal = np.array([math.hypot(*f.size) for f in board.fliers])  # m
+    tolerance = 1e-3 * max(abs(e) for e in energies) + mass.sum() * 9.81 * 1e-6
+    for k, (a, b) in enumerate(zip(energies, energies[1:])):
+        # what a flier's relaxing stretch can give back: its weight times the length it gave up
+        released = float((weight * diagonal * np.maximum(strains[k] - strains[k + 1], 0.0)).sum())
+        assert b <= a + tolerance + released, (energies, strains)
 
 
 @pytest.mark.parametrize("kernel", ["generic", "unrolled"])
