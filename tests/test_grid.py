@@ -89,3 +89,21 @@ def test_tiled_slot_rows_hold_each_constraint_once_with_no_shared_particle(nx, n
         assert len(np.unique(np.concatenate([i, j]))) == 2 * len(used)
         got += list(zip(i.tolist(), j.tolist(), k.tolist()))
     assert got == list(zip(ci[order].tolist(), cj[order].tolist(), ck[order].tolist()))
+
+
+@pytest.mark.parametrize("nx, ny", [(2, 2), (7, 7), (11, 4)])
+def test_each_wind_triangle_is_shared_by_exactly_its_three_vertices(nx, ny):
+    """The per-vertex wind sums the triangles around each particle: together they list every
+    triangle of the render mesh three times, once for each of its vertices."""
+    from collections import Counter
+
+    from warpboard.kernels.wind import vertex_triangles
+
+    seen = Counter()
+    for p in range(nx * ny):
+        tris = vertex_triangles(p // nx, p % nx, nx, ny)
+        assert all(p in t for t in tris) and len(tris) <= 6
+        seen.update(tris)
+    mesh = [tuple(t) for t in grid.triangles(nx, ny).tolist()]
+    assert set(seen) == set(mesh) and len(mesh) == 2 * (nx - 1) * (ny - 1)
+    assert all(seen[t] == 3 for t in mesh)

@@ -93,7 +93,7 @@ def tri_cross_func(scalar):
 
 def vertex_triangles(r: int, c: int, nx: int, ny: int) -> list[tuple[int, int, int]]:
     """The triangles (particle indices, in their own vertex order) around particle (r, c), in the
-    order the wind stage sums them (host side: the unrolled kernel's code generator and tests)."""
+    order the wind stage sums them (host side, for the unrolled kernel's code generator)."""
     a = r * nx + c
     out = []
     if r < ny - 1 and c < nx - 1:
