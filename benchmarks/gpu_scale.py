@@ -135,7 +135,7 @@ def main(argv=None):
     ap.add_argument("--design-sizes", default="1000,10000,100000,1000000", help="flier counts of the designs part")
     ap.add_argument("--design-quality", default="seed,default", help="seed (1 x 15) and/or default (3 x 4) in the designs part")
     ap.add_argument("--default-sizes", default=None, help="flier counts of the designs part at the default quality")
-    ap.add_argument("--design-kernels", default="generic,unrolled,tiled,split", help="designs to time")
+    ap.add_argument("--design-kernels", default="generic,unrolled,unrolled-colored,tiled,split", help="designs to time")
     ap.add_argument("--design-textures", default="512", help="texture sizes (px) of the designs part: 512 (7x7), 1024 (11x11), 2048 (18x18)")
     ap.add_argument("--out", default=os.environ.get("OUT", os.path.join(os.path.dirname(__file__), "results")))
     args = ap.parse_args(argv)
@@ -218,6 +218,9 @@ def main(argv=None):
                         record(tex, n, wb.SimConfig(kernel="generic", **kw), f"{qname}: generic", graphs=(True,))
                     if "unrolled" in which:
                         record(tex, n, wb.SimConfig(kernel="unrolled", **kw), f"{qname}: unrolled", graphs=(True,))
+                    if "unrolled-colored" in which:  # the same generated kernel, in colour order (independent neighbours)
+                        record(tex, n, wb.SimConfig(kernel="unrolled", solver="colored", **kw),
+                               f"{qname}: unrolled, colour order", graphs=(True,))
                     if "tiled" in which:
                         record(tex, n, wb.SimConfig(kernel="tiled", solver="colored", **kw), f"{qname}: tiled",
                                graphs=(True,) if n > 1000 else (True, False))
@@ -228,8 +231,9 @@ def main(argv=None):
     # after 60 windy frames with grabs (same order: generic in grid order for the unrolled kernel,
     # in colour order for the tiled one)
     if "agree" in sections:
-        for kernel, solver in (("unrolled", "gauss-seidel"), ("tiled", "colored"), ("split", "colored")):
-            if kernel not in args.design_kernels.split(","):
+        for name, kernel, solver in (("unrolled", "unrolled", "gauss-seidel"), ("unrolled-colored", "unrolled", "colored"),
+                                     ("tiled", "tiled", "colored"), ("split", "split", "colored")):
+            if name not in args.design_kernels.split(","):
                 continue
             out = []
             for k in ("generic", kernel):
@@ -237,8 +241,8 @@ def main(argv=None):
                 board.step(60)
                 out.append(np.stack([board.positions(f) for f in board.fliers]))
             diff = float(np.abs(out[0] - out[1]).max())
-            res.setdefault("agree", {})[kernel] = diff
-            print(f"agree: {kernel} against generic ({solver}), 100 fliers x 60 frames: max |dx| = {diff:.3g} m", flush=True)
+            res.setdefault("agree", {})[name] = diff
+            print(f"agree: {name} against generic ({solver}), 100 fliers x 60 frames: max |dx| = {diff:.3g} m", flush=True)
     # the solver variants of the accuracy benchmark, timed on this device
     if "variants" in sections:
         from accuracy import VARIANTS

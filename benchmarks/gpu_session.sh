@@ -52,6 +52,28 @@ if [[ $SECTIONS == *designs-large* ]]; then  # about 5 minutes on a warm machine
     echo "designs-large rc $?"
     tail -20 "$OUT/designs_large.log"
 fi
+if [[ $SECTIONS == *smoke* ]]; then  # 100 fliers of the tiled kernel under its own limit (a hang costs 150 s, not the call)
+    timeout 150 python3 benchmarks/gpu_scale.py --device cuda:0 --frames 20 --sections designs \
+        --design-sizes 100 --design-quality seed --design-kernels tiled --out "$OUT/smoke" > "$OUT/smoke.log" 2>&1
+    echo "smoke rc $?"
+    tail -3 "$OUT/smoke.log"
+fi
+if [[ $SECTIONS == *baseline* ]]; then  # the package under $BASELINE (an older tree) with this tree's benchmark, same scene
+    mkdir -p "$BASELINE/benchmarks" && cp benchmarks/gpu_scale.py "$BASELINE/benchmarks/"
+    timeout ${BASE_LIMIT:-200} python3 "$BASELINE/benchmarks/gpu_scale.py" --device cuda:0 --frames 100 --sections designs \
+        --design-sizes ${BASE_SIZES:-1000,10000,100000} --design-quality seed --design-kernels ${BASE_KERNELS:-tiled} \
+        --out "$OUT/baseline" > "$OUT/baseline.log" 2>&1
+    echo "baseline rc $?"
+    tail -6 "$OUT/baseline.log"
+fi
+if [[ $SECTIONS == *current* ]]; then  # this tree's tiled and unrolled kernels (both orders) on the same scene, and agreement
+    timeout ${CUR_LIMIT:-400} python3 benchmarks/gpu_scale.py --device cuda:0 --frames 100 --sections designs,agree \
+        --design-sizes ${CUR_SIZES:-1000,10000,100000} --design-quality seed \
+        --design-kernels ${CUR_KERNELS:-unrolled,unrolled-colored,tiled} \
+        --out "$OUT/current" > "$OUT/current.log" 2>&1
+    echo "current rc $?"
+    tail -16 "$OUT/current.log"
+fi
 if [[ $SECTIONS == *profile* ]]; then  # about a minute on a warm machine
     timeout 300 python3 benchmarks/frame_profile.py --device cuda:0 --sizes 1000,10000 --kernels unrolled,tiled \
         --json "$OUT/frame_profile.json" > "$OUT/frame_profile.log" 2>&1

@@ -84,7 +84,7 @@ class NumpyFliers:
                         k = np.where((d2 > 1e-20) & (wsum > 0), (length - r) / (np.maximum(length, 1e-30) * np.where(wsum > 0, wsum, 1)), 0.0)
                     else:
                         denom = d2 + r * r
-                        k = np.where((denom > 1e-20) & (wsum > 0), (1.0 - 2.0 * r * r / np.maximum(denom, 1e-30)) / np.where(wsum > 0, wsum, 1), 0.0)
+                        k = np.where((denom > 1e-20) & (wsum > 0), (denom - 2.0 * r * r) / (np.maximum(denom, 1e-30) * np.where(wsum > 0, wsum, 1)), 0.0)
                     pos[i] += (wi * k)[:, None] * d
                     pos[j] -= (wj * k)[:, None] * d
                 pos = _board_contact(pos, self.prev, lo, hi, cfg.friction)

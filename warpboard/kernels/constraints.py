@@ -7,6 +7,7 @@
 #     delta *= r*r / (dot(delta, delta) + r*r) - 0.5;  x1 -= delta;  x2 += delta
 #   i.e. k = -2 (r^2 / (|d|^2 + r^2) - 0.5) / (w_i + w_j), which agrees with the exact k to first
 #   order in the stretch (a test checks both the agreement and the sign).
+#   (computed as (|d|^2 - r^2) / ((|d|^2 + r^2) (w_i + w_j)), one division)
 import functools
 
 import warp as wp
@@ -32,12 +33,13 @@ def distance_scales(scalar):
 
     @wp.func
     def distance_scale_approx(d: vec3, rest: scalar, w_sum: scalar):
-        """Scale ``k`` of Jakobsen's approximate projection (no square root)."""
+        """Scale ``k`` of Jakobsen's approximate projection (no square root), as one division:
+        (1 - 2 r^2 / denom) / w_sum = (denom - 2 r^2) / (denom * w_sum)."""
         r2 = rest * rest
         denom = wp.dot(d, d) + r2
         if denom < scalar(1.0e-20):
             return scalar(0.0)
-        return (scalar(1.0) - scalar(2.0) * r2 / denom) / w_sum
+        return (denom - scalar(2.0) * r2) / (denom * w_sum)
 
     return distance_scale_exact, distance_scale_approx
 

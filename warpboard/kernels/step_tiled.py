@@ -33,6 +33,19 @@ _move = verlet_move(wp.float32)
 _exact, _approx = distance_scales(wp.float32)
 
 
+# A thread's store into a shared tile without the barrier that Warp's tile_scatter_masked ends
+# with: the kernel stores what a phase writes (both ends of a row's constraints, a thread's own
+# particles) and then passes one barrier, a masked scatter that stores nothing (_barrier).
+@wp.func_native("if (ok) t.data(wp::tile_coord(i)) = v;")
+def _store_vec3(t: wp.tile(dtype=wp.vec3, shape=(MAX_PARTICLES,), storage="shared"), i: int, v: wp.vec3,
+                ok: bool): ...
+
+
+@wp.func_native("if (ok) t.data(wp::tile_coord(i)) = v;")
+def _store_float(t: wp.tile(dtype=float, shape=(MAX_PARTICLES,), storage="shared"), i: int, v: float,
+                 ok: bool): ...
+
+
 def lanes_for(nx: int, ny: int) -> int:
     """Threads per flier: the most constraints of a colour (a warp multiple, see grid.colour_capacity)."""
     return grid.colour_capacity(nx, ny)
@@ -100,7 +113,7 @@ def tiled_step_kernel(n_pad: int, exact_sqrt: bool, sleeping: bool):
             length = float(0.0)
             if ok:
                 length = rest[k, f]
-            wp.tile_scatter_masked(tr, k, length, ok)
+            _store_float(tr, k, length, ok)
         for r in range(0, n, bd):  # load the flier once
             p = r + lane
             ok = p < n
@@ -111,9 +124,10 @@ def tiled_step_kernel(n_pad: int, exact_sqrt: bool, sleeping: bool):
                 x = pos[p, f]
                 q = prev[p, f]
                 w = inv_mass[p, f]
-            wp.tile_scatter_masked(tx, p, x, ok)
-            wp.tile_scatter_masked(tq, p, q, ok)
-            wp.tile_scatter_masked(tw, p, w, ok)
+            _store_vec3(tx, p, x, ok)
+            _store_vec3(tq, p, q, ok)
+            _store_float(tw, p, w, ok)
+        wp.tile_scatter_masked(tw, 0, 0.0, False)  # the barrier
         n_rows = slots.shape[0]
         for s in range(substeps):
             for r in range(0, n, bd):  # Verlet
@@ -127,8 +141,9 @@ def tiled_step_kernel(n_pad: int, exact_sqrt: bool, sleeping: bool):
                     if tw[p] > 0.0:
                         q = x
                         x = x + _move(x, tq[p], damp, accel_h2, max_move)
-                wp.tile_scatter_masked(tx, p, x, ok)
-                wp.tile_scatter_masked(tq, p, q, ok)
+                _store_vec3(tx, p, x, ok)  # a thread reads and writes its own particles only
+                _store_vec3(tq, p, q, ok)
+            wp.tile_scatter_masked(tq, 0, wp.vec3(0.0), False)  # the barrier
             for it in range(iterations):
                 for row in range(n_rows):  # a row's constraints share no particle: one per thread
                     for l in range(lane, lanes, bd):
@@ -150,15 +165,17 @@ def tiled_step_kernel(n_pad: int, exact_sqrt: bool, sleeping: bool):
                                 kk = scale(d, tr[c >> wp.static(2 * INDEX_BITS)], wi + wj)
                                 xi = xi + (wi * kk) * d
                                 xj = xj - (wj * kk) * d
-                        wp.tile_scatter_masked(tx, i, xi, ok)
-                        wp.tile_scatter_masked(tx, j, xj, ok)
+                        _store_vec3(tx, i, xi, ok)
+                        _store_vec3(tx, j, xj, ok)
+                    wp.tile_scatter_masked(tx, 0, wp.vec3(0.0), False)  # the barrier: the next row reads
                 for r in range(0, n, bd):  # board contact after each sweep
                     p = r + lane
                     ok = p < n
                     x = wp.vec3(0.0)
                     if ok:
                         x = _contact(tx[p], tq[p], zf, bounds, friction)
-                    wp.tile_scatter_masked(tx, p, x, ok)
+                    _store_vec3(tx, p, x, ok)
+                wp.tile_scatter_masked(tx, 0, wp.vec3(0.0), False)  # the barrier
         asleep = False
         if wp.static(sleeping):
             if state == AWAKE:
