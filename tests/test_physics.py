@@ -3,6 +3,7 @@
 import math
 
 import numpy as np
+import warp as wp
 import pytest
 
 import warpboard as wb
@@ -228,6 +229,28 @@ def test_unrolled_kernel_matches_generic_kernel(tex, wind, sqrt):
     assert unrolled.tobytes() == generic.tobytes()  # same operations in the same order, on the CPU
 
 
+def _colour_order_scene(kernel, sqrt, device, settle=200):
+    """Three fliers (7x7 and 11x11, pinned and loose) in colour order: a grab, a gust, then
+    ``settle`` calm frames; the positions of the first and last flier and the sleeping count."""
+    cfg = wb.SimConfig(kernel=kernel, solver="colored", sqrt=sqrt, substeps=3, iterations=5)
+    board = wb.Board(config=cfg, device=device)
+    f = board.add_flier(A4, (512, 512), center=(0.6, 0.7), angle=0.2, pins=[(0.0, 1.0)])
+    board.add_flier(A4, (1024, 1024), center=(1.3, 0.7), pins=[(0.0, 1.0), (1.0, 1.0)])
+    board.add_flier(A4, (512, 512), center=(1.6, 0.3))
+    board.step(10)
+    g = board.grab(tuple(board.positions(f)[0, -1, :2]))
+    board.move_grab(g, (0.9, 0.6))
+    board.step(20)
+    board.release(g)
+    board.set_wind(wb.Wind(velocity=(2.0, 0.0, 0.6), seed=2))
+    board.step(5)
+    board.set_wind(None)
+    board.step(settle)
+    for design in ("tiled", "split"):
+        assert getattr(f._group, design) == (kernel == design)
+    return np.stack([board.positions(x).reshape(-1, 3) for x in board.fliers[::2]]), board.asleep_count
+
+
 @pytest.mark.parametrize("design", ["tiled", "split"])
 @pytest.mark.parametrize("sqrt", ["approx", "exact"])
 def test_colour_order_designs_match_generic_kernel(device, sqrt, design):
@@ -235,30 +258,32 @@ def test_colour_order_designs_match_generic_kernel(device, sqrt, design):
     split one (a launch per stage and colour, thread per constraint of every flier) give the
     generic kernel's Gauss-Seidel in colour order, bit for bit on the CPU, windy frames (the
     wind's own launch first) included; they put the same fliers to sleep."""
-
-    def run(kernel):
-        cfg = wb.SimConfig(kernel=kernel, solver="colored", sqrt=sqrt, substeps=3, iterations=5)
-        board = wb.Board(config=cfg, device=device)
-        f = board.add_flier(A4, (512, 512), center=(0.6, 0.7), angle=0.2, pins=[(0.0, 1.0)])
-        board.add_flier(A4, (1024, 1024), center=(1.3, 0.7), pins=[(0.0, 1.0), (1.0, 1.0)])
-        board.add_flier(A4, (512, 512), center=(1.6, 0.3))
-        board.step(10)
-        g = board.grab(tuple(board.positions(f)[0, -1, :2]))
-        board.move_grab(g, (0.9, 0.6))
-        board.step(20)
-        board.release(g)
-        board.set_wind(wb.Wind(velocity=(2.0, 0.0, 0.6), seed=2))
-        board.step(5)
-        board.set_wind(None)
-        board.step(200)
-        assert getattr(f._group, design) == (kernel == design)
-        return np.stack([board.positions(x).reshape(-1, 3) for x in board.fliers[::2]]), board.asleep_count
-
-    (generic, asleep_g), (tiled, asleep_t) = run("generic"), run(design)
+    (generic, asleep_g), (tiled, asleep_t) = (_colour_order_scene(k, sqrt, device) for k in ("generic", design))
     if device == "cpu":
         assert tiled.tobytes() == generic.tobytes()
     np.testing.assert_allclose(tiled, generic, atol=1e-5)
     assert asleep_t == asleep_g >= 1
+
+
+@pytest.fixture
+def cpu_blocks():
+    """Warp's CPU blocks of many lanes (fibers that switch at every barrier), as CUDA runs them."""
+    saved = wp.config.enable_cpu_blocks
+    wp.config.enable_cpu_blocks = True
+    yield
+    wp.config.enable_cpu_blocks = saved
+
+
+def test_tiled_kernel_with_a_thread_per_slot_matches_generic_kernel(cpu_blocks):
+    """The tiled kernel as CUDA runs it, one lane per slot of a row, its lanes sharing the flier
+    through shared memory and meeting at one barrier per row and phase: on the CPU's fiber blocks
+    (a lane runs until the barrier, then the next one) a lane that reads a particle before
+    another lane's store to it is fenced would read the old value, so bit equality with the
+    generic kernel proves the barriers are where they must be."""
+    (generic, asleep_g), (tiled, asleep_t) = (_colour_order_scene(k, "approx", "cpu", settle=40)
+                                              for k in ("generic", "tiled"))
+    assert tiled.tobytes() == generic.tobytes()
+    assert asleep_t == asleep_g
 
 
 def test_auto_kernel_picks_the_fastest_design_for_the_solver_and_board(monkeypatch):

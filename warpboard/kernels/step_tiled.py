@@ -11,7 +11,9 @@
 # long-range attachments; the frame's wind impulse is a thread-per-particle launch before it
 # (wind.wind_particles, the fused kernels' own wind functions). A scene asks for it with
 # ``SimConfig(kernel="tiled", solver="colored")``.
-# On the CPU a block runs as one lane (Warp's CPU tile semantics), which loops over every slot.
+# On the CPU a block runs as one lane (Warp's CPU tile semantics), which loops over every slot;
+# with wp.config.enable_cpu_blocks it runs a lane per slot as CUDA does, fibers that switch at each
+# barrier (a test runs it so, which proves the barriers).
 import functools
 
 import numpy as np
