@@ -27,7 +27,6 @@ import warp as wp
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 import warpboard as wb  # noqa: E402
 from warpboard import grid  # noqa: E402
-from warpboard.kernels import step_tiled  # noqa: E402
 
 SEED = dict(iterations=15, substeps=1, sqrt="approx")
 
@@ -225,13 +224,6 @@ def main(argv=None):
                     if "tiled" in which:
                         record(tex, n, wb.SimConfig(kernel="tiled", solver="colored", **kw), f"{qname}: tiled",
                                graphs=(True,) if n > 1000 else (True, False))
-                    if "tiled-wind-launch" in which:  # the wind impulse as its own launch first (wind_particles)
-                        step_tiled.FUSED_WIND = False
-                        try:
-                            record(tex, n, wb.SimConfig(kernel="tiled", solver="colored", **kw),
-                                   f"{qname}: tiled, wind launched", graphs=(True,))
-                        finally:
-                            step_tiled.FUSED_WIND = True
                     if "split" in which:
                         record(tex, n, wb.SimConfig(kernel="split", solver="colored", **kw), f"{qname}: split",
                                graphs=(True,))

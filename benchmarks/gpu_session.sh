@@ -69,7 +69,7 @@ fi
 if [[ $SECTIONS == *current* ]]; then  # this tree's tiled and unrolled kernels (both orders) on the same scene, and agreement
     timeout ${CUR_LIMIT:-400} python3 benchmarks/gpu_scale.py --device cuda:0 --frames 100 --sections designs,agree \
         --design-sizes ${CUR_SIZES:-1000,10000,100000} --design-quality seed \
-        --design-kernels ${CUR_KERNELS:-unrolled,unrolled-colored,tiled,tiled-wind-launch} \
+        --design-kernels ${CUR_KERNELS:-unrolled,unrolled-colored,tiled} \
         --out "$OUT/current" > "$OUT/current.log" 2>&1
     echo "current rc $?"
     tail -16 "$OUT/current.log"

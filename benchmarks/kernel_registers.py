@@ -86,7 +86,7 @@ def main(argv=None):
             rows.append((f"{nx}x{nx}", label, compiled(kernel, args.arch)))
             print(rows[-1], flush=True)
     n_pad = 64
-    rows.append(("<= 8x8", "tiled", compiled(step_tiled.tiled_step_kernel(n_pad, False, False, True), args.arch)))
+    rows.append(("<= 8x8", "tiled", compiled(step_tiled.tiled_step_kernel(n_pad, False, False), args.arch)))
     print(f"\nsm_{args.arch}, Warp {wp.__version__}, with wind, approximate root\n")
     print(f"{'grid':7s} {'design':30s} {'registers':>9s} {'spill frame B':>13s} {'compile s':>9s}")
     for g, label, r in rows:

@@ -1025,18 +1025,16 @@ class Board:
             if held is not None:
                 grab_kernels.launch_hold(*held, group.pos, group.prev)
             if group.tiled:
-                fused = flags.has_wind and step_tiled.FUSED_WIND
-                if flags.has_wind and not fused:  # the benchmark's variant: the impulse as its own launch
+                if flags.has_wind:  # the tiled kernel has no wind stage: the impulse goes first
                     self._launch_wind(group, h)
                 n_pad = max(32, 1 << (group.n - 1).bit_length())
                 wp.launch_tiled(
-                    step_tiled.tiled_step_kernel(n_pad, flags.exact_sqrt, flags.sleeping, fused),
+                    step_tiled.tiled_step_kernel(n_pad, flags.exact_sqrt, flags.sleeping),
                     dim=[group.capacity],
                     block_dim=group.lanes,
                     device=self.device,
-                    inputs=[group.nx, group.ny, group.slot_rows, group.rest, group.z_floor, bounds, cfg.substeps,
-                            cfg.iterations, damp, accel_h2, max_move, friction, sleep_move2, sleep_frames,
-                            self._clock, h, v0, amp, coef, modes],
+                    inputs=[group.slot_rows, group.rest, group.z_floor, bounds, cfg.substeps, cfg.iterations, damp,
+                            accel_h2, max_move, friction, sleep_move2, sleep_frames],
                     outputs=[group.active, group.rest_frames, group.inv_mass, group.pos, group.prev],
                 )
                 continue

@@ -8,8 +8,8 @@
 #
 # It is the design for boards of few fliers: a 7x7 flier gives the card 32 threads instead of
 # one, so 1,000 fliers fill more of it. It covers float32 Gauss-Seidel by colour without
-# long-range attachments; the frame's wind impulse runs first, a lane per particle over the shared
-# positions (wind.wind_vertex_tile, the same operations as the fused kernels'). A scene asks for it with
+# long-range attachments; the frame's wind impulse is a thread-per-particle launch before it
+# (wind.wind_particles, the fused kernels' own wind functions). A scene asks for it with
 # ``SimConfig(kernel="tiled", solver="colored")``.
 # On the CPU a block runs as one lane (Warp's CPU tile semantics), which loops over every slot;
 # with wp.config.enable_cpu_blocks it runs a lane per slot as CUDA does, fibers that switch at each
@@ -26,7 +26,6 @@ from .board_contact import board_contact_func
 from .constraints import distance_scales
 from .integrate import verlet_move
 from .sleep import ASLEEP, AWAKE, HELD, settle
-from .wind import air_at_func, wind_vertex_tile_func
 
 MAX_PARTICLES = 1024  # particle indices are packed in 10 bits (see slot_table)
 INDEX_BITS = 10
@@ -34,12 +33,6 @@ INDEX_BITS = 10
 _contact = board_contact_func(wp.float32)
 _move = verlet_move(wp.float32)
 _exact, _approx = distance_scales(wp.float32)
-_air_at = air_at_func(wp.float32)
-_wind_vertex = wind_vertex_tile_func(wp.float32)
-
-#: the frame's wind impulse runs inside the tiled kernel, a lane per particle over shared memory;
-#: False launches wind.wind_particles before it (a benchmark's variant, the same bits)
-FUSED_WIND = True
 
 
 # A thread's store into a shared tile without the barrier that Warp's tile_scatter_masked ends
@@ -79,16 +72,13 @@ def slot_table(nx: int, ny: int, lanes: int) -> np.ndarray:
 
 
 @functools.cache
-def tiled_step_kernel(n_pad: int, exact_sqrt: bool, sleeping: bool, has_wind: bool = False):
-    """The block-per-flier step kernel for grids of at most ``n_pad`` particles (cached), with
-    the frame's wind impulse when ``has_wind``."""
+def tiled_step_kernel(n_pad: int, exact_sqrt: bool, sleeping: bool):
+    """The block-per-flier step kernel for grids of at most ``n_pad`` particles (cached)."""
     scale = _exact if exact_sqrt else _approx
     mask = (1 << INDEX_BITS) - 1
 
     @wp.kernel(module="unique", enable_backward=False)
     def step_fliers_tiled(
-        nx: int,
-        ny: int,
         slots: wp.array2d(dtype=int),
         rest: wp.array2d(dtype=float),
         z_floor: wp.array(dtype=float),
@@ -101,12 +91,6 @@ def tiled_step_kernel(n_pad: int, exact_sqrt: bool, sleeping: bool, has_wind: bo
         friction: float,
         sleep_move2: float,
         sleep_frames: int,
-        clock: wp.array(dtype=float),
-        h: float,
-        wind_v0: wp.vec3,
-        wind_amp: float,
-        wind_coef: float,
-        wind_modes: wp.array(dtype=wp.vec4),
         active: wp.array(dtype=int),
         rest_frames: wp.array(dtype=int),
         inv_mass: wp.array2d(dtype=float),
@@ -146,18 +130,6 @@ def tiled_step_kernel(n_pad: int, exact_sqrt: bool, sleeping: bool, has_wind: bo
             _store_vec3(tq, p, q, ok)
             _store_float(tw, p, w, ok)
         wp.tile_scatter_masked(tw, 0, 0.0, False)  # the barrier
-        if wp.static(has_wind):  # the frame's impulse (wind.py): a lane per particle, reading the positions
-            centre = (tx[0] + tx[nx - 1] + tx[n - nx] + tx[n - 1]) * 0.25
-            v_air, coef_h2, inv_h = _air_at(centre, clock[0], h, h * float(substeps), wind_v0, wind_amp, wind_coef,
-                                            wind_modes)
-            for r in range(0, n, bd):
-                p = r + lane
-                ok = p < n
-                q = wp.vec3(0.0)
-                if ok:
-                    q = _wind_vertex(p, nx, ny, v_air, coef_h2, inv_h, tw[p], tx, tq[p])
-                _store_vec3(tq, p, q, ok)
-            wp.tile_scatter_masked(tq, 0, wp.vec3(0.0), False)  # the barrier: Verlet moves what others read
         n_rows = slots.shape[0]
         for s in range(substeps):
             for r in range(0, n, bd):  # Verlet
@@ -234,6 +206,7 @@ def tiled_step_kernel(n_pad: int, exact_sqrt: bool, sleeping: bool, has_wind: bo
 
 
 def supports(nx: int, ny: int, config) -> bool:
-    """Whether a group of ``nx * ny`` fliers under ``config`` can use the tiled kernel."""
+    """Whether a group of ``nx * ny`` fliers under ``config`` can use the tiled kernel (the wind's
+    impulse, when there is wind, is a thread-per-particle launch before it: wind.wind_particles)."""
     return (nx * ny <= MAX_PARTICLES and config.precision == "float32" and config.solver == "colored"
             and not config.xpbd and not config.long_range)

@@ -110,49 +110,6 @@ def vertex_triangles(r: int, c: int, nx: int, ny: int) -> list[tuple[int, int, i
     return out
 
 
-@wp.func
-def vertex_cell(k: int, r: int, c: int, nx: int, ny: int):
-    """The ``k``-th (0..5) triangle around particle (r, c) in vertex_triangles' order, as
-    ``(exists, b, m, o)``: its vertices are ``b``, ``m`` and ``b + o``."""
-    cr = r - int(k >= 3)
-    cc = c - int(k >= 2 and k <= 4)
-    b = cr * nx + cc
-    o = nx + 1  # the cell's lower triangle (b, b+1, b+nx+1), or its upper one (b, b+nx+1, b+nx)
-    m = b + 1
-    if k == 1 or k >= 4:
-        o = nx
-        m = b + nx + 1
-    return cr >= 0 and cr < ny - 1 and cc >= 0 and cc < nx - 1, b, m, o
-
-
-@functools.cache
-def wind_vertex_tile_func(scalar):
-    """``wind_vertex_tile(p, nx, ny, v_air, coef_h2, inv_h, w, x, q)`` for ``scalar`` precision:
-    wind_vertex's impulse on particle ``p`` of a flier whose positions are the tile ``x`` (the
-    tiled kernel's shared memory); returns the new previous position. The same operations in the
-    same order as wind_vertex."""
-    _, vec3, _ = vec_types(scalar)
-    vertex_drag = vertex_drag_func(scalar)
-    tri_cross = tri_cross_func(scalar)
-
-    @wp.func
-    def wind_vertex_tile(p: int, nx: int, ny: int, v_air: vec3, coef_h2: scalar, inv_h: scalar, w: scalar, x: Any,
-                         q: vec3):
-        r = p // nx
-        c = p - r * nx
-        e = vec3(scalar(0.0), scalar(0.0), scalar(0.0))
-        a2 = scalar(0.0)
-        for k in range(6):
-            ok, b, m, o = vertex_cell(k, r, c, nx, ny)
-            if ok:
-                t = wp.static(tri_cross)(x[b], x[m], x[b + o])
-                e += t
-                a2 += wp.length(t)
-        return wp.static(vertex_drag)(x[p], q, w, e, a2, v_air, coef_h2, inv_h)
-
-    return wind_vertex_tile
-
-
 @functools.cache
 def wind_vertex_func(scalar):
     """``wind_vertex(p, f, nx, ny, v_air, coef_h2, inv_h, inv_mass, pos, prev)`` for ``scalar``
@@ -179,8 +136,15 @@ def wind_vertex_func(scalar):
         e = vec3(scalar(0.0), scalar(0.0), scalar(0.0))
         a2 = scalar(0.0)
         for k in range(6):  # the cells around the vertex and their triangles, in vertex_triangles' order
-            ok, b, m, o = vertex_cell(k, r, c, nx, ny)
-            if ok:
+            cr = r - int(k >= 3)
+            cc = c - int(k >= 2 and k <= 4)
+            if cr >= 0 and cr < ny - 1 and cc >= 0 and cc < nx - 1:
+                b = cr * nx + cc
+                o = nx + 1  # the cell's lower triangle (b, b+1, b+nx+1), or its upper one (b, b+nx+1, b+nx)
+                m = b + 1
+                if k == 1 or k >= 4:
+                    o = nx
+                    m = b + nx + 1
                 t = wp.static(tri_cross)(pos[b, f], pos[m, f], pos[b + o, f])
                 e += t
                 a2 += wp.length(t)
@@ -190,35 +154,20 @@ def wind_vertex_func(scalar):
 
 
 @functools.cache
-def air_at_func(scalar):
-    """``air_at(centre, t, h, dt, v0, amp, coef, modes)`` for ``scalar`` precision: flier_air's
-    result for a flier whose centre (mean of its four corners) is ``centre``."""
-    _, vec3, vec4 = vec_types(scalar)
-    gust_velocity = gust_field(scalar)
-
-    @wp.func
-    def air_at(centre: vec3, t: scalar, h: scalar, dt: scalar, v0: vec3, amp: scalar, coef: scalar,
-               modes: wp.array(dtype=vec4)):
-        v_air = wp.static(gust_velocity)(centre, t, v0, amp, modes)
-        return v_air, coef * h * dt / scalar(3.0), scalar(1.0) / h
-
-    return air_at
-
-
-@functools.cache
 def flier_air_func(scalar):
     """``flier_air(f, nx, ny, t, h, dt, v0, amp, coef, modes, pos)`` for ``scalar`` precision: the
     air's velocity at flier ``f``'s centre and the coefficients of its frame's impulse,
     ``(v_air, coef_h2, inv_h)`` with ``coef_h2 = 0.5 * rho * C_d * h * dt / 3``."""
     _, vec3, vec4 = vec_types(scalar)
-    air_at = air_at_func(scalar)
+    gust_velocity = gust_field(scalar)
 
     @wp.func
     def flier_air(f: int, nx: int, ny: int, t: scalar, h: scalar, dt: scalar, v0: vec3, amp: scalar, coef: scalar,
                   modes: wp.array(dtype=vec4), pos: wp.array2d(dtype=vec3)):
         n = nx * ny
         centre = (pos[0, f] + pos[nx - 1, f] + pos[n - nx, f] + pos[n - 1, f]) * scalar(0.25)
-        return wp.static(air_at)(centre, t, h, dt, v0, amp, coef, modes)
+        v_air = wp.static(gust_velocity)(centre, t, v0, amp, modes)
+        return v_air, coef * h * dt / scalar(3.0), scalar(1.0) / h
 
     return flier_air
 
