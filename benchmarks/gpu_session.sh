@@ -74,6 +74,13 @@ if [[ $SECTIONS == *current* ]]; then  # this tree's tiled and unrolled kernels 
     echo "current rc $?"
     tail -16 "$OUT/current.log"
 fi
+if [[ $SECTIONS == *quality-default* ]]; then  # the default quality (3 x 4, colour order for the tiled kernel)
+    timeout ${DEF_LIMIT:-200} python3 benchmarks/gpu_scale.py --device cuda:0 --frames 100 --sections designs \
+        --design-quality default --default-sizes ${DEF_SIZES:-1000,1000000} --design-kernels ${DEF_KERNELS:-unrolled,tiled} \
+        --out "$OUT/default" > "$OUT/default.log" 2>&1
+    echo "quality-default rc $?"
+    tail -6 "$OUT/default.log"
+fi
 if [[ $SECTIONS == *profile* ]]; then  # about a minute on a warm machine
     timeout 300 python3 benchmarks/frame_profile.py --device cuda:0 --sizes 1000,10000 --kernels unrolled,tiled \
         --json "$OUT/frame_profile.json" > "$OUT/frame_profile.log" 2>&1
