@@ -32,8 +32,9 @@ if [[ $SECTIONS == *crossover* ]]; then
     tail -10 "$OUT/crossover.log"
 fi
 if [[ $SECTIONS == *textures* ]]; then  # about 2 minutes
-    timeout 270 python3 benchmarks/gpu_scale.py --device cuda:0 --frames 50 --sections designs \
-        --design-sizes 1000,100000 --design-quality seed --design-textures 1024,2048 --design-kernels generic,tiled \
+    timeout ${TEX_LIMIT:-270} python3 benchmarks/gpu_scale.py --device cuda:0 --frames 50 --sections designs \
+        --design-sizes ${TEX_SIZES:-1000,100000} --design-quality seed --design-textures 1024,2048 \
+        --design-kernels ${TEX_KERNELS:-generic,tiled} \
         --out "$OUT/textures" > "$OUT/textures.log" 2>&1
     echo "textures rc $?"
     tail -14 "$OUT/textures.log"
