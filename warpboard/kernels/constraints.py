@@ -17,19 +17,6 @@ wp.set_module_options({"enable_backward": False})  # no gradients: half the code
 from .types import vec_types
 
 
-# The approximate projection's one division, in float32 on CUDA the hardware's fast reciprocal
-# (__fdividef: within 2 ulp for divisors below 2^126, which a constraint's (|d|^2 + r^2)(w_i + w_j)
-# never reaches); the CPU divides exactly. The designs share the function, so they agree.
-@wp.func_native("""
-#if defined(__CUDA_ARCH__)
-return __fdividef(a, b);
-#else
-return a / b;
-#endif
-""")
-def fast_divide(a: wp.float32, b: wp.float32) -> wp.float32: ...
-
-
 @functools.cache
 def distance_scales(scalar):
     """``(exact, approx)`` scale functions ``k(d, rest, w_sum)`` for ``scalar`` precision."""
@@ -52,8 +39,6 @@ def distance_scales(scalar):
         denom = wp.dot(d, d) + r2
         if denom < scalar(1.0e-20):
             return scalar(0.0)
-        if wp.static(scalar == wp.float32):
-            return fast_divide(denom - scalar(2.0) * r2, denom * w_sum)
         return (denom - scalar(2.0) * r2) / (denom * w_sum)
 
     return distance_scale_exact, distance_scale_approx
