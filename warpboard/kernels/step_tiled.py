@@ -37,7 +37,8 @@ _exact, _approx = distance_scales(wp.float32)
 
 # A thread's store into a shared tile without the barrier that Warp's tile_scatter_masked ends
 # with: the kernel stores what a phase writes (both ends of a row's constraints, a thread's own
-# particles) and then passes one barrier, a masked scatter that stores nothing (_barrier).
+# particles) and then passes one barrier, a masked scatter that stores nothing. (The snippet is
+# a template over the tile's type, so the shape in the stub's annotation does not bind it.)
 @wp.func_native("if (ok) t.data(wp::tile_coord(i)) = v;")
 def _store_vec3(t: wp.tile(dtype=wp.vec3, shape=(MAX_PARTICLES,), storage="shared"), i: int, v: wp.vec3,
                 ok: bool): ...
@@ -109,7 +110,7 @@ def tiled_step_kernel(n_pad: int, exact_sqrt: bool, sleeping: bool):
         tq = wp.tile_zeros(shape=n_pad, dtype=wp.vec3, storage="shared")
         tw = wp.tile_zeros(shape=n_pad, dtype=float, storage="shared")
         tr = wp.tile_zeros(shape=wp.static(grid.KIND_COUNT), dtype=float, storage="shared")
-        for r in range(0, wp.static(grid.KIND_COUNT), bd):  # every thread reaches each scatter's barrier
+        for r in range(0, wp.static(grid.KIND_COUNT), bd):  # the rest lengths, masked (the barrier after the load covers them)
             k = r + lane
             ok = k < wp.static(grid.KIND_COUNT)
             length = float(0.0)
