@@ -110,7 +110,7 @@ def tiled_step_kernel(n_pad: int, exact_sqrt: bool, sleeping: bool):
         tq = wp.tile_zeros(shape=n_pad, dtype=wp.vec3, storage="shared")
         tw = wp.tile_zeros(shape=n_pad, dtype=float, storage="shared")
         tr = wp.tile_zeros(shape=wp.static(grid.KIND_COUNT), dtype=float, storage="shared")
-        for r in range(0, wp.static(grid.KIND_COUNT), bd):  # the rest lengths, masked (the barrier after the load covers them)
+        for r in range(0, wp.static(grid.KIND_COUNT), bd):  # rest lengths (the load's barrier covers them)
             k = r + lane
             ok = k < wp.static(grid.KIND_COUNT)
             length = float(0.0)
