@@ -163,7 +163,7 @@ def test_topmost_flier_is_picked_and_grabbed():
 
 def test_grabbing_only_pinned_particles_returns_none():
     board = wb.Board(config=wb.SimConfig(grab_radius=0.0), device="cpu")
-    f = board.add_flier((0.2, 0.2), (0, 0), center=(1.0, 0.5), pins=[(u / 3, v / 3) for u in range(4) for v in range(4)])
+    board.add_flier((0.2, 0.2), (0, 0), center=(1.0, 0.5), pins=[(u / 3, v / 3) for u in range(4) for v in range(4)])
     assert board.grab((1.0, 0.5)) is None
 
 

@@ -114,7 +114,7 @@ def test_set_wind_none_stops_wind_work():
 
 def _scripted_scene(device):
     board = wb.Board(config=wb.SimConfig(wind=wb.Wind(velocity=(2.0, 0.5, 0.3), seed=7)), device=device)
-    a = board.add_flier(A4, (512, 512), center=(0.5, 0.6), angle=0.1, pins=[(0.5, 1.0)])
+    board.add_flier(A4, (512, 512), center=(0.5, 0.6), angle=0.1, pins=[(0.5, 1.0)])
     board.add_flier((0.3, 0.2), (1024, 700), center=(1.2, 0.5), pins=[(0, 1), (1, 1)])
     board.step(20)
     g = board.grab((0.5, 0.5))

@@ -33,7 +33,7 @@ def test_resting_fliers_fall_asleep_and_are_not_stepped(kernel):
 @pytest.mark.parametrize("kernel", KERNELS)
 def test_a_moving_or_held_flier_stays_awake(kernel):
     board, f = hanging_board(config=wb.SimConfig(kernel=kernel, damping=0.0))
-    grab = board.grab(tuple(board.positions(f)[0, 0, :2]))
+    board.grab(tuple(board.positions(f)[0, 0, :2]))
     board.step(120)  # held still for 2 s: still awake, because a finger holds it
     assert not board.is_asleep(f)
     swing = wb.Board(config=board.config, device="cpu")

@@ -39,14 +39,16 @@ _exact, _approx = distance_scales(wp.float32)
 # with: the kernel stores what a phase writes (both ends of a row's constraints, a thread's own
 # particles) and then passes one barrier, a masked scatter that stores nothing. (The snippet is
 # a template over the tile's type, so the shape in the stub's annotation does not bind it.)
-@wp.func_native("if (ok) t.data(wp::tile_coord(i)) = v;")
-def _store_vec3(t: wp.tile(dtype=wp.vec3, shape=(MAX_PARTICLES,), storage="shared"), i: int, v: wp.vec3,
-                ok: bool): ...
+_SharedVec3 = wp.tile(dtype=wp.vec3, shape=(MAX_PARTICLES,), storage="shared")
+_SharedFloat = wp.tile(dtype=float, shape=(MAX_PARTICLES,), storage="shared")
 
 
 @wp.func_native("if (ok) t.data(wp::tile_coord(i)) = v;")
-def _store_float(t: wp.tile(dtype=float, shape=(MAX_PARTICLES,), storage="shared"), i: int, v: float,
-                 ok: bool): ...
+def _store_vec3(t: _SharedVec3, i: int, v: wp.vec3, ok: bool): ...
+
+
+@wp.func_native("if (ok) t.data(wp::tile_coord(i)) = v;")
+def _store_float(t: _SharedFloat, i: int, v: float, ok: bool): ...
 
 
 def lanes_for(nx: int, ny: int) -> int:
