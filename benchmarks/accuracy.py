@@ -21,7 +21,6 @@ import os
 import platform
 import statistics
 import sys
-import tempfile
 import time
 
 import numpy as np
@@ -30,6 +29,7 @@ import warp as wp
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 import warpboard as wb  # noqa: E402
 from warpboard import accuracy  # noqa: E402
+from warpboard._files import atomic_write_bytes  # noqa: E402
 from warpboard.reference import NumpyFliers  # noqa: E402
 
 SEED = dict(iterations=15, substeps=1, sqrt="approx")
@@ -220,9 +220,7 @@ def main(argv=None):
     os.makedirs(args.out, exist_ok=True)
     tag = ("quick_" if args.quick else "") + str(device).replace(":", "")
     path = os.path.join(args.out, f"accuracy_{tag}.json")
-    with tempfile.NamedTemporaryFile("w", dir=args.out, delete=False, suffix=".tmp") as fh:
-        json.dump(result, fh, indent=1, default=float)
-    os.replace(fh.name, path)
+    atomic_write_bytes(path, json.dumps(result, indent=1, default=float).encode())
     print(f"wrote {path}")
     if not args.no_plot and not args.skip_errors:
         plot(rows, os.path.join(args.out, f"pareto_{tag}.png"), f"warpboard: {n} fliers on {device} ({result['date']})")

@@ -18,6 +18,7 @@ import warp as wp
 
 import warpboard as wb
 from warpboard import gestures, scenes
+from warpboard._files import atomic_write_bytes
 from warpboard.demo import build_board
 
 
@@ -92,5 +93,5 @@ if __name__ == "__main__":
               f"{coll['ms_per_frame'] / free['ms_per_frame']:6.2f} {pf:>9s} {pc:>9s}")
     if args.json:
         os.makedirs(os.path.dirname(os.path.abspath(args.json)), exist_ok=True)
-        with open(args.json, "w") as fh:
-            json.dump({"device": str(dev), "name": dev.name, "frames": args.frames, "rows": rows}, fh, indent=1)
+        atomic_write_bytes(args.json, json.dumps({"device": str(dev), "name": dev.name, "frames": args.frames,
+                                                  "rows": rows}, indent=1).encode())

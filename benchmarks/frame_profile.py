@@ -26,6 +26,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 import gpu_scale  # noqa: E402
 
 import warpboard as wb  # noqa: E402
+from warpboard._files import atomic_write_bytes  # noqa: E402
 
 
 def short(name: str) -> str:
@@ -84,8 +85,8 @@ def main(argv=None):
             out.append(profile(n, kernel, quality, args.frames, args.device))
             print(json.dumps(out[-1]), flush=True)
     if args.json:
-        with open(args.json, "w") as fh:
-            json.dump({"device": wp.get_device(args.device).name, "quality": quality or "default", "runs": out}, fh, indent=1)
+        atomic_write_bytes(args.json, json.dumps({"device": wp.get_device(args.device).name,
+                                                  "quality": quality or "default", "runs": out}, indent=1).encode())
     print(f"\n{'fliers':>8} {'design':<10} {'kernel':<22} {'launches':>8} {'ms/frame':>9}")
     for r in out:
         for k, v in sorted(r["kernels"].items(), key=lambda kv: -kv[1]["ms_per_frame"]):

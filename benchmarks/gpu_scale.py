@@ -27,6 +27,7 @@ import warp as wp
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 import warpboard as wb  # noqa: E402
 from warpboard import grid  # noqa: E402
+from warpboard._files import atomic_write_bytes  # noqa: E402
 
 SEED = dict(iterations=15, substeps=1, sqrt="approx")
 
@@ -253,9 +254,7 @@ def main(argv=None):
     res["rows"] = rows
     os.makedirs(args.out, exist_ok=True)
     path = os.path.join(args.out, f"gpu_scale_{str(device).replace(':', '')}.json")
-    with open(path + ".tmp", "w") as fh:
-        json.dump(res, fh, indent=1)
-    os.replace(path + ".tmp", path)
+    atomic_write_bytes(path, json.dumps(res, indent=1).encode())
     print(f"\nwrote {path}\n{'label':30s} {'grid':6s} {'fliers':>8s} {'asleep':>8s} {'graph':5s} {'ms/frame':>9s} {'M fs/s':>8s} {'floor ms':>8s} {'floor/achieved':>14s}")
     for r in rows:
         print(f"{r['label'][:30]:30s} {r['grid']:6s} {r['fliers']:8d} {r['asleep']:8d} {r['graph']!s:5s} {r['ms_per_frame_batch']:9.3f} "

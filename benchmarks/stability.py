@@ -21,6 +21,7 @@ import warp as wp
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 import warpboard as wb  # noqa: E402
+from warpboard._files import atomic_write_bytes  # noqa: E402
 
 VARIANTS = {
     "seed (1 x 15, approx)": dict(substeps=1, iterations=15),
@@ -71,9 +72,7 @@ def main():
     result = {"date": time.strftime("%Y-%m-%d"), "device": "cpu", "dts": dts, "winds": winds, "grid": grid,
               "summary": summary, "command": "python benchmarks/stability.py" + (" --quick" if args.quick else "")}
     path = os.path.join(args.out, "stability_cpu.json")
-    with open(path + ".tmp", "w") as fh:
-        json.dump(result, fh, indent=1)
-    os.replace(path + ".tmp", path)
+    atomic_write_bytes(path, json.dumps(result, indent=1).encode())
     try:
         import matplotlib
 
