@@ -33,8 +33,9 @@ MAX_TEXTURE_PX = 16384
 _FRONT, _BACK = "front", "back"
 #: On CUDA, ``kernel="auto"`` runs the tiled kernel for groups of at most this many fliers where
 #: the unrolled one applies too, and the unrolled one above. H100, 7x7 fliers in wind at the
-#: seed's quality: tiled 0.156 against 0.702 ms at 1,000 fliers, 0.427 against 0.758 at 10,000,
-#: 3.33 against 2.59 at 100,000 (benchmarks/RESULTS.md, section 2).
+#: seed's quality: tiled 0.087 against 0.561 ms at 1,000 fliers and 0.365 against 0.581 at 10,000
+#: (2026-12-14); 3.33 against 2.59 at 100,000 in an earlier run, before the unrolled kernel's
+#: one-division projection (benchmarks/RESULTS.md, section 2). The crossing is interpolated.
 AUTO_TILED_MAX_FLIERS = 20000
 
 
@@ -930,8 +931,9 @@ class Board:
 
         A frame is one launch per grid shape (plus one for grabbed particles, one for the clock
         and, in wind, one for the wind's impulse where the kernel has no wind stage: the tiled
-        one; the split design launches per stage and colour). On CUDA devices the frame is captured once as a CUDA graph and replayed until
-        the scene changes (a flier, pin, grab or the wind).
+        one; the split design launches per stage and colour). On CUDA devices the frame is
+        captured once as a CUDA graph and replayed until the scene changes (a flier, pin, grab or
+        the wind).
 
         ``progress``: show a progress bar (tqdm); None shows one for runs of PROGRESS_FRAMES
         frames or more unless the environment sets WARPBOARD_PROGRESS=0.
