@@ -33,13 +33,14 @@ def board_contact_func(scalar):
         cx = wp.clamp(x[0], scalar(0.0), bounds[0])
         cy = wp.clamp(x[1], scalar(0.0), bounds[1])
         cz = wp.clamp(x[2], z_floor, bounds[2])
-        if x[1] < scalar(0.0):  # on the ledge: friction along it
-            lim = mu * (-x[1])
-            cx = wp.clamp(cx - wp.clamp(cx - q[0], -lim, lim), scalar(0.0), bounds[0])
-        depth = wp.max(-x[0], x[0] - bounds[0])
-        if depth > scalar(0.0):  # against a side: friction along it
-            lim = mu * depth
-            cy = wp.clamp(cy - wp.clamp(cy - q[1], -lim, lim), scalar(0.0), bounds[1])
+        # Selects, not ifs: the friction is computed for every particle and kept only where it
+        # touches, so that a sweep of the unrolled kernel has no branch (see constraints.py).
+        lim = mu * (-x[1])  # on the ledge (y < 0): friction along it
+        cx = wp.where(x[1] < scalar(0.0), wp.clamp(cx - wp.clamp(cx - q[0], -lim, lim), scalar(0.0), bounds[0]), cx)
+        depth = wp.max(-x[0], x[0] - bounds[0])  # against a side: friction along it
+        lim = mu * depth
+        cy = wp.where(depth > scalar(0.0), wp.clamp(cy - wp.clamp(cy - q[1], -lim, lim), scalar(0.0), bounds[1]), cy)
         return vec3(cx, cy, cz)
 
     return board_contact
+

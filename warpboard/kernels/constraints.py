@@ -17,19 +17,39 @@ wp.set_module_options({"enable_backward": False})  # no gradients: half the code
 from .types import vec_types
 
 
+# The approximate projection's one division. In float32 on CUDA it is the hardware's reciprocal
+# and a product (rcp.approx.ftz: within 1 ulp, and 2 for the quotient; flushing denormal
+# divisors to zero is safe because a constraint's (|d|^2 + r^2)(w_i + w_j) is never below
+# 1e-20 kg^-1 m^2 when it is used). That is 2 instructions where an IEEE division is about 10
+# and a call to a slow path; __fdividef's denormal scaling would add 3. The CPU divides
+# exactly. All designs share the function, so they agree with each other on a device.
+@wp.func_native("""
+#if defined(__CUDA_ARCH__)
+float r;
+asm("rcp.approx.ftz.f32 %0, %1;" : "=f"(r) : "f"(b));
+return a * r;
+#else
+return a / b;
+#endif
+""")
+def fast_divide(a: wp.float32, b: wp.float32) -> wp.float32: ...
+
+
 @functools.cache
 def distance_scales(scalar):
     """``(exact, approx)`` scale functions ``k(d, rest, w_sum)`` for ``scalar`` precision."""
     _, vec3, _ = vec_types(scalar)
 
+    # Both are branch-free (a select, not an if): in the register kernel a branch per constraint
+    # splits the sweep into 226 basic blocks, which stops ptxas from overlapping one projection
+    # with the next and costs a fifth of the sweep's instructions. Where the guard is false the
+    # value is what the branch returned (0), so every design gets the same bits.
     @wp.func
     def distance_scale_exact(d: vec3, rest: scalar, w_sum: scalar):
         """Scale ``k`` of the exact projection; 0 for coincident particles (no direction)."""
         len2 = wp.dot(d, d)
-        if len2 < scalar(1.0e-20):
-            return scalar(0.0)
         length = wp.sqrt(len2)
-        return (length - rest) / (length * w_sum)
+        return wp.where(len2 < scalar(1.0e-20), scalar(0.0), (length - rest) / (length * w_sum))
 
     @wp.func
     def distance_scale_approx(d: vec3, rest: scalar, w_sum: scalar):
@@ -37,9 +57,11 @@ def distance_scales(scalar):
         (1 - 2 r^2 / denom) / w_sum = (denom - 2 r^2) / (denom * w_sum)."""
         r2 = rest * rest
         denom = wp.dot(d, d) + r2
-        if denom < scalar(1.0e-20):
-            return scalar(0.0)
-        return (denom - scalar(2.0) * r2) / (denom * w_sum)
+        if wp.static(scalar == wp.float32):
+            k = fast_divide(denom - scalar(2.0) * r2, denom * w_sum)
+        else:
+            k = (denom - scalar(2.0) * r2) / (denom * w_sum)
+        return wp.where(denom < scalar(1.0e-20), scalar(0.0), k)
 
     return distance_scale_exact, distance_scale_approx
 
