@@ -7,13 +7,21 @@ script reads the register count and the local-memory frame of each kernel from t
 ``.nv.info`` attributes (EIATTR_REGCOUNT, EIATTR_FRAME_SIZE). A frame above zero means that
 the kernel spills registers to local memory, which is what keeps the register-resident design
 off its floor for grids of more than 16 particles.
+
+Where ``cuobjdump`` is on PATH (``pip install nvidia-cuda-cuobjdump nvidia-cuda-nvdisasm``; the
+tools are in ``site-packages/nvidia/cu13/bin``), it also disassembles each cubin and reports the
+innermost loop, which is the sweep: its instructions, branches and spill loads and stores.
 """
 
 from __future__ import annotations
 
 import argparse
+import collections
 import os
+import re
+import shutil
 import struct
+import subprocess
 import sys
 import tempfile
 import time
@@ -61,12 +69,32 @@ def cubin_resources(path: str) -> dict:
     return out
 
 
+def innermost_loop(sass: str) -> dict:
+    """Counts of the innermost loop (the shortest backward branch's body) of a disassembly."""
+    ins = [(int(m.group(1), 16), m.group(2)) for m in re.finditer(r"/\*([0-9a-f]{4,})\*/\s+([^;]*);", sass)]
+    loops = []
+    for a, text in ins:
+        m = re.search(r"\bBRA\b.*?0x([0-9a-f]+)", text)
+        if m and int(m.group(1), 16) < a:
+            loops.append((a - int(m.group(1), 16), int(m.group(1), 16), a))
+    if not loops:
+        return {}
+    _, lo, hi = min(loops)
+    ops = collections.Counter(re.sub(r"^@!?U?P\w+\s+", "", t).split()[0].split(".")[0] for a, t in ins if lo <= a <= hi)
+    return {"loop_instructions": sum(ops.values()), "loop_branches": ops["BRA"],
+            "loop_spill_loads": ops["LDL"], "loop_spill_stores": ops["STL"]}
+
+
 def compiled(kernel, arch: int) -> dict:
     with tempfile.TemporaryDirectory() as d:
         t0 = time.perf_counter()
         paths = wp.compile_aot_module(kernel.module, arch=arch, module_dir=d, use_ptx=False)
-        res = cubin_resources(next(str(p) for p in paths if str(p).endswith(".cubin")))
+        cubin = next(str(p) for p in paths if str(p).endswith(".cubin"))
+        res = cubin_resources(cubin)
         res["compile_s"] = time.perf_counter() - t0
+        if shutil.which("cuobjdump"):
+            sass = subprocess.run(["cuobjdump", "-sass", cubin], capture_output=True, text=True, check=True).stdout
+            res.update(innermost_loop(sass))
     return res
 
 
@@ -88,9 +116,15 @@ def main(argv=None):
     n_pad = 64
     rows.append(("<= 8x8", "tiled", compiled(step_tiled.tiled_step_kernel(n_pad, False, False), args.arch)))
     print(f"\nsm_{args.arch}, Warp {wp.__version__}, with wind, approximate root\n")
-    print(f"{'grid':7s} {'design':30s} {'registers':>9s} {'spill frame B':>13s} {'compile s':>9s}")
+    sass = any("loop_instructions" in r for _, _, r in rows)
+    extra = f" {'loop instr':>11s} {'branches':>8s} {'LDL':>5s} {'STL':>5s}" if sass else ""
+    print(f"{'grid':7s} {'design':30s} {'registers':>9s} {'spill frame B':>13s} {'compile s':>9s}{extra}")
     for g, label, r in rows:
-        print(f"{g:7s} {label:30s} {r.get('registers', 0):9d} {r.get('frame_bytes', 0):13d} {r['compile_s']:9.1f}")
+        line = f"{g:7s} {label:30s} {r.get('registers', 0):9d} {r.get('frame_bytes', 0):13d} {r['compile_s']:9.1f}"
+        if sass:
+            line += (f" {r.get('loop_instructions', 0):11d} {r.get('loop_branches', 0):8d}"
+                     f" {r.get('loop_spill_loads', 0):5d} {r.get('loop_spill_stores', 0):5d}")
+        print(line)
 
 
 if __name__ == "__main__":
