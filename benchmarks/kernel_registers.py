@@ -95,6 +95,8 @@ def compiled(kernel, arch: int) -> dict:
         if shutil.which("cuobjdump"):
             sass = subprocess.run(["cuobjdump", "-sass", cubin], capture_output=True, text=True, check=True).stdout
             res.update(innermost_loop(sass))
+            usage = subprocess.run(["cuobjdump", "-res-usage", cubin], capture_output=True, text=True, check=True).stdout
+            res["shared_bytes"] = max((int(v) for v in re.findall(r"SHARED:(\d+)", usage)), default=0)
     return res
 
 
@@ -117,13 +119,13 @@ def main(argv=None):
     rows.append(("<= 8x8", "tiled", compiled(step_tiled.tiled_step_kernel(n_pad, False, False), args.arch)))
     print(f"\nsm_{args.arch}, Warp {wp.__version__}, with wind, approximate root\n")
     sass = any("loop_instructions" in r for _, _, r in rows)
-    extra = f" {'loop instr':>11s} {'branches':>8s} {'LDL':>5s} {'STL':>5s}" if sass else ""
+    extra = f" {'loop instr':>11s} {'branches':>8s} {'LDL':>5s} {'STL':>5s} {'shared B':>8s}" if sass else ""
     print(f"{'grid':7s} {'design':30s} {'registers':>9s} {'spill frame B':>13s} {'compile s':>9s}{extra}")
     for g, label, r in rows:
         line = f"{g:7s} {label:30s} {r.get('registers', 0):9d} {r.get('frame_bytes', 0):13d} {r['compile_s']:9.1f}"
         if sass:
             line += (f" {r.get('loop_instructions', 0):11d} {r.get('loop_branches', 0):8d}"
-                     f" {r.get('loop_spill_loads', 0):5d} {r.get('loop_spill_stores', 0):5d}")
+                     f" {r.get('loop_spill_loads', 0):5d} {r.get('loop_spill_stores', 0):5d} {r.get('shared_bytes', 0):8d}")
         print(line)
 
 

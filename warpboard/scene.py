@@ -1049,6 +1049,7 @@ class Board:
                     step_unrolled.unrolled_step_kernel(group.nx, group.ny, group.order, flags.has_wind, flags.exact_sqrt,
                                                        flags.sleeping),
                     dim=group.capacity,
+                    block_dim=step_unrolled.BLOCK_DIM,
                     device=self.device,
                     inputs=[group.rest, group.z_floor, bounds, cfg.substeps, cfg.iterations, h, damp, accel_h2, max_move, friction,
                             self._clock, v0, amp, coef, modes, sleep_move2, sleep_frames],
