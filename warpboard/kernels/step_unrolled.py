@@ -6,7 +6,10 @@
 # Here the kernel is generated for one grid shape: the flier's positions, previous positions and
 # inverse masses are loaded once into named locals, the constraint list is unrolled into
 # straight-line code with literal indices (so the compiler keeps everything in registers), all
-# substeps and sweeps run on those registers, and the flier is stored once at the end.
+# substeps and sweeps run on those registers, and the flier is stored once at the end. A sweep
+# has no branch (the projection's guards and the board's friction are selects), so it is one
+# basic block that ptxas can schedule across constraints; what does not fit in 255 registers
+# spills to shared memory (BLOCK_DIM below).
 #
 # Same physics and operation order as step.py's Gauss-Seidel path (Verlet, wind, sweeps in the
 # group's constraint order, board contact after each sweep); used for float32 Gauss-Seidel scenes
