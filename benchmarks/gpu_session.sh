@@ -11,6 +11,8 @@
 #   machine): every design (generic, unrolled and its through-memory variant, tiled, split) on
 #   the scene (wind, four grabs) at 1k and 10k fliers, then 100k and 1M, at the seed's
 #   quality and the default one, and their agreement with the generic kernel on this card.
+#   trees (SECTIONS=trees TREES="baseline_head mid_head"): the package of each older tree (made with
+#   git archive, carried along) timed by this tree's benchmark, as the baseline section does for one.
 #   profile (SECTIONS=profile): each kernel's GPU time in a frame of the unrolled and tiled designs
 #   at 1k and 10k fliers (benchmarks/frame_profile.py).
 set -u
@@ -66,6 +68,17 @@ if [[ $SECTIONS == *baseline* ]]; then  # the package under $BASELINE (an older 
         --out "$OUT/baseline" > "$OUT/baseline.log" 2>&1
     echo "baseline rc $?"
     tail -6 "$OUT/baseline.log"
+fi
+if [[ $SECTIONS == *trees* ]]; then  # each older tree in $TREES (space-separated dirs holding a warpboard/), as baseline
+    for tree in ${TREES:-}; do
+        mkdir -p "$tree/benchmarks" && cp benchmarks/gpu_scale.py "$tree/benchmarks/"
+        name=$(basename "$tree")
+        timeout ${BASE_LIMIT:-200} python3 "$tree/benchmarks/gpu_scale.py" --device cuda:0 --frames 100 --sections designs \
+            --design-sizes ${BASE_SIZES:-1000,1000000} --design-quality seed --design-kernels ${BASE_KERNELS:-unrolled} \
+            --out "$OUT/tree_$name" > "$OUT/tree_$name.log" 2>&1
+        echo "tree $name rc $?"
+        tail -4 "$OUT/tree_$name.log"
+    done
 fi
 if [[ $SECTIONS == *current* ]]; then  # this tree's tiled and unrolled kernels (both orders) on the same scene, and agreement
     timeout ${CUR_LIMIT:-400} python3 benchmarks/gpu_scale.py --device cuda:0 --frames 100 --sections designs,agree \
