@@ -43,4 +43,3 @@ def board_contact_func(scalar):
         return vec3(cx, cy, cz)
 
     return board_contact
-

@@ -18,11 +18,12 @@ from .types import vec_types
 
 
 # The approximate projection's one division. In float32 on CUDA it is the hardware's reciprocal
-# and a product (rcp.approx.ftz: within 1 ulp, and 2 for the quotient; flushing denormal
-# divisors to zero is safe because a constraint's (|d|^2 + r^2)(w_i + w_j) is never below
-# 1e-20 kg^-1 m^2 when it is used). That is 2 instructions where an IEEE division is about 10
-# and a call to a slow path; __fdividef's denormal scaling would add 3. The CPU divides
-# exactly. All designs share the function, so they agree with each other on a device.
+# and a product (rcp.approx.ftz: within 1 ulp, and 2 for the quotient). Flushing a denormal
+# divisor to zero is safe: where the scale is kept, |d|^2 + r^2 is at least 1e-20 m^2, so
+# (|d|^2 + r^2)(w_i + w_j) is denormal only if both particles weigh over 10^17 kg. That is 2
+# instructions where an IEEE division is about 10 and a call to a slow path; __fdividef's
+# denormal scaling would add 3. The CPU divides exactly. All designs share the function, so
+# they agree with each other on a device.
 @wp.func_native("""
 #if defined(__CUDA_ARCH__)
 float r;
