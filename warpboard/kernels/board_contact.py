@@ -6,8 +6,8 @@
 #
 # The ledge and the two sides of the frame have Coulomb friction, position-based (Macklin et al.
 # 2014, "Unified particle physics for real-time applications", sec. 6.1): a particle pushed
-# out of the ledge by a depth d keeps at most mu * d of the slip along the ledge it made since
-# the start of the substep. Friction only removes motion, so contact cannot feed energy in; it
+# out of the ledge by a depth d loses up to mu * d of the slip along the ledge it made since
+# the start of the substep (all of a smaller slip: it sticks). Friction only removes motion, so contact cannot feed energy in; it
 # also stops float32 rounding of the constraint corrections (which is not symmetric between
 # particles at different distances from the origin) from sliding a resting flier along the ledge.
 # The board plane and the glass are frictionless.
