@@ -61,23 +61,20 @@ if [[ $SECTIONS == *smoke* ]]; then  # 100 fliers of the tiled kernel under its 
     echo "smoke rc $?"
     tail -3 "$OUT/smoke.log"
 fi
-if [[ $SECTIONS == *baseline* ]]; then  # the package under $BASELINE (an older tree) with this tree's benchmark, same scene
-    mkdir -p "$BASELINE/benchmarks" && cp benchmarks/gpu_scale.py "$BASELINE/benchmarks/"
-    timeout ${BASE_LIMIT:-200} python3 "$BASELINE/benchmarks/gpu_scale.py" --device cuda:0 --frames 100 --sections designs \
-        --design-sizes ${BASE_SIZES:-1000,10000,100000} --design-quality seed --design-kernels ${BASE_KERNELS:-tiled} \
-        --out "$OUT/baseline" > "$OUT/baseline.log" 2>&1
-    echo "baseline rc $?"
-    tail -6 "$OUT/baseline.log"
+run_tree() {  # NAME DIR SIZES KERNELS: the package under DIR (an older tree) timed by this tree's benchmark
+    mkdir -p "$2/benchmarks" && cp benchmarks/gpu_scale.py "$2/benchmarks/"
+    timeout ${BASE_LIMIT:-200} python3 "$2/benchmarks/gpu_scale.py" --device cuda:0 --frames 100 --sections designs \
+        --design-sizes ${BASE_SIZES:-$3} --design-quality seed --design-kernels ${BASE_KERNELS:-$4} \
+        --out "$OUT/$1" > "$OUT/$1.log" 2>&1
+    echo "$1 rc $?"
+    tail -6 "$OUT/$1.log"
+}
+if [[ $SECTIONS == *baseline* ]]; then  # the package under $BASELINE, same scene
+    run_tree baseline "$BASELINE" 1000,10000,100000 tiled
 fi
-if [[ $SECTIONS == *trees* ]]; then  # each older tree in $TREES (space-separated dirs holding a warpboard/), as baseline
+if [[ $SECTIONS == *trees* ]]; then  # each older tree in $TREES (space-separated dirs holding a warpboard/)
     for tree in ${TREES:-}; do
-        mkdir -p "$tree/benchmarks" && cp benchmarks/gpu_scale.py "$tree/benchmarks/"
-        name=$(basename "$tree")
-        timeout ${BASE_LIMIT:-200} python3 "$tree/benchmarks/gpu_scale.py" --device cuda:0 --frames 100 --sections designs \
-            --design-sizes ${BASE_SIZES:-1000,1000000} --design-quality seed --design-kernels ${BASE_KERNELS:-unrolled} \
-            --out "$OUT/tree_$name" > "$OUT/tree_$name.log" 2>&1
-        echo "tree $name rc $?"
-        tail -4 "$OUT/tree_$name.log"
+        run_tree "tree_$(basename "$tree")" "$tree" 1000,1000000 unrolled
     done
 fi
 if [[ $SECTIONS == *current* ]]; then  # this tree's tiled and unrolled kernels (both orders) on the same scene, and agreement

@@ -1,5 +1,7 @@
 """The constraint projection, kernel by kernel, against a NumPy reference."""
 
+import functools
+
 import numpy as np
 import pytest
 import warp as wp
@@ -84,8 +86,9 @@ def test_coincident_particles_do_not_make_nan():
         assert np.isfinite(a).all() and np.isfinite(b).all()
 
 
-def _scales_and_contacts(d, rest, wi, wj, x, q, z_floor, bounds, mu):
-    """The register kernel's building blocks, evaluated on the CPU for rows of inputs."""
+@functools.cache
+def _evaluate_kernel():
+    """A kernel that evaluates the register kernel's building blocks row by row (built once)."""
     from warpboard.kernels import step_unrolled_funcs as F
 
     @wp.kernel(module="unique")
@@ -97,11 +100,16 @@ def _scales_and_contacts(d, rest, wi, wj, x, q, z_floor, bounds, mu):
         k[i, 1] = F.pair_scale_exact(d[i], rest[i], wi[i], wj[i])
         c[i] = F.board_contact(x[i], q[i], z_floor, bounds, mu)
 
+    return evaluate
+
+
+def _scales_and_contacts(d, rest, wi, wj, x, q, z_floor, bounds, mu):
+    """The register kernel's building blocks, evaluated on the CPU for rows of inputs."""
     n = len(rest)
     k = wp.zeros((n, 2), dtype=float)
     c = wp.zeros(n, dtype=wp.vec3)
     arr = lambda a, t: wp.array(np.asarray(a, dtype=np.float32), dtype=t)  # noqa: E731
-    wp.launch(evaluate, dim=n, inputs=[arr(d, wp.vec3), arr(rest, float), arr(wi, float), arr(wj, float), arr(x, wp.vec3),
+    wp.launch(_evaluate_kernel(), dim=n, inputs=[arr(d, wp.vec3), arr(rest, float), arr(wi, float), arr(wj, float), arr(x, wp.vec3),
                                        arr(q, wp.vec3), z_floor, wp.vec3(*bounds), mu], outputs=[k, c])
     return k.numpy(), c.numpy()
 
