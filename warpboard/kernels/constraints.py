@@ -35,13 +35,11 @@ return a / b;
 def fast_divide(a: wp.float32, b: wp.float32) -> wp.float32: ...
 
 
-# The least divisor of a projection's scale: (|d|^2 + r^2) w_sum (m^2/kg) for the approximate
-# one, |d| w_sum (m/kg) for the exact one. A real pair is far above it, so it changes no bit
-# there: a particle of a dx x dy cell weighs at most grammage * dx * dy (grammage <= 1000 kg/m^2,
-# SimConfig), so r^2 w_sum >= min(dx, dy)^2 / (1000 dx dy) >= 3e-4 m^2/kg with cells under 3:1
-# (grid.MAX_CELL_ASPECT), and the exact one's |d| w_sum, with |d| >= 1e-10 m where it is kept, is
-# at least 1e-17 m/kg for cells of up to 100 m. For two kinematic particles (w_sum = 0) the bound keeps
-# the quotient finite in float32 for any |d| under 1e9 m, and w * k is then exactly 0.
+# The least divisor of a projection's scale: |d|^2 w_sum (m^2/kg) for the approximate one,
+# |d| w_sum (m/kg) for the exact one. A real pair is far above it (a millimetre cell has
+# |d|^2 + r^2 >= 1e-6 m^2, and w_sum >= 2/kg for particles under a kilogram), so it changes no
+# bit there; for two kinematic particles (w_sum = 0) it keeps the quotient finite in float32 for
+# any |d| under 1e9 m, and w * k is then exactly 0.
 TINY_DIVISOR = 1.0e-20
 
 
