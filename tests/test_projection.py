@@ -114,11 +114,11 @@ def _scales_and_contacts(d, rest, wi, wj, x, q, z_floor, bounds, mu):
     return k.numpy(), c.numpy()
 
 
-def test_register_kernel_scale_needs_no_guard_for_kinematic_or_coincident_pairs():
-    """The projection has no branch and no select (so that a sweep is one basic block): its
-    divisor is bounded below instead. A pair of kinematic particles gets a finite scale, so that
-    the corrections w_i k d and w_j k d are exactly 0 (not 0 * inf = NaN); coincident particles
-    of zero rest length get exactly 0; every other pair gets the formula's value."""
+def test_register_kernel_guards_give_zero_where_they_fail_and_the_formula_elsewhere():
+    """The projection's guards are selects, not branches (so that a sweep is one basic block):
+    a pair of kinematic particles and coincident particles of zero rest length get a scale of
+    exactly 0, however the unused quotient comes out (inf or NaN), and every other pair the
+    formula's value."""
     d = np.array([[0.06, 0.0, 0.0], [0.06, 0.0, 0.0], [0.0, 0.0, 0.0], [0.03, 0.05, 0.01]])
     rest = np.array([0.05, 0.05, 0.0, 0.05])
     wi = np.array([0.0, 0.0, 1.0, 2.0])
@@ -126,10 +126,7 @@ def test_register_kernel_scale_needs_no_guard_for_kinematic_or_coincident_pairs(
     x = q = np.zeros((4, 3))
     k, _ = _scales_and_contacts(d, rest, wi, wj, x, q, 0.0, (2.0, 1.0, 0.1), 0.4)
     assert np.isfinite(k).all()
-    f32 = np.float32
-    for col in (0, 1):  # both kinematic: the moves are exactly zero
-        assert f32(wi[0]) * k[0, col] * f32(d[0, 0]) == 0.0 and f32(wj[0]) * k[0, col] * f32(d[0, 0]) == 0.0
-    np.testing.assert_array_equal(k[2], 0.0)  # coincident, zero rest length
+    np.testing.assert_array_equal(k[[0, 2]], 0.0)  # both kinematic; coincident with zero rest length
     for row in (1, 3):
         d2, r2, w = d[row] @ d[row], rest[row] ** 2, wi[row] + wj[row]
         assert k[row, 0] == pytest.approx((d2 - r2) / ((d2 + r2) * w), rel=1e-6)

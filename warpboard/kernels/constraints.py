@@ -18,8 +18,9 @@ from .types import vec_types
 
 
 # The approximate projection's one division. In float32 on CUDA it is the hardware's reciprocal
-# and a product (rcp.approx.ftz: within 1 ulp, and 2 for the quotient). The flush of a denormal
-# divisor never happens: the divisors passed here are bounded below by TINY_DIVISOR. That is 2
+# and a product (rcp.approx.ftz: within 1 ulp, and 2 for the quotient). Flushing a denormal
+# divisor to zero is safe: where the scale is kept, |d|^2 + r^2 is at least 1e-20 m^2, so
+# (|d|^2 + r^2)(w_i + w_j) is denormal only if both particles weigh over 10^17 kg. That is 2
 # instructions where an IEEE division is about 10 and a call to a slow path; __fdividef's
 # denormal scaling would add 3. The CPU divides exactly. All designs share the function, so
 # they agree with each other on a device.
@@ -35,44 +36,33 @@ return a / b;
 def fast_divide(a: wp.float32, b: wp.float32) -> wp.float32: ...
 
 
-# The least divisor of a projection's scale: |d|^2 w_sum (m^2/kg) for the approximate one,
-# |d| w_sum (m/kg) for the exact one. A real pair is far above it (a millimetre cell has
-# |d|^2 + r^2 >= 1e-6 m^2, and w_sum >= 2/kg for particles under a kilogram), so it changes no
-# bit there; for two kinematic particles (w_sum = 0) it keeps the quotient finite in float32 for
-# any |d| under 1e9 m, and w * k is then exactly 0.
-TINY_DIVISOR = 1.0e-20
-
-
 @functools.cache
 def distance_scales(scalar):
     """``(exact, approx)`` scale functions ``k(d, rest, w_sum)`` for ``scalar`` precision."""
     _, vec3, _ = vec_types(scalar)
 
-    # Both are branch-free (no if, and no select where a bound does the same): in the register
-    # kernel a branch per constraint splits the sweep into 226 basic blocks, which stops ptxas
-    # from overlapping one projection with the next and costs a fifth of the sweep's instructions.
-    # The divisor is bounded below by TINY_DIVISOR, which a real pair never reaches, so the
-    # formula needs no guard for two kinematic particles (w_sum = 0): k is then finite, and the
-    # caller's w_i * k and w_j * k are exactly 0. Where a pair is real the bound changes no bit.
+    # Both are branch-free (a select, not an if): in the register kernel a branch per constraint
+    # splits the sweep into 226 basic blocks, which stops ptxas from overlapping one projection
+    # with the next and costs a fifth of the sweep's instructions. Where the guard is false the
+    # value is what the branch returned (0), so every design gets the same bits.
     @wp.func
     def distance_scale_exact(d: vec3, rest: scalar, w_sum: scalar):
         """Scale ``k`` of the exact projection; 0 for coincident particles (no direction)."""
         len2 = wp.dot(d, d)
         length = wp.sqrt(len2)
-        k = (length - rest) / wp.max(length * w_sum, scalar(TINY_DIVISOR))
-        return wp.where(len2 < scalar(1.0e-20), scalar(0.0), k)
+        return wp.where(len2 < scalar(1.0e-20), scalar(0.0), (length - rest) / (length * w_sum))
 
     @wp.func
     def distance_scale_approx(d: vec3, rest: scalar, w_sum: scalar):
         """Scale ``k`` of Jakobsen's approximate projection (no square root), as one division:
-        (1 - 2 r^2 / denom) / w_sum = (denom - 2 r^2) / (denom * w_sum). Coincident particles
-        of a zero rest length give 0 (0 / TINY_DIVISOR)."""
+        (1 - 2 r^2 / denom) / w_sum = (denom - 2 r^2) / (denom * w_sum)."""
         r2 = rest * rest
         denom = wp.dot(d, d) + r2
         if wp.static(scalar == wp.float32):
-            return fast_divide(denom - scalar(2.0) * r2, wp.max(denom * w_sum, scalar(TINY_DIVISOR)))
+            k = fast_divide(denom - scalar(2.0) * r2, denom * w_sum)
         else:
-            return (denom - scalar(2.0) * r2) / wp.max(denom * w_sum, scalar(TINY_DIVISOR))
+            k = (denom - scalar(2.0) * r2) / (denom * w_sum)
+        return wp.where(denom < scalar(1.0e-20), scalar(0.0), k)
 
     return distance_scale_exact, distance_scale_approx
 

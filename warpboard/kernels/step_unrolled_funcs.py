@@ -28,13 +28,13 @@ def verlet(x: wp.vec3, q: wp.vec3, w: float, damp: float, accel_h2: wp.vec3, max
 
 @wp.func
 def pair_scale_exact(d: wp.vec3, rest: float, wi: float, wj: float):
-    """Scale ``k`` of the exact projection. Where both particles are kinematic it is finite (the
-    divisor's bound) and the caller's ``w * k`` are 0, with no guard in the unrolled sweep."""
-    return _exact(d, rest, wi + wj)
+    """Scale ``k`` of the exact projection; 0 when both particles are kinematic (a select, so
+    that the unrolled sweep stays one basic block)."""
+    return wp.where(wi + wj <= 0.0, 0.0, _exact(d, rest, wi + wj))
 
 
 @wp.func
 def pair_scale_approx(d: wp.vec3, rest: float, wi: float, wj: float):
-    """Scale ``k`` of Jakobsen's approximate projection. Where both particles are kinematic it
-    is finite (the divisor's bound) and the caller's ``w * k`` are 0, with no guard."""
-    return _approx(d, rest, wi + wj)
+    """Scale ``k`` of Jakobsen's approximate projection; 0 when both particles are kinematic
+    (a select, so that the unrolled sweep stays one basic block)."""
+    return wp.where(wi + wj <= 0.0, 0.0, _approx(d, rest, wi + wj))
