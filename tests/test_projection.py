@@ -94,43 +94,50 @@ def _evaluate_kernel():
     @wp.kernel(module="unique")
     def evaluate(d: wp.array(dtype=wp.vec3), rest: wp.array(dtype=float), wi: wp.array(dtype=float),
                  wj: wp.array(dtype=float), x: wp.array(dtype=wp.vec3), q: wp.array(dtype=wp.vec3), z_floor: float,
-                 bounds: wp.vec3, mu: float, k: wp.array2d(dtype=float), c: wp.array(dtype=wp.vec3)):
+                 bounds: wp.vec3, mu: float, m: wp.array3d(dtype=float), c: wp.array(dtype=wp.vec3)):
         i = wp.tid()
-        k[i, 0] = F.pair_scale_approx(d[i], rest[i], wi[i], wj[i])
-        k[i, 1] = F.pair_scale_exact(d[i], rest[i], wi[i], wj[i])
+        ai, aj = F.pair_moves_approx(d[i], rest[i], wi[i], wj[i])
+        ei, ej = F.pair_moves_exact(d[i], rest[i], wi[i], wj[i])
+        m[i, 0, 0] = ai
+        m[i, 0, 1] = aj
+        m[i, 1, 0] = ei
+        m[i, 1, 1] = ej
         c[i] = F.board_contact(x[i], q[i], z_floor, bounds, mu)
 
     return evaluate
 
 
-def _scales_and_contacts(d, rest, wi, wj, x, q, z_floor, bounds, mu):
-    """The register kernel's building blocks, evaluated on the CPU for rows of inputs."""
+def _moves_and_contacts(d, rest, wi, wj, x, q, z_floor, bounds, mu):
+    """The register kernel's building blocks, evaluated on the CPU for rows of inputs: the moves
+    (row, approx/exact, i/j) and the contacts."""
     n = len(rest)
-    k = wp.zeros((n, 2), dtype=float)
+    m = wp.zeros((n, 2, 2), dtype=float)
     c = wp.zeros(n, dtype=wp.vec3)
     arr = lambda a, t: wp.array(np.asarray(a, dtype=np.float32), dtype=t)  # noqa: E731
     wp.launch(_evaluate_kernel(), dim=n, inputs=[arr(d, wp.vec3), arr(rest, float), arr(wi, float), arr(wj, float), arr(x, wp.vec3),
-                                       arr(q, wp.vec3), z_floor, wp.vec3(*bounds), mu], outputs=[k, c])
-    return k.numpy(), c.numpy()
+                                       arr(q, wp.vec3), z_floor, wp.vec3(*bounds), mu], outputs=[m, c])
+    return m.numpy(), c.numpy()
 
 
-def test_register_kernel_guards_give_zero_where_they_fail_and_the_formula_elsewhere():
-    """The projection's guards are selects, not branches (so that a sweep is one basic block):
-    a pair of kinematic particles and coincident particles of zero rest length get a scale of
-    exactly 0, however the unused quotient comes out (inf or NaN), and every other pair the
-    formula's value."""
-    d = np.array([[0.06, 0.0, 0.0], [0.06, 0.0, 0.0], [0.0, 0.0, 0.0], [0.03, 0.05, 0.01]])
-    rest = np.array([0.05, 0.05, 0.0, 0.05])
-    wi = np.array([0.0, 0.0, 1.0, 2.0])
-    wj = np.array([0.0, 1.0, 1.0, 1.0])
-    x = q = np.zeros((4, 3))
-    k, _ = _scales_and_contacts(d, rest, wi, wj, x, q, 0.0, (2.0, 1.0, 0.1), 0.4)
-    assert np.isfinite(k).all()
-    np.testing.assert_array_equal(k[[0, 2]], 0.0)  # both kinematic; coincident with zero rest length
+def test_register_kernel_moves_need_no_guard_for_kinematic_or_coincident_pairs():
+    """The projection has no branch (so that a sweep is one basic block), and the approximate
+    one no select either: its divisor has 1e-30 added instead. Two kinematic particles and
+    coincident particles of zero rest length get moves of exactly 0 (not 0 * inf = NaN), and
+    every other pair the formula's w_i k and w_j k."""
+    d = np.array([[0.06, 0.0, 0.0], [0.06, 0.0, 0.0], [0.0, 0.0, 0.0], [0.03, 0.05, 0.01], [0.0, 0.0, 0.0]])
+    rest = np.array([0.05, 0.05, 0.0, 0.05, 0.05])
+    wi = np.array([0.0, 0.0, 1.0, 2.0, 1.0])
+    wj = np.array([0.0, 1.0, 1.0, 1.0, 1.0])
+    x = q = np.zeros((5, 3))
+    m, _ = _moves_and_contacts(d, rest, wi, wj, x, q, 0.0, (2.0, 1.0, 0.1), 0.4)
+    assert np.isfinite(m).all()
+    np.testing.assert_array_equal(m[[0, 2]], 0.0)  # both kinematic; coincident with zero rest length
+    np.testing.assert_array_equal(m[4, 1], 0.0)  # the exact one: coincident, no direction
     for row in (1, 3):
         d2, r2, w = d[row] @ d[row], rest[row] ** 2, wi[row] + wj[row]
-        assert k[row, 0] == pytest.approx((d2 - r2) / ((d2 + r2) * w), rel=1e-6)
-        assert k[row, 1] == pytest.approx((np.sqrt(d2) - rest[row]) / (np.sqrt(d2) * w), rel=1e-6)
+        k_approx, k_exact = (d2 - r2) / ((d2 + r2) * w), (np.sqrt(d2) - rest[row]) / (np.sqrt(d2) * w)
+        np.testing.assert_allclose(m[row, 0], [wi[row] * k_approx, wj[row] * k_approx], rtol=1e-6)
+        np.testing.assert_allclose(m[row, 1], [wi[row] * k_exact, wj[row] * k_exact], rtol=1e-6)
 
 
 def test_board_contact_applies_friction_only_on_the_ledge_and_the_sides():
@@ -144,7 +151,7 @@ def test_board_contact_applies_friction_only_on_the_ledge_and_the_sides():
                   [-0.02, 0.5, 0.0],    # 2 cm past the left side, slid 0.3 m down it
                   [0.5, 0.5, 0.5]])     # through the glass
     q = np.array([[0.3, 0.2, 0.0], [0.3, 0.0, 0.0], [0.499, 0.0, 0.0], [0.0, 0.8, 0.0], [0.5, 0.5, 0.0]])
-    _, c = _scales_and_contacts(np.zeros((5, 3)), np.zeros(5), np.zeros(5), np.zeros(5), x, q, 0.0, bounds, mu)
+    _, c = _moves_and_contacts(np.zeros((5, 3)), np.zeros(5), np.zeros(5), np.zeros(5), x, q, 0.0, bounds, mu)
     np.testing.assert_allclose(c[0], [0.5, 0.5, 0.0], atol=1e-7)
     np.testing.assert_allclose(c[1], [0.5 - mu * 0.01, 0.0, 0.0], atol=1e-6)
     np.testing.assert_allclose(c[2], [0.499, 0.0, 0.0], atol=1e-6)

@@ -7,7 +7,9 @@
 #     delta *= r*r / (dot(delta, delta) + r*r) - 0.5;  x1 -= delta;  x2 += delta
 #   i.e. k = -2 (r^2 / (|d|^2 + r^2) - 0.5) / (w_i + w_j), which agrees with the exact k to first
 #   order in the stretch (a test checks both the agreement and the sign).
-#   (computed as (|d|^2 - r^2) / ((|d|^2 + r^2) (w_i + w_j)), one division)
+#   (computed as (|d|^2 - r^2) / ((|d|^2 + r^2) (w_i + w_j)), one reciprocal)
+# Every design computes the two moves w_i k and w_j k with the functions below, so that on one
+# device they agree bit for bit.
 import functools
 
 import warp as wp
@@ -17,62 +19,74 @@ wp.set_module_options({"enable_backward": False})  # no gradients: half the code
 from .types import vec_types
 
 
-# The approximate projection's one division. In float32 on CUDA it is the hardware's reciprocal
-# and a product (rcp.approx.ftz: within 1 ulp, and 2 for the quotient). Flushing a denormal
-# divisor to zero is safe: where the scale is kept, |d|^2 + r^2 is at least 1e-20 m^2, so
-# (|d|^2 + r^2)(w_i + w_j) is denormal only if both particles weigh over 10^17 kg. That is 2
-# instructions where an IEEE division is about 10 and a call to a slow path; __fdividef's
-# denormal scaling would add 3. The CPU divides exactly. All designs share the function, so
-# they agree with each other on a device.
+# The approximate projection's one reciprocal. In float32 on CUDA it is the hardware's
+# rcp.approx.ftz (within 1 ulp): one instruction where an IEEE division is about 10 and a call to
+# a slow path. Its argument is never denormal (see distance_moves). The CPU divides exactly.
 @wp.func_native("""
 #if defined(__CUDA_ARCH__)
 float r;
 asm("rcp.approx.ftz.f32 %0, %1;" : "=f"(r) : "f"(b));
-return a * r;
+return r;
 #else
-return a / b;
+return 1.0f / b;
 #endif
 """)
-def fast_divide(a: wp.float32, b: wp.float32) -> wp.float32: ...
+def fast_reciprocal(b: wp.float32) -> wp.float32: ...
+
+
+#: Added to the approximate projection's divisor (|d|^2 + r^2)(w_i + w_j), m^2/kg, so that it needs
+#: no guard: for two kinematic particles (w_i + w_j = 0) the reciprocal is 1e30, finite, and the
+#: moves w k are exactly 0; coincident particles of zero rest length have a numerator of 0. A real
+#: pair's divisor is at least r^2 / m >= 1 / (3 * grammage) (a particle weighs at most grammage
+#: dx dy, and cells are under 3:1), so for any paper under 1e20 kg/m^2 adding 1e-30 changes no bit.
+#: And |w_i k| <= w_i / (w_i + w_j) <= 1 whatever the divisor, so nothing can overflow.
+TINY_DIVISOR = 1.0e-30
 
 
 @functools.cache
-def distance_scales(scalar):
-    """``(exact, approx)`` scale functions ``k(d, rest, w_sum)`` for ``scalar`` precision."""
+def distance_moves(scalar):
+    """``(exact, approx)`` functions ``moves(d, rest, w_i, w_j) -> (w_i k, w_j k)`` for ``scalar``
+    precision: the projection is ``x_i += (w_i k) d``, ``x_j -= (w_j k) d``."""
     _, vec3, _ = vec_types(scalar)
 
-    # Both are branch-free (a select, not an if): in the register kernel a branch per constraint
-    # splits the sweep into 226 basic blocks, which stops ptxas from overlapping one projection
-    # with the next and costs a fifth of the sweep's instructions. Where the guard is false the
-    # value is what the branch returned (0), so every design gets the same bits.
+    # No branch: in the register kernel a branch per constraint splits the sweep into 226 basic
+    # blocks, which stops ptxas from overlapping one projection with the next. And the
+    # approximate one keeps its chain of dependent instructions short, which is what a sweep's
+    # time follows on a card (benchmarks/RESULTS.md, section 2): three FMAs from r^2 for the
+    # denominator, one FMA with TINY_DIVISOR for the divisor, then the reciprocal; the weights
+    # are multiplied into the numerator while the reciprocal runs, and no select or bound comes
+    # after it.
     @wp.func
-    def distance_scale_exact(d: vec3, rest: scalar, w_sum: scalar):
-        """Scale ``k`` of the exact projection; 0 for coincident particles (no direction)."""
+    def distance_moves_exact(d: vec3, rest: scalar, wi: scalar, wj: scalar):
+        """Moves of the exact projection; 0 for coincident particles (no direction) and for two
+        kinematic ones (selects: the unused quotient may be inf or NaN)."""
         len2 = wp.dot(d, d)
         length = wp.sqrt(len2)
-        return wp.where(len2 < scalar(1.0e-20), scalar(0.0), (length - rest) / (length * w_sum))
+        w_sum = wi + wj
+        k = wp.where(len2 < scalar(1.0e-20) or w_sum <= scalar(0.0), scalar(0.0), (length - rest) / (length * w_sum))
+        return wi * k, wj * k
 
     @wp.func
-    def distance_scale_approx(d: vec3, rest: scalar, w_sum: scalar):
-        """Scale ``k`` of Jakobsen's approximate projection (no square root), as one division:
-        (1 - 2 r^2 / denom) / w_sum = (denom - 2 r^2) / (denom * w_sum)."""
+    def distance_moves_approx(d: vec3, rest: scalar, wi: scalar, wj: scalar):
+        """Moves of Jakobsen's approximate projection (no square root, one reciprocal)."""
         r2 = rest * rest
-        denom = wp.dot(d, d) + r2
+        denom = r2 + d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
+        num = denom - scalar(2.0) * r2
         if wp.static(scalar == wp.float32):
-            k = fast_divide(denom - scalar(2.0) * r2, denom * w_sum)
+            inv = fast_reciprocal(denom * (wi + wj) + scalar(TINY_DIVISOR))
         else:
-            k = (denom - scalar(2.0) * r2) / (denom * w_sum)
-        return wp.where(denom < scalar(1.0e-20), scalar(0.0), k)
+            inv = scalar(1.0) / (denom * (wi + wj) + scalar(TINY_DIVISOR))
+        return (wi * num) * inv, (wj * num) * inv
 
-    return distance_scale_exact, distance_scale_approx
+    return distance_moves_exact, distance_moves_approx
 
 
 @functools.cache
 def constraint_projector(exact_sqrt: bool, scalar=wp.float32):
     """The Gauss-Seidel projection of one constraint, with the square root compiled in or out."""
     _, vec3, _ = vec_types(scalar)
-    exact, approx = distance_scales(scalar)
-    scale = exact if exact_sqrt else approx
+    exact, approx = distance_moves(scalar)
+    moves = exact if exact_sqrt else approx
 
     @wp.func
     def project_constraint(
@@ -86,13 +100,12 @@ def constraint_projector(exact_sqrt: bool, scalar=wp.float32):
         """Project one distance constraint of flier ``f`` in place."""
         wi = inv_mass[i, f]
         wj = inv_mass[j, f]
-        w_sum = wi + wj
-        if w_sum > scalar(0.0):
+        if wi + wj > scalar(0.0):
             xi = pos[i, f]
             xj = pos[j, f]
             d = xj - xi
-            k = wp.static(scale)(d, rest, w_sum)
-            pos[i, f] = xi + (wi * k) * d
-            pos[j, f] = xj - (wj * k) * d
+            mi, mj = wp.static(moves)(d, rest, wi, wj)
+            pos[i, f] = xi + mi * d
+            pos[j, f] = xj - mj * d
 
     return project_constraint

@@ -24,7 +24,7 @@ import warp as wp
 wp.set_module_options({"enable_backward": False})  # no gradients: half the code to compile
 
 from .board_contact import board_contact_func
-from .constraints import constraint_projector, distance_scales
+from .constraints import constraint_projector, distance_moves
 from .integrate import verlet_integrator
 from .sleep import AWAKE, HELD, sleep_stage
 from .types import vec_types
@@ -89,8 +89,8 @@ def step_kernel(flags: StepFlags):
     scalar = {"float32": wp.float32, "float64": wp.float64}[flags.precision]
     vec2, vec3, vec4 = vec_types(scalar)
     project_constraint = constraint_projector(flags.exact_sqrt, scalar)
-    exact, approx = distance_scales(scalar)
-    scale = exact if flags.exact_sqrt else approx
+    exact, approx = distance_moves(scalar)
+    moves = exact if flags.exact_sqrt else approx
     verlet_particle = verlet_integrator(scalar)
     board_contact = board_contact_func(scalar)
     apply_wind = wind_stage(scalar)
@@ -164,12 +164,11 @@ def step_kernel(flags: StepFlags):
                         j = con_j[c]
                         wi = inv_mass[i, f]
                         wj = inv_mass[j, f]
-                        w_sum = wi + wj
-                        if w_sum > scalar(0.0):
+                        if wi + wj > scalar(0.0):
                             d = pos[j, f] - pos[i, f]
-                            k = wp.static(scale)(d, rest[con_kind[c], f], w_sum)
-                            delta[i, f] = delta[i, f] + (wi * k) * d
-                            delta[j, f] = delta[j, f] - (wj * k) * d
+                            mi, mj = wp.static(moves)(d, rest[con_kind[c], f], wi, wj)
+                            delta[i, f] = delta[i, f] + mi * d
+                            delta[j, f] = delta[j, f] - mj * d
                     for p in range(n):
                         pos[p, f] = pos[p, f] + (omega / degree[p]) * delta[p, f]
                 elif wp.static(flags.xpbd):

@@ -23,7 +23,7 @@ wp.set_module_options({"enable_backward": False})  # no gradients: half the code
 
 from .. import grid
 from .board_contact import board_contact_func
-from .constraints import distance_scales
+from .constraints import distance_moves
 from .integrate import verlet_move
 from .sleep import ASLEEP, AWAKE, HELD, settle
 
@@ -32,7 +32,7 @@ INDEX_BITS = 10
 
 _contact = board_contact_func(wp.float32)
 _move = verlet_move(wp.float32)
-_exact, _approx = distance_scales(wp.float32)
+_exact, _approx = distance_moves(wp.float32)
 
 
 # A thread's store into a shared tile without the barrier that Warp's tile_scatter_masked ends
@@ -77,7 +77,7 @@ def slot_table(nx: int, ny: int, lanes: int) -> np.ndarray:
 @functools.cache
 def tiled_step_kernel(n_pad: int, exact_sqrt: bool, sleeping: bool):
     """The block-per-flier step kernel for grids of at most ``n_pad`` particles (cached)."""
-    scale = _exact if exact_sqrt else _approx
+    moves = _exact if exact_sqrt else _approx
     mask = (1 << INDEX_BITS) - 1
 
     @wp.kernel(module="unique", enable_backward=False)
@@ -167,9 +167,9 @@ def tiled_step_kernel(n_pad: int, exact_sqrt: bool, sleeping: bool):
                             xj = tx[j]
                             if wi + wj > 0.0:
                                 d = xj - xi
-                                kk = scale(d, tr[c >> wp.static(2 * INDEX_BITS)], wi + wj)
-                                xi = xi + (wi * kk) * d
-                                xj = xj - (wj * kk) * d
+                                mi, mj = moves(d, tr[c >> wp.static(2 * INDEX_BITS)], wi, wj)
+                                xi = xi + mi * d
+                                xj = xj - mj * d
                         _store_vec3(tx, i, xi, ok)
                         _store_vec3(tx, j, xj, ok)
                     wp.tile_scatter_masked(tx, 0, wp.vec3(0.0), False)  # the barrier: the next row reads

@@ -49,7 +49,7 @@ def _source(nx: int, ny: int, order: tuple[int, ...], has_wind: bool, exact_sqrt
     n = nx * ny
     ci, cj, ck = grid.build_constraints(nx, ny)
     ci, cj, ck = ci[list(order)], cj[list(order)], ck[list(order)]
-    scale = "F.pair_scale_exact" if exact_sqrt else "F.pair_scale_approx"
+    moves = "F.pair_moves_exact" if exact_sqrt else "F.pair_moves_approx"
     L = [_HEADER, "", f"@wp.kernel(enable_cuda_smem_spilling=True, launch_bounds={BLOCK_DIM})", "def step_fliers_unrolled("]
     L += [
         "    rest: wp.array2d(dtype=float), z_floor: wp.array(dtype=float), bounds: wp.vec3,",
@@ -91,9 +91,9 @@ def _source(nx: int, ny: int, order: tuple[int, ...], has_wind: bool, exact_sqrt
     L.append("        for it in range(iterations):")
     for i, j, k in zip(ci.tolist(), cj.tolist(), ck.tolist()):
         L.append(f"            d = x{j} - x{i}")
-        L.append(f"            k = {scale}(d, r{k}, w{i}, w{j})")
-        L.append(f"            x{i} = x{i} + (w{i} * k) * d")
-        L.append(f"            x{j} = x{j} - (w{j} * k) * d")
+        L.append(f"            mi, mj = {moves}(d, r{k}, w{i}, w{j})")
+        L.append(f"            x{i} = x{i} + mi * d")
+        L.append(f"            x{j} = x{j} - mj * d")
     for p in range(n):
         L.append(f"            x{p} = F.board_contact(x{p}, q{p}, zf, bounds, friction)")
     if sleeping:

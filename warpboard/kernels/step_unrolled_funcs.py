@@ -3,7 +3,7 @@
 import warp as wp
 
 from .board_contact import board_contact_func
-from .constraints import distance_scales
+from .constraints import distance_moves
 from .integrate import verlet_move
 from .sleep import ASLEEP, AWAKE, HELD, settle  # noqa: F401 (used by generated code)
 from .wind import gust_field, tri_cross_func, vertex_drag_func
@@ -15,7 +15,7 @@ tri_cross = tri_cross_func(wp.float32)
 vertex_drag = vertex_drag_func(wp.float32)
 board_contact = board_contact_func(wp.float32)
 _move = verlet_move(wp.float32)
-_exact, _approx = distance_scales(wp.float32)
+pair_moves_exact, pair_moves_approx = distance_moves(wp.float32)  # no guard needed: see constraints.py
 
 
 @wp.func
@@ -24,17 +24,3 @@ def verlet(x: wp.vec3, q: wp.vec3, w: float, damp: float, accel_h2: wp.vec3, max
     if w > 0.0:
         return x + _move(x, q, damp, accel_h2, max_move), x
     return x, q
-
-
-@wp.func
-def pair_scale_exact(d: wp.vec3, rest: float, wi: float, wj: float):
-    """Scale ``k`` of the exact projection; 0 when both particles are kinematic (a select, so
-    that the unrolled sweep stays one basic block)."""
-    return wp.where(wi + wj <= 0.0, 0.0, _exact(d, rest, wi + wj))
-
-
-@wp.func
-def pair_scale_approx(d: wp.vec3, rest: float, wi: float, wj: float):
-    """Scale ``k`` of Jakobsen's approximate projection; 0 when both particles are kinematic
-    (a select, so that the unrolled sweep stays one basic block)."""
-    return wp.where(wi + wj <= 0.0, 0.0, _approx(d, rest, wi + wj))
