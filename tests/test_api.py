@@ -108,6 +108,7 @@ def test_released_grab_and_unpinned_pin_are_stale_handles(scene):
         ({"gravity": (0, -9.81)}, "gravity"),
         ({"damping": -1.0}, "damping"),
         ({"grammage": 0.0}, "grammage"),
+        ({"grammage": 1e5}, "100000.0"),
         ({"lift": 1.0}, "lift"),
         ({"kernel": "tiled"}, "solver='gauss-seidel'"),
         ({"kernel": "split", "solver": "jacobi"}, "solver='jacobi'"),

@@ -119,11 +119,11 @@ def _moves_and_contacts(d, rest, wi, wj, x, q, z_floor, bounds, mu):
     return m.numpy(), c.numpy()
 
 
-def test_register_kernel_moves_need_no_guard_for_kinematic_or_coincident_pairs():
-    """The projection has no branch (so that a sweep is one basic block), and the approximate
-    one no select either: its divisor has 1e-30 added instead. Two kinematic particles and
-    coincident particles of zero rest length get moves of exactly 0 (not 0 * inf = NaN), and
-    every other pair the formula's w_i k and w_j k."""
+def test_register_kernel_guards_give_zero_moves_where_they_fail_and_the_formula_elsewhere():
+    """The projection's guards are selects, not branches (so that a sweep is one basic block):
+    two kinematic particles and coincident particles of zero rest length get moves of exactly 0,
+    however the unused reciprocal comes out (inf or NaN), and every other pair the formula's
+    w_i k and w_j k."""
     d = np.array([[0.06, 0.0, 0.0], [0.06, 0.0, 0.0], [0.0, 0.0, 0.0], [0.03, 0.05, 0.01], [0.0, 0.0, 0.0]])
     rest = np.array([0.05, 0.05, 0.0, 0.05, 0.05])
     wi = np.array([0.0, 0.0, 1.0, 2.0, 1.0])

@@ -99,7 +99,7 @@ class SimConfig:
     long_range: bool = False  #: long-range attachments to pins and grabs (Kim et al. 2012)
     precision: str = "float32"  #: "float32", or "float64" for reference runs with many small substeps
     #: "auto": on CUDA the fastest kernel that applies: with solver="colored", the tiled one for
-    #: boards of up to 20,000 fliers of a grid shape (any number for grids over 64 particles),
+    #: boards of up to 4,500 fliers of a grid shape (any number for grids over 64 particles),
     #: else the register-resident one generated per grid shape (grids of up to 64 particles,
     #: float32 Gauss-Seidel without long-range attachments), else the generic one; on the CPU the
     #: generic kernel. "unrolled" asks for the generated kernel on any device wherever it applies;
@@ -112,7 +112,9 @@ class SimConfig:
     damping: float = 0.5  #: velocity decay rate, 1/s (velocity scales by exp(-damping * t))
     push: float = 0.5  #: acceleration pressing every particle toward the board (-z), m/s^2
     friction: float = 0.4  #: Coulomb friction coefficient of paper on the ledge and the frame's sides
-    grammage: float = 0.080  #: paper areal density, kg/m^2 (80 g/m^2 office paper)
+    #: paper areal density, kg/m^2 (80 g/m^2 office paper), within [1e-6, 1000] so that a
+    #: particle's inverse mass is finite and the projection's divisor normal in float32
+    grammage: float = 0.080
     thickness: float = 1e-4  #: paper thickness, m: stacked fliers rest this far apart in z
     lift: float = 0.02  #: height a grabbed particle is lifted above its rest height, m
     grab_radius: float = 0.02  #: particles within this distance of a touch are grabbed, m
@@ -157,7 +159,7 @@ class SimConfig:
         object.__setattr__(self, "friction", check_real("friction", self.friction, low=0.0))
         object.__setattr__(self, "sleep_speed", check_real("sleep_speed", self.sleep_speed, low=0.0))
         object.__setattr__(self, "sleep_time", check_real("sleep_time", self.sleep_time, low=0.0, high=1e6))
-        object.__setattr__(self, "grammage", check_real("grammage", self.grammage, low=0.0, low_open=True))
+        object.__setattr__(self, "grammage", check_real("grammage", self.grammage, low=1e-6, high=1e3))
         object.__setattr__(self, "thickness", check_real("thickness", self.thickness, low=0.0))
         object.__setattr__(self, "lift", check_real("lift", self.lift, low=0.0))
         object.__setattr__(self, "grab_radius", check_real("grab_radius", self.grab_radius, low=0.0))

@@ -33,10 +33,11 @@ MAX_TEXTURE_PX = 16384
 _FRONT, _BACK = "front", "back"
 #: On CUDA, ``kernel="auto"`` runs the tiled kernel for groups of at most this many fliers where
 #: the unrolled one applies too, and the unrolled one above. H100, 7x7 fliers in wind at the
-#: seed's quality: tiled 0.087 against 0.561 ms at 1,000 fliers and 0.365 against 0.581 at 10,000
-#: (2026-12-14); 3.33 against 2.59 at 100,000 in an earlier run, before the unrolled kernel's
-#: one-division projection (benchmarks/RESULTS.md, section 2). The crossing is interpolated.
-AUTO_TILED_MAX_FLIERS = 20000
+#: seed's quality (2026-12-14, benchmarks/RESULTS.md, section 2): the unrolled kernel since its
+#: branch-free sweep takes a flat 0.20-0.21 ms from 100 to 10,000 fliers; the tiled one takes
+#: 0.079-0.087 ms at 1,000 and 0.365 ms at 10,000, about linear in the count, so the two cross
+#: near 4,500. The crossing is interpolated, from runs of neighbouring commits.
+AUTO_TILED_MAX_FLIERS = 4500
 
 
 def _designs(nx: int, ny: int, config: SimConfig, cuda: bool) -> tuple[bool, bool, bool]:

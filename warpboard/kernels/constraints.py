@@ -21,7 +21,9 @@ from .types import vec_types
 
 # The approximate projection's one reciprocal. In float32 on CUDA it is the hardware's
 # rcp.approx.ftz (within 1 ulp): one instruction where an IEEE division is about 10 and a call to
-# a slow path. Its argument is never denormal (see distance_moves). The CPU divides exactly.
+# a slow path. Its argument is never denormal where it is used: (|d|^2 + r^2)(w_i + w_j) with
+# |d|^2 + r^2 >= 1e-20 m^2 (below, the move is selected away) would need particles of 1e17 kg,
+# and the grammage is at most 1,000 kg/m^2 (SimConfig). The CPU divides exactly.
 @wp.func_native("""
 #if defined(__CUDA_ARCH__)
 float r;
@@ -34,15 +36,6 @@ return 1.0f / b;
 def fast_reciprocal(b: wp.float32) -> wp.float32: ...
 
 
-#: Added to the approximate projection's divisor (|d|^2 + r^2)(w_i + w_j), m^2/kg, so that it needs
-#: no guard: for two kinematic particles (w_i + w_j = 0) the reciprocal is 1e30, finite, and the
-#: moves w k are exactly 0; coincident particles of zero rest length have a numerator of 0. A real
-#: pair's divisor is at least r^2 / m >= 1 / (3 * grammage) (a particle weighs at most grammage
-#: dx dy, and cells are under 3:1), so for any paper under 1e20 kg/m^2 adding 1e-30 changes no bit.
-#: And |w_i k| <= w_i / (w_i + w_j) <= 1 whatever the divisor, so nothing can overflow.
-TINY_DIVISOR = 1.0e-30
-
-
 @functools.cache
 def distance_moves(scalar):
     """``(exact, approx)`` functions ``moves(d, rest, w_i, w_j) -> (w_i k, w_j k)`` for ``scalar``
@@ -50,12 +43,11 @@ def distance_moves(scalar):
     _, vec3, _ = vec_types(scalar)
 
     # No branch: in the register kernel a branch per constraint splits the sweep into 226 basic
-    # blocks, which stops ptxas from overlapping one projection with the next. And the
-    # approximate one keeps its chain of dependent instructions short, which is what a sweep's
-    # time follows on a card (benchmarks/RESULTS.md, section 2): three FMAs from r^2 for the
-    # denominator, one FMA with TINY_DIVISOR for the divisor, then the reciprocal; the weights
-    # are multiplied into the numerator while the reciprocal runs, and no select or bound comes
-    # after it.
+    # blocks, which stops ptxas from overlapping one projection with the next (the guards are
+    # selects). And the approximate one keeps its chain of dependent instructions short, which
+    # is what a sweep's time follows on a card (benchmarks/RESULTS.md, section 2): three FMAs
+    # from r^2 for the denominator, its product with w_i + w_j, the reciprocal, and the weights
+    # multiplied into the numerator while the reciprocal runs.
     @wp.func
     def distance_moves_exact(d: vec3, rest: scalar, wi: scalar, wj: scalar):
         """Moves of the exact projection; 0 for coincident particles (no direction) and for two
@@ -72,10 +64,14 @@ def distance_moves(scalar):
         r2 = rest * rest
         denom = r2 + d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
         num = denom - scalar(2.0) * r2
+        w_sum = wi + wj
         if wp.static(scalar == wp.float32):
-            inv = fast_reciprocal(denom * (wi + wj) + scalar(TINY_DIVISOR))
+            inv = fast_reciprocal(denom * w_sum)
         else:
-            inv = scalar(1.0) / (denom * (wi + wj) + scalar(TINY_DIVISOR))
+            inv = scalar(1.0) / (denom * w_sum)
+        # two kinematic particles, or coincident ones of zero rest length: no move (selects, so
+        # the unused reciprocal may be inf)
+        inv = wp.where(w_sum <= scalar(0.0), scalar(0.0), wp.where(denom < scalar(1.0e-20), scalar(0.0), inv))
         return (wi * num) * inv, (wj * num) * inv
 
     return distance_moves_exact, distance_moves_approx
