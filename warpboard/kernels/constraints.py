@@ -8,8 +8,8 @@
 #   i.e. k = -2 (r^2 / (|d|^2 + r^2) - 0.5) / (w_i + w_j), which agrees with the exact k to first
 #   order in the stretch (a test checks both the agreement and the sign).
 #   (computed as (|d|^2 - r^2) / ((|d|^2 + r^2) (w_i + w_j)), one reciprocal)
-# Every design computes the two moves w_i k and w_j k with the functions below, so that on one
-# device they agree bit for bit.
+# Every design computes the two moves w_i k and w_j k with the functions below, one formula for
+# all (on the CPU they agree bit for bit; on a card nvcc may fuse differently in each kernel).
 import functools
 
 import warp as wp
@@ -55,7 +55,7 @@ def distance_moves(scalar):
         len2 = wp.dot(d, d)
         length = wp.sqrt(len2)
         w_sum = wi + wj
-        k = wp.where(len2 < scalar(1.0e-20) or w_sum <= scalar(0.0), scalar(0.0), (length - rest) / (length * w_sum))
+        k = wp.where(w_sum <= scalar(0.0), scalar(0.0), wp.where(len2 < scalar(1.0e-20), scalar(0.0), (length - rest) / (length * w_sum)))
         return wi * k, wj * k
 
     @wp.func

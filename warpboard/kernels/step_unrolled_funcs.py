@@ -15,7 +15,7 @@ tri_cross = tri_cross_func(wp.float32)
 vertex_drag = vertex_drag_func(wp.float32)
 board_contact = board_contact_func(wp.float32)
 _move = verlet_move(wp.float32)
-pair_moves_exact, pair_moves_approx = distance_moves(wp.float32)  # no guard needed: see constraints.py
+pair_moves_exact, pair_moves_approx = distance_moves(wp.float32)  # guards inside, as selects
 
 
 @wp.func
