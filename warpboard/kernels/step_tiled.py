@@ -165,11 +165,10 @@ def tiled_step_kernel(n_pad: int, exact_sqrt: bool, sleeping: bool):
                             wj = tw[j]
                             xi = tx[i]
                             xj = tx[j]
-                            if wi + wj > 0.0:
-                                d = xj - xi
-                                mi, mj = moves(d, tr[c >> wp.static(2 * INDEX_BITS)], wi, wj)
-                                xi = xi + mi * d
-                                xj = xj - mj * d
+                            d = xj - xi  # a kinematic pair's moves are exactly 0 (constraints.py)
+                            mi, mj = moves(d, tr[c >> wp.static(2 * INDEX_BITS)], wi, wj)
+                            xi = xi + mi * d
+                            xj = xj - mj * d
                         _store_vec3(tx, i, xi, ok)
                         _store_vec3(tx, j, xj, ok)
                     wp.tile_scatter_masked(tx, 0, wp.vec3(0.0), False)  # the barrier: the next row reads
