@@ -10,7 +10,9 @@ off its floor for grids of more than 16 particles.
 
 Where ``cuobjdump`` is on PATH (``pip install nvidia-cuda-cuobjdump nvidia-cuda-nvdisasm``; the
 tools are in ``site-packages/nvidia/cu13/bin``), it also disassembles each cubin and reports the
-innermost loop, which is the sweep: its instructions, branches and spill loads and stores.
+innermost loop, which is the sweep: its instructions, branches and spill loads and stores, and
+the whole kernel's (each instruction once, as compiled, not as run). ``--dump DIR`` writes each
+kernel's disassembly there, so that two trees' kernels can be compared line by line.
 """
 
 from __future__ import annotations
@@ -69,23 +71,32 @@ def cubin_resources(path: str) -> dict:
     return out
 
 
+def opcode(text: str) -> str:
+    """The opcode of a SASS instruction, without its predicate and modifiers."""
+    return re.sub(r"^@!?U?P\w+\s+", "", text).split()[0].split(".")[0]
+
+
 def innermost_loop(sass: str) -> dict:
-    """Counts of the innermost loop (the shortest backward branch's body) of a disassembly."""
+    """Counts of the innermost loop (the shortest backward branch's body) of a disassembly, and of
+    the whole kernel."""
     ins = [(int(m.group(1), 16), m.group(2)) for m in re.finditer(r"/\*([0-9a-f]{4,})\*/\s+([^;]*);", sass)]
+    every = collections.Counter(opcode(t) for _, t in ins)
+    total = {"kernel_instructions": sum(every.values()), "kernel_spill_loads": every["LDL"],
+             "kernel_spill_stores": every["STL"]}
     loops = []
     for a, text in ins:
         m = re.search(r"\bBRA\b.*?0x([0-9a-f]+)", text)
         if m and int(m.group(1), 16) < a:
             loops.append((a - int(m.group(1), 16), int(m.group(1), 16), a))
     if not loops:
-        return {}
+        return total
     _, lo, hi = min(loops)
-    ops = collections.Counter(re.sub(r"^@!?U?P\w+\s+", "", t).split()[0].split(".")[0] for a, t in ins if lo <= a <= hi)
+    ops = collections.Counter(opcode(t) for a, t in ins if lo <= a <= hi)
     return {"loop_instructions": sum(ops.values()), "loop_branches": ops["BRA"],
-            "loop_spill_loads": ops["LDL"], "loop_spill_stores": ops["STL"]}
+            "loop_spill_loads": ops["LDL"], "loop_spill_stores": ops["STL"], **total}
 
 
-def compiled(kernel, arch: int) -> dict:
+def compiled(kernel, arch: int, dump: str | None = None, name: str = "") -> dict:
     with tempfile.TemporaryDirectory() as d:
         t0 = time.perf_counter()
         paths = wp.compile_aot_module(kernel.module, arch=arch, module_dir=d, use_ptx=False)
@@ -95,6 +106,10 @@ def compiled(kernel, arch: int) -> dict:
         if shutil.which("cuobjdump"):
             sass = subprocess.run(["cuobjdump", "-sass", cubin], capture_output=True, text=True, check=True).stdout
             res.update(innermost_loop(sass))
+            if dump:
+                os.makedirs(dump, exist_ok=True)
+                with open(os.path.join(dump, f"{name}.sass"), "w") as fh:
+                    fh.write(sass)
             usage = subprocess.run(["cuobjdump", "-res-usage", cubin], capture_output=True, text=True, check=True).stdout
             res["shared_bytes"] = max((int(v) for v in re.findall(r"SHARED:(\d+)", usage)), default=0)
     return res
@@ -104,6 +119,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--arch", type=int, default=90, help="SM architecture (90: H100 and H200)")
     ap.add_argument("--grids", default="4,5,6,7", help="particles per edge of the square grids")
+    ap.add_argument("--dump", default=None, help="a folder for each kernel's SASS (needs cuobjdump)")
     args = ap.parse_args(argv)
     wp.config.quiet = True
     wp.init()
@@ -113,19 +129,23 @@ def main(argv=None):
         for label, kernel in (
             ("unrolled", step_unrolled.unrolled_step_kernel(nx, nx, order, True, False, False)),
         ):
-            rows.append((f"{nx}x{nx}", label, compiled(kernel, args.arch)))
+            rows.append((f"{nx}x{nx}", label, compiled(kernel, args.arch, args.dump, f"{label}_{nx}x{nx}_sm{args.arch}")))
             print(rows[-1], flush=True)
     n_pad = 64
-    rows.append(("<= 8x8", "tiled", compiled(step_tiled.tiled_step_kernel(n_pad, False, False), args.arch)))
+    rows.append(("<= 8x8", "tiled", compiled(step_tiled.tiled_step_kernel(n_pad, False, False), args.arch, args.dump,
+                                             f"tiled_sm{args.arch}")))
     print(f"\nsm_{args.arch}, Warp {wp.__version__}, with wind, approximate root\n")
     sass = any("loop_instructions" in r for _, _, r in rows)
-    extra = f" {'loop instr':>11s} {'branches':>8s} {'LDL':>5s} {'STL':>5s} {'shared B':>8s}" if sass else ""
+    extra = (f" {'loop instr':>11s} {'branches':>8s} {'LDL':>5s} {'STL':>5s} {'shared B':>8s}"
+             f" {'kernel instr':>12s} {'LDL':>5s} {'STL':>5s}") if sass else ""
     print(f"{'grid':7s} {'design':30s} {'registers':>9s} {'spill frame B':>13s} {'compile s':>9s}{extra}")
     for g, label, r in rows:
         line = f"{g:7s} {label:30s} {r.get('registers', 0):9d} {r.get('frame_bytes', 0):13d} {r['compile_s']:9.1f}"
         if sass:
             line += (f" {r.get('loop_instructions', 0):11d} {r.get('loop_branches', 0):8d}"
-                     f" {r.get('loop_spill_loads', 0):5d} {r.get('loop_spill_stores', 0):5d} {r.get('shared_bytes', 0):8d}")
+                     f" {r.get('loop_spill_loads', 0):5d} {r.get('loop_spill_stores', 0):5d} {r.get('shared_bytes', 0):8d}"
+                     f" {r.get('kernel_instructions', 0):12d} {r.get('kernel_spill_loads', 0):5d}"
+                     f" {r.get('kernel_spill_stores', 0):5d}")
         print(line)
 
 
