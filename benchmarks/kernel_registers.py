@@ -32,6 +32,7 @@ import warp as wp
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 from warpboard import grid  # noqa: E402
+from warpboard._files import atomic_write_bytes  # noqa: E402
 from warpboard.kernels import step_tiled, step_unrolled  # noqa: E402
 
 EIATTR_FRAME_SIZE = 0x11
@@ -108,8 +109,7 @@ def compiled(kernel, arch: int, dump: str | None = None, name: str = "") -> dict
             res.update(innermost_loop(sass))
             if dump:
                 os.makedirs(dump, exist_ok=True)
-                with open(os.path.join(dump, f"{name}.sass"), "w") as fh:
-                    fh.write(sass)
+                atomic_write_bytes(os.path.join(dump, f"{name}.sass"), sass.encode())
             usage = subprocess.run(["cuobjdump", "-res-usage", cubin], capture_output=True, text=True, check=True).stdout
             res["shared_bytes"] = max((int(v) for v in re.findall(r"SHARED:(\d+)", usage)), default=0)
     return res
