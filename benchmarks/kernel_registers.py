@@ -77,7 +77,7 @@ def opcode(text: str) -> str:
     return re.sub(r"^@!?U?P\w+\s+", "", text).split()[0].split(".")[0]
 
 
-def innermost_loop(sass: str) -> dict:
+def sass_counts(sass: str) -> dict:
     """Counts of the innermost loop (the shortest backward branch's body) of a disassembly, and of
     the whole kernel."""
     ins = [(int(m.group(1), 16), m.group(2)) for m in re.finditer(r"/\*([0-9a-f]{4,})\*/\s+([^;]*);", sass)]
@@ -106,7 +106,7 @@ def compiled(kernel, arch: int, dump: str | None = None, name: str = "") -> dict
         res["compile_s"] = time.perf_counter() - t0
         if shutil.which("cuobjdump"):
             sass = subprocess.run(["cuobjdump", "-sass", cubin], capture_output=True, text=True, check=True).stdout
-            res.update(innermost_loop(sass))
+            res.update(sass_counts(sass))
             if dump:
                 os.makedirs(dump, exist_ok=True)
                 atomic_write_bytes(os.path.join(dump, f"{name}.sass"), sass.encode())
