@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import warpboard as wb
-from conftest import A4, hanging_board
+from conftest import A4, hanging_board, write_positions
 
 KERNELS = ["generic", "unrolled"]
 
@@ -80,6 +80,52 @@ def test_a_woken_flier_moves_as_one_that_never_slept(kernel):
     moved = float(np.abs(awake.positions(g)[0, 3] - sleepy.positions(f)[0, 3]).max())
     assert worst < 1e-4, worst  # 0.1 mm, against a drag of 100 mm
     assert moved < 1e-4
+
+
+def turned_over_strip(kernel):
+    """A 1.03 m x 4 cm strip (2 x 10 particles) on two pins at its top edge, lying flat on the
+    board with its lower five rows turned over about its long axis, at rest: an equilibrium only
+    by symmetry about the board's plane (found by the stress tests, benchmarks/RESULTS.md s. 4)."""
+    solver = "colored" if kernel in ("tiled", "split") else "gauss-seidel"
+    board = wb.Board(config=wb.SimConfig(dt=1 / 34, substeps=11, iterations=15, kernel=kernel, solver=solver),
+                     device="cpu")
+    f = board.add_flier((0.04, 1.03), (512, 512), center=(1.0, 0.6), pins=[(0, 1), (1, 1)])
+
+    def turn(xyz):
+        axis = xyz[..., 0].mean()
+        xyz[:5, :, 0] = 2 * axis - xyz[:5, :, 0]
+
+    write_positions(board, f, turn)
+    group = f._group
+    group.prev.assign(group.pos)
+    return board, f
+
+
+@pytest.mark.parametrize("kernel", ["generic", "unrolled", "tiled", "split"])
+def test_paper_turned_over_flat_on_the_board_buckles_out_instead_of_sleeping(kernel):
+    board, f = turned_over_strip(kernel)
+    assert f.shape == (10, 2)
+    board.step(8)
+    squeezed = wb.flier_stretch(board, f)
+    assert squeezed["rms"] > 0.015 and np.all(board.positions(f)[..., 2] == 0.0)  # flat and strained
+    lifted = False
+    for _ in range(34):  # one second: still for the sleep time (0.5 s), then lifted and awake
+        board.step()
+        lifted |= bool(board.positions(f)[..., 2].max() > 0.0)
+        assert not board.is_asleep(f)
+    assert lifted
+    assert wb.flier_stretch(board, f)["rms"] < 0.1 * squeezed["rms"]  # turned back: 0.1 % left
+
+
+def test_paper_pinned_flat_and_squeezed_by_its_weight_still_sleeps_flat():
+    """Paper on four pins sags between them, squeezed by 2 % over its lower pins, but faces one
+    way: lifting it would make an arch that the push loads (worse: 4 %), so it sleeps flat."""
+    board = wb.Board(config=wb.SimConfig(), device="cpu")
+    f = board.add_flier((0.4, 0.3), (1024, 768), center=(1.0, 0.4), pins=[(0, 1), (1, 1), (0, 0), (1, 0)])
+    board.step(60)
+    assert board.is_asleep(f)
+    assert wb.flier_stretch(board, f)["max"] > 0.02  # squeezed past the buckling figure
+    np.testing.assert_array_equal(board.positions(f)[..., 2], 0.0)
 
 
 def test_sleeping_is_compiled_out_when_off_and_under_wind():

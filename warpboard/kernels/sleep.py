@@ -4,12 +4,24 @@
 # it is grabbed, pinned or unpinned, when the wind rises, and on request; a grabbed flier is
 # HELD and never sleeps. Sleeping is compiled out of the step kernels when the scene turns it
 # off or has wind (wind moves every flier).
+#
+# Before it sleeps, a flier is checked for paper turned over on itself and squeezed flat
+# (buckle_sleepers, launched after the step kernel of every design): grid cells lying on the
+# board that face both ways, and a structural or shear constraint shorter than its rest length
+# by more than BUCKLE_STRAIN between two particles on the board. Paper in that state
+# is in an equilibrium only by symmetry about the board's plane (a strip turned over between its
+# pins lies flat with its width 8 % short at the turn): the constraints' corrections stay in the
+# plane, and the push toward the board takes back any lift smaller than a fraction of a
+# millimetre. Real paper would buckle out of the plane. So one particle of each such constraint
+# is lifted, a share BUCKLE_LIFT of the height that would give the constraint its length,
+# and the flier stays awake to unfold (benchmarks/RESULTS.md, section 4).
 import functools
 
 import warp as wp
 
 wp.set_module_options({"enable_backward": False})  # no gradients: half the code to compile
 
+from .. import grid
 from .types import vec_types
 
 # Flier slot states (the ``active`` array of a group)
@@ -17,6 +29,17 @@ EMPTY = wp.constant(0)  # no flier in the slot
 AWAKE = wp.constant(1)  # stepped, may fall asleep
 ASLEEP = wp.constant(2)  # skipped until woken
 HELD = wp.constant(3)  # stepped, never sleeps (a finger holds it)
+
+#: ``rest_frames`` of a flier put to sleep in this frame, until buckle_sleepers has checked it
+JUST_ASLEEP = wp.constant(-1)
+#: compression (of the rest length) of a structural or shear constraint lying on the board that
+#: keeps a flier from sleeping: resting paper keeps under 1 % (RESULTS.md, section 4)
+BUCKLE_STRAIN = 0.02
+#: share of the height ``sqrt(L^2 - d^2)`` that restores a squeezed constraint's length ``L``
+#: by which one of its particles is lifted off the board
+BUCKLE_LIFT = 0.25
+#: a particle within this height of its flier's stacking height lies on the board, m
+ON_BOARD = 1e-4
 
 
 @wp.func
@@ -29,7 +52,7 @@ def settle(state: int, rest: int, still: bool, sleep_frames: int):
     if still:
         r = rest + 1
     if r >= sleep_frames:
-        return ASLEEP, 0
+        return ASLEEP, JUST_ASLEEP
     return AWAKE, r
 
 
@@ -55,6 +78,82 @@ def sleep_stage(scalar):
                 prev[p, f] = pos[p, f]
 
     return settle_flier
+
+
+@functools.cache
+def buckle_kernel(scalar):
+    """``buckle_sleepers`` for ``scalar`` precision: thread per flier slot, after the step."""
+    _, vec3, _ = vec_types(scalar)
+
+    @wp.func
+    def on_board(x: vec3, top: scalar):
+        return x[2] <= top
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def buckle_sleepers(
+        nx: int,
+        ny: int,
+        con_i: wp.array(dtype=int),
+        con_j: wp.array(dtype=int),
+        con_kind: wp.array(dtype=int),
+        rest: wp.array2d(dtype=scalar),
+        z_floor: wp.array(dtype=scalar),
+        active: wp.array(dtype=int),
+        rest_frames: wp.array(dtype=int),
+        inv_mass: wp.array2d(dtype=scalar),
+        pos: wp.array2d(dtype=vec3),
+        prev: wp.array2d(dtype=vec3),
+    ):
+        """Check a flier that fell asleep in this frame (``rest_frames`` JUST_ASLEEP; others cost
+        one read). Where it lies turned over on itself on the board (grid cells on the board
+        facing both ways) and squeezed there, lift a particle of each squeezed constraint (at
+        rest: ``prev`` follows) and wake it. In constraint order, so the same flier gives the
+        same bits; a lifted particle no longer lies on the board, so each is lifted once."""
+        f = wp.tid()
+        if rest_frames[f] != JUST_ASLEEP:
+            return
+        rest_frames[f] = 0
+        zf = z_floor[f]
+        top = zf + scalar(ON_BOARD)
+        up = int(0)
+        down = int(0)
+        for r in range(ny - 1):  # the cells' sides as seen from the viewer (the rest pose faces +z)
+            for c in range(nx - 1):
+                a = pos[r * nx + c, f]
+                b = pos[r * nx + c + 1, f]
+                d = pos[(r + 1) * nx + c, f]
+                if on_board(a, top) and on_board(b, top) and on_board(d, top):
+                    side = (b[0] - a[0]) * (d[1] - a[1]) - (b[1] - a[1]) * (d[0] - a[0])
+                    if side > scalar(0.0):
+                        up += 1
+                    elif side < scalar(0.0):
+                        down += 1
+        if up == 0 or down == 0:
+            return
+        lifted = int(0)
+        for c in range(con_i.shape[0]):
+            k = con_kind[c]
+            if k <= wp.static(max(grid.STRUCTURAL_KINDS + grid.SHEAR_KINDS)):
+                i = con_i[c]
+                j = con_j[c]
+                xi = pos[i, f]
+                xj = pos[j, f]
+                length = rest[k, f]
+                dist = wp.length(xj - xi)
+                if dist < length * scalar(1.0 - BUCKLE_STRAIN) and on_board(xi, top) and on_board(xj, top):
+                    p = j
+                    if inv_mass[j, f] == scalar(0.0):  # pinned: lift the other one
+                        p = i
+                    if inv_mass[p, f] > scalar(0.0):
+                        x = pos[p, f]
+                        x = vec3(x[0], x[1], zf + scalar(BUCKLE_LIFT) * wp.sqrt(length * length - dist * dist))
+                        pos[p, f] = x
+                        prev[p, f] = x
+                        lifted += 1
+        if lifted > 0:
+            active[f] = AWAKE
+
+    return buckle_sleepers
 
 
 @wp.kernel
