@@ -70,6 +70,33 @@ def test_release_after_grab_swings_back_under_the_pins(device):
     assert_finite(board)
 
 
+def test_a_finger_dragged_off_the_board_stops_the_paper_at_the_edge_in_shape():
+    """A 1 cm flier is smaller than a finger's reach (grab_radius, 2 cm): the grab holds all of
+    it. Dragged past the ledge and the side, it stops at the corner with its shape kept (each held
+    particle clipped to the frame would squash it into a line along the ledge, 45 % short, where
+    nothing could open it again); let go, it rests as a twin standing on the ledge from the start
+    does (at 1/180 s substeps gravity moves paper 0.3 mm a substep, a tenth of this flier's cell:
+    the solver leaves it 3.7 % short standing on the ledge)."""
+    board = wb.Board(device="cpu")
+    f = board.add_flier((0.01, 0.01), (1, 1), center=(0.5, 0.5))
+    twin = board.add_flier((0.01, 0.01), (1, 1), center=(1.5, 0.005))  # standing on the ledge
+    grab = board.grab((0.5, 0.5))
+    assert len(grab.particles) == 16
+    start = board.positions(f)[..., :2].reshape(-1, 2).astype(np.float64)
+    for point in ((0.3, -1.0), (-1.0, -1.0)):
+        board.move_grab(grab, point)
+        board.step()
+        held = board.positions(f)[..., :2].reshape(-1, 2).astype(np.float64)
+        np.testing.assert_allclose(held - held[0], start - start[0], atol=1e-6)  # moved as one piece
+        assert held.min() == pytest.approx(0.0, abs=1e-7)  # against the ledge (and then the side too)
+    assert board.positions(f)[..., :2].min(axis=(0, 1)) == pytest.approx((0.0, 0.0), abs=1e-7)
+    board.release(grab)
+    board.step(60)
+    assert board.positions(twin)[..., 1].min() == 0.0  # on the ledge
+    resting = wb.flier_stretch(board, twin)["rms"]
+    assert wb.flier_stretch(board, f)["rms"] <= 1.1 * resting + 1e-4, resting
+
+
 def test_unpinning_every_pin_makes_it_fall_onto_the_ledge(device):
     board, f = hanging_board(device)
     board.step(30)

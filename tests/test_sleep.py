@@ -105,16 +105,30 @@ def turned_over_strip(kernel):
 def test_paper_turned_over_flat_on_the_board_buckles_out_instead_of_sleeping(kernel):
     board, f = turned_over_strip(kernel)
     assert f.shape == (10, 2)
-    board.step(8)
     squeezed = wb.flier_stretch(board, f)
     assert squeezed["rms"] > 0.015 and np.all(board.positions(f)[..., 2] == 0.0)  # flat and strained
     lifted = False
-    for _ in range(34):  # one second: still for the sleep time (0.5 s), then lifted and awake
+    for _ in range(34):  # one second: lifted when it comes to rest, and awake
         board.step()
         lifted |= bool(board.positions(f)[..., 2].max() > 0.0)
         assert not board.is_asleep(f)
     assert lifted
     assert wb.flier_stretch(board, f)["rms"] < 0.1 * squeezed["rms"]  # turned back: 0.1 % left
+
+
+def test_paper_crushed_by_landing_on_the_ledge_opens_out_instead_of_sleeping():
+    """A 1 cm flier falls 0.6 m and lands on the ledge at 3.4 m/s: 4.5 cm in a substep of 1/75 s,
+    so the ledge stops all its rows at once and squashes it into a line, 45 % short. When it
+    would fall asleep that way it is lifted and opens out (lying on the ledge)."""
+    board = wb.Board(config=wb.SimConfig(dt=1 / 75, substeps=1, iterations=8), device="cpu")
+    f = board.add_flier((0.01, 0.01), (1, 1), center=(1.0, 0.6))
+    crushed = False
+    for _ in range(60):
+        board.step()
+        crushed |= wb.flier_stretch(board, f)["rms"] > 0.3
+    assert crushed and np.all(board.positions(f)[..., 1] == 0.0)  # a line along the ledge
+    board.step(150)
+    assert wb.flier_stretch(board, f)["rms"] < 0.01
 
 
 def test_paper_pinned_flat_and_squeezed_by_its_weight_still_sleeps_flat():

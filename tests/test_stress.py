@@ -4,10 +4,11 @@ runs 300 examples per property.
 
 Finiteness (positions and velocities), the board's bounds and the flier count are asserted over
 the whole range (1 to 50 substeps and sweeps). Energy that never grows without wind or grabs is
-asserted (in float64) wherever the solver holds the paper. Recovery of the stretch within 1 s is
-asserted for the default solver in a violent scripted scene; over random violent scenes it stays
-an expected failure (tangles, and strips held by symmetry about the board), with counterexamples in
-benchmarks/RESULTS.md, section 4."""
+asserted (in float64) wherever the solver holds the paper. After random violence the stretch
+settles within 1 s to what the pose the paper ends in keeps at rest, and that is paper-like; the
+stricter bound (an undisturbed twin's figure, whatever the pose) stays an expected failure for
+poses that keep strain (twisted about a pin, standing on an edge, tangled), with counterexamples in
+benchmarks/RESULTS.md, section 4. The default solver's recovery is asserted in a scripted scene."""
 
 import dataclasses
 import math
@@ -243,26 +244,14 @@ def recovering_scenes(draw):
     return dataclasses.replace(cfg, iterations=max(cfg.iterations, need), damping=damping), fliers, wind
 
 
-@pytest.mark.xfail(strict=False, reason="open: a sheet can end in a state that is an equilibrium only by symmetry "
-                   "about the board's plane: tangled through itself (1.4 % RMS at 2 x 43 sweeps), a narrow strip "
-                   "standing on its edge as an arch from one pin (1.08 %), or one turned over flat between two pins "
-                   "(its width 8 % short); benchmarks/RESULTS.md, section 4. Collisions do not cure it")
-@settings(phases=[Phase.explicit, Phase.reuse, Phase.generate])  # a known failure: no minutes of shrinking it
-@given(recovering_scenes(), st.data())
-def test_stretch_recovers_within_a_second_after_violence(scene, data):
+#: paper-like (the stability map's line, benchmarks/stability.py): RMS stretch under 5 %
+PAPER_LIKE_RMS = 0.05
+
+
+def violent_second(board, data):
     """Grabs jumping up to 2 m a frame or off the board, pins added and removed every frame and
-    gusts up to 30 m/s for a second; then the violence stops (the added pins go, the finger
-    lifts, the wind drops). One second later the stretch is back under its normal figure: what
-    an undisturbed twin of the board shows, or what paper carrying its own weight shows at rest
-    (RESTING_RMS), whichever is larger (the twin lies flat; the violence may leave a sheet hanging
-    from one pin or standing on the ledge). Without collisions a sheet can end up tangled through
-    itself in a state whose lengths cannot all be met (0.2 % RMS in one long run); self-collision
-    is issue 7's."""
-    cfg, fliers, wind = scene
-    cfg = affordable(cfg, fliers)
-    assume(cfg.substeps * cfg.iterations / cfg.dt >= SWEEPS_PER_SECOND)  # the work budget kept it
-    board, calm = build(cfg, fliers), build(cfg, fliers)
-    board.set_wind(wind)
+    gusts (``board``'s wind) for a second; then the violence stops: the added pins go, the
+    finger lifts, the wind drops."""
     added, grab = [], None
     for _ in range(frames_for(board, 1.0)):
         action = data.draw(st.sampled_from(["none", "grab", "jump", "release", "pin", "unpin"]))
@@ -288,9 +277,59 @@ def test_stretch_recovers_within_a_second_after_violence(scene, data):
     for pin in added:
         board.unpin(pin)
     board.set_wind(None)
+
+
+def violent_scene(scene, data):
+    """The board after a violent second (and its undisturbed twin, run for as long): the scene's
+    solver within the work budget, which must keep SWEEPS_PER_SECOND."""
+    cfg, fliers, wind = scene
+    cfg = affordable(cfg, fliers)
+    assume(cfg.substeps * cfg.iterations / cfg.dt >= SWEEPS_PER_SECOND)  # the work budget kept it
+    board, calm = build(cfg, fliers), build(cfg, fliers)
+    board.set_wind(wind)
+    violent_second(board, data)
+    calm.step(frames_for(board, 1.0))
+    return board, calm
+
+
+@settings(phases=[Phase.explicit, Phase.reuse, Phase.generate])  # shrinking a 5 s scene takes minutes
+@given(recovering_scenes(), st.data())
+def test_stretch_settles_within_a_second_after_violence(scene, data):
+    """After the violent second, one second of calm brings the stretch down to what the pose the
+    paper ends in keeps at rest (two seconds later), and that is paper-like.
+
+    The violence can leave paper in a pose that real paper keeps too, strained in a sheet of
+    distance constraints: twisted half a turn about a pin, standing on its edge as an arch from
+    one pin (1.08 % RMS at 30 x 5 sweeps) or jammed against the glass (3.4 % RMS); without
+    collisions, tangled through itself. Poses held only by symmetry (paper turned over flat on
+    the board) buckle out before they sleep (kernels/sleep.py; tests/test_sleep.py).
+    benchmarks/RESULTS.md, section 4, has the counterexamples."""
+    board, calm = violent_scene(scene, data)
     n = frames_for(board, 1.0)
     board.step(n)
-    calm.step(2 * n)
+    calm.step(n)
+    after, normal = wb.stretch(board), wb.stretch(calm)
+    board.step(2 * n)
+    check_sane(board)
+    settled = wb.stretch(board)
+    assert settled["rms"] <= PAPER_LIKE_RMS, settled
+    assert after["rms"] <= max(1.5 * normal["rms"] + 0.002, RESTING_RMS, 1.25 * settled["rms"] + 0.002), (
+        after, settled, normal)
+
+
+@pytest.mark.xfail(strict=False, reason="open: the violence can leave paper strained in a pose it keeps: twisted "
+                   "about a pin, standing on its edge as an arch (1.08 %), jammed against the glass (3.4 %), tangled "
+                   "through itself without collisions; benchmarks/RESULTS.md, section 4")
+@settings(phases=[Phase.explicit, Phase.reuse, Phase.generate])  # a known failure: no minutes of shrinking it
+@given(recovering_scenes(), st.data())
+def test_stretch_recovers_the_undisturbed_figure_within_a_second_after_violence(scene, data):
+    """The stricter property: one second after the violence the stretch is back under what an
+    undisturbed twin of the board shows, or what paper carrying its own weight shows at rest
+    (RESTING_RMS), whichever is larger, whatever pose the paper ended in."""
+    board, calm = violent_scene(scene, data)
+    n = frames_for(board, 1.0)
+    board.step(n)
+    calm.step(n)
     check_sane(board)
     after, normal = wb.stretch(board), wb.stretch(calm)
     assert after["rms"] <= max(1.5 * normal["rms"] + 0.002, RESTING_RMS), (after, normal)

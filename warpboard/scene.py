@@ -829,8 +829,11 @@ class Board:
         for g in grabs:
             slot = g.flier._slot
             z = min(group.z_floor_np[slot] + cfg.lift, cfg.depth)
-            xy = np.asarray(g.point, dtype=np.float64) + g.offsets
-            xy = np.clip(xy, 0.0, np.asarray(self.size))
+            # the held particles keep their formation: a finger dragged off the board stops the
+            # paper at the edge (clipping each particle would squash it flat against the frame)
+            size = np.asarray(self.size, dtype=np.float64)
+            lo, hi = -g.offsets.min(axis=0), size - g.offsets.max(axis=0)
+            xy = np.clip(np.clip(np.asarray(g.point, dtype=np.float64), lo, hi) + g.offsets, 0.0, size)
             slots.append(np.full(len(g.particles), slot, dtype=np.int32))
             parts.append(g.particles)
             targets.append(np.column_stack([xy, np.full(len(g.particles), z)]))

@@ -16,24 +16,8 @@ import warp as wp
 
 wp.set_module_options({"enable_backward": False})  # no gradients: half the code to compile
 
+from .fast_math import fast_reciprocal
 from .types import vec_types
-
-
-# The approximate projection's one reciprocal. In float32 on CUDA it is the hardware's
-# rcp.approx.ftz (within 1 ulp): one instruction where an IEEE division is about 10 and a call to
-# a slow path. Its argument is never denormal where it is used: (|d|^2 + r^2)(w_i + w_j) with
-# |d|^2 + r^2 >= 1e-20 m^2 (below, the move is selected away) would need particles of 1e17 kg,
-# and the grammage is at most 1,000 kg/m^2 (SimConfig). The CPU divides exactly.
-@wp.func_native("""
-#if defined(__CUDA_ARCH__)
-float r;
-asm("rcp.approx.ftz.f32 %0, %1;" : "=f"(r) : "f"(b));
-return r;
-#else
-return 1.0f / b;
-#endif
-""")
-def fast_reciprocal(b: wp.float32) -> wp.float32: ...
 
 
 @functools.cache
@@ -64,14 +48,14 @@ def distance_moves(scalar):
         r2 = rest * rest
         denom = r2 + d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
         num = denom - scalar(2.0) * r2
-        w_sum = wi + wj
+        # No select after the reciprocal: 1e-30 added to the divisor keeps it finite for two
+        # kinematic particles (the moves are then 0 * num * 1e30 = 0), and coincident ones of zero
+        # rest length have num = 0. A real pair's divisor is at least 1 / (3 grammage), where
+        # adding 1e-30 changes no bit; and |w_i k| <= w_i / (w_i + w_j) whatever the divisor.
         if wp.static(scalar == wp.float32):
-            inv = fast_reciprocal(denom * w_sum)
+            inv = fast_reciprocal(denom * (wi + wj) + scalar(1.0e-30))
         else:
-            inv = scalar(1.0) / (denom * w_sum)
-        # two kinematic particles, or coincident ones of zero rest length: no move (selects, so
-        # the unused reciprocal may be inf)
-        inv = wp.where(w_sum <= scalar(0.0), scalar(0.0), wp.where(denom < scalar(1.0e-20), scalar(0.0), inv))
+            inv = scalar(1.0) / (denom * (wi + wj) + scalar(1.0e-30))
         return (wi * num) * inv, (wj * num) * inv
 
     return distance_moves_exact, distance_moves_approx

@@ -8,6 +8,7 @@ import warp as wp
 
 wp.set_module_options({"enable_backward": False})  # no gradients: half the code to compile
 
+from .fast_math import fast_div_sqrt
 from .types import vec_types
 
 
@@ -21,14 +22,15 @@ def verlet_move(scalar):
     def move(x: vec3, q: vec3, damp: scalar, accel_h2: vec3, max_move: scalar):
         """``damp * (x - q) + accel_h2`` capped at ``max_move`` (m), so that violent input cannot
         inject unbounded energy; zero when it is not finite (a corrupted velocity moves nothing
-        rather than spreading NaN)."""
+        rather than spreading NaN). Selects, no branch (see constraints.py)."""
         m = damp * (x - q) + accel_h2
-        n = wp.length(m)
-        if n > max_move:
-            m = m * (max_move / n)
-        if not wp.isfinite(n):
-            m = vec3(scalar(0.0), scalar(0.0), scalar(0.0))
-        return m
+        n2 = wp.dot(m, m)
+        if wp.static(scalar == wp.float32):
+            s = fast_div_sqrt(max_move, n2)
+        else:
+            s = max_move / wp.sqrt(n2)
+        m = m * wp.where(n2 > max_move * max_move, s, scalar(1.0))
+        return wp.where(wp.isfinite(n2), m, vec3(scalar(0.0), scalar(0.0), scalar(0.0)))
 
     return move
 

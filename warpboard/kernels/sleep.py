@@ -5,16 +5,18 @@
 # HELD and never sleeps. Sleeping is compiled out of the step kernels when the scene turns it
 # off or has wind (wind moves every flier).
 #
-# Before it sleeps, a flier is checked for paper turned over on itself and squeezed flat
-# (buckle_sleepers, launched after the step kernel of every design): grid cells lying on the
-# board that face both ways, and a structural or shear constraint shorter than its rest length
-# by more than BUCKLE_STRAIN between two particles on the board. Paper in that state
-# is in an equilibrium only by symmetry about the board's plane (a strip turned over between its
-# pins lies flat with its width 8 % short at the turn): the constraints' corrections stay in the
-# plane, and the push toward the board takes back any lift smaller than a fraction of a
+# When a flier comes to rest (its first still frame, and when it falls asleep), it is checked
+# for paper turned over on itself or crushed, and squeezed flat (buckle_sleepers, launched after
+# the step kernel of every design): grid cells lying on the board that face both ways or have
+# lost most of their area, and a structural or shear constraint shorter than its rest length by
+# more than BUCKLE_STRAIN between two particles on the board. Paper in that state is in an
+# equilibrium only by symmetry about the board's plane (a strip turned over between its pins
+# lies flat with its width 8 % short at the turn; a small flier that landed on the ledge faster
+# than its own size per substep lies squashed into a line): the constraints' corrections stay in
+# the plane, and the push toward the board takes back any lift smaller than a fraction of a
 # millimetre. Real paper would buckle out of the plane. So one particle of each such constraint
-# is lifted, a share BUCKLE_LIFT of the height that would give the constraint its length,
-# and the flier stays awake to unfold (benchmarks/RESULTS.md, section 4).
+# is lifted, by a share BUCKLE_LIFT of the height that would give the constraint its length, and
+# the flier stays awake to unfold (benchmarks/RESULTS.md, section 4).
 import functools
 
 import warp as wp
@@ -30,8 +32,10 @@ AWAKE = wp.constant(1)  # stepped, may fall asleep
 ASLEEP = wp.constant(2)  # skipped until woken
 HELD = wp.constant(3)  # stepped, never sleeps (a finger holds it)
 
-#: ``rest_frames`` of a flier put to sleep in this frame, until buckle_sleepers has checked it
+#: ``rest_frames`` of a flier put to sleep in this frame, and of one still for the first frame
+#: in a row (its count is then 1), until buckle_sleepers has checked it (in the same frame)
 JUST_ASLEEP = wp.constant(-1)
+FIRST_STILL = wp.constant(-2)
 #: compression (of the rest length) of a structural or shear constraint lying on the board that
 #: keeps a flier from sleeping: resting paper keeps under 1 % (RESULTS.md, section 4)
 BUCKLE_STRAIN = 0.02
@@ -40,6 +44,10 @@ BUCKLE_STRAIN = 0.02
 BUCKLE_LIFT = 0.25
 #: a particle within this height of its flier's stacking height lies on the board, m
 ON_BOARD = 1e-4
+#: a grid cell on the board whose area (as the viewer sees it) is under this share of its rest
+#: area is crushed flat: a 1 cm flier landing on the ledge at 3 m/s moves 4.5 cm in a substep of
+#: 1/75 s, so the ledge stops all its rows at once and squashes it into a line
+CRUSHED_AREA = 0.25
 
 
 @wp.func
@@ -53,6 +61,8 @@ def settle(state: int, rest: int, still: bool, sleep_frames: int):
         r = rest + 1
     if r >= sleep_frames:
         return ASLEEP, JUST_ASLEEP
+    if r == 1:
+        return AWAKE, FIRST_STILL
     return AWAKE, r
 
 
@@ -104,19 +114,22 @@ def buckle_kernel(scalar):
         pos: wp.array2d(dtype=vec3),
         prev: wp.array2d(dtype=vec3),
     ):
-        """Check a flier that fell asleep in this frame (``rest_frames`` JUST_ASLEEP; others cost
-        one read). Where it lies turned over on itself on the board (grid cells on the board
-        facing both ways) and squeezed there, lift a particle of each squeezed constraint (at
+        """Check a flier that came to rest in this frame, still for the first frame or fallen
+        asleep (``rest_frames`` FIRST_STILL or JUST_ASLEEP; others cost one read). Where it lies turned over on itself or crushed on the board (grid cells on
+        the board facing both ways, or one with under CRUSHED_AREA of its area) and squeezed there, lift a particle of each squeezed constraint (at
         rest: ``prev`` follows) and wake it. In constraint order, so the same flier gives the
         same bits; a lifted particle no longer lies on the board, so each is lifted once."""
         f = wp.tid()
-        if rest_frames[f] != JUST_ASLEEP:
+        mark = rest_frames[f]
+        if mark >= 0:
             return
-        rest_frames[f] = 0
+        rest_frames[f] = wp.where(mark == FIRST_STILL, 1, 0)  # the count the mark stands for
         zf = z_floor[f]
         top = zf + scalar(ON_BOARD)
         up = int(0)
         down = int(0)
+        flat = int(0)
+        crushed = scalar(CRUSHED_AREA) * rest[0, f] * rest[1, f]  # of a cell's rest area
         for r in range(ny - 1):  # the cells' sides as seen from the viewer (the rest pose faces +z)
             for c in range(nx - 1):
                 a = pos[r * nx + c, f]
@@ -124,11 +137,13 @@ def buckle_kernel(scalar):
                 d = pos[(r + 1) * nx + c, f]
                 if on_board(a, top) and on_board(b, top) and on_board(d, top):
                     side = (b[0] - a[0]) * (d[1] - a[1]) - (b[1] - a[1]) * (d[0] - a[0])
-                    if side > scalar(0.0):
+                    if wp.abs(side) < crushed:
+                        flat += 1
+                    elif side > scalar(0.0):
                         up += 1
-                    elif side < scalar(0.0):
+                    else:
                         down += 1
-        if up == 0 or down == 0:
+        if flat == 0 and (up == 0 or down == 0):
             return
         lifted = int(0)
         for c in range(con_i.shape[0]):
@@ -152,6 +167,7 @@ def buckle_kernel(scalar):
                         lifted += 1
         if lifted > 0:
             active[f] = AWAKE
+            rest_frames[f] = 0
 
     return buckle_sleepers
 

@@ -81,10 +81,10 @@ def _source(nx: int, ny: int, order: tuple[int, ...], has_wind: bool, exact_sqrt
             L.append("    e = wp.vec3(0.0)")  # from zero, as the generic stage sums (the sign of a zero)
             L.append("    a2 = float(0.0)")
             for i0, i1, i2 in vertex_triangles(p // nx, p % nx, nx, ny):
-                L.append(f"    t = F.tri_cross(x{i0}, x{i1}, x{i2})")
+                L.append(f"    t, lt = F.tri_cross(x{i0}, x{i1}, x{i2})")
                 L.append("    e = e + t")
-                L.append("    a2 = a2 + wp.length(t)")
-            L.append(f"    q{p} = F.vertex_drag(x{p}, q{p}, w{p}, e, a2, v_air, coef_h2, inv_h)")
+                L.append("    a2 = a2 + lt")
+            L.append(f"    q{p} = F.vertex_drag(x{p}, q{p}, w{p}, e, a2, v_air, coef_h2, h, inv_h)")
     L.append("    for s in range(substeps):")
     for p in range(n):
         L.append(f"        x{p}, q{p} = F.verlet(x{p}, q{p}, w{p}, damp, accel_h2, max_move)")

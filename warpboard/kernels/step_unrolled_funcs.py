@@ -20,7 +20,7 @@ pair_moves_exact, pair_moves_approx = distance_moves(wp.float32)  # guards insid
 
 @wp.func
 def verlet(x: wp.vec3, q: wp.vec3, w: float, damp: float, accel_h2: wp.vec3, max_move: float):
-    """One Verlet step of a particle: returns (new position, new previous position)."""
-    if w > 0.0:
-        return x + _move(x, q, damp, accel_h2, max_move), x
-    return x, q
+    """One Verlet step of a particle: returns (new position, new previous position); kinematic
+    ones (w = 0) stay put (selects)."""
+    moving = w > 0.0
+    return wp.where(moving, x + _move(x, q, damp, accel_h2, max_move), x), wp.where(moving, x, q)

@@ -24,6 +24,7 @@ import warp as wp
 
 wp.set_module_options({"enable_backward": False})  # no gradients: half the code to compile
 
+from .fast_math import fast_rsqrt, fast_sqrt
 from .sleep import AWAKE, HELD
 from .types import vec_types
 
@@ -60,20 +61,27 @@ def gust_field(scalar):
 
 @functools.cache
 def vertex_drag_func(scalar):
-    """``vertex_drag(x, q, w, e, a2, v_air, coef_h2, inv_h)`` for ``scalar`` precision: the new
+    """``vertex_drag(x, q, w, e, a2, v_air, coef_h2, h, inv_h)`` for ``scalar`` precision: the new
     previous position of a vertex at ``x`` (previous position ``q``, inverse mass ``w``) whose
     triangles' cross products sum to ``e`` and their lengths (twice their areas) to ``a2``."""
     _, vec3, _ = vec_types(scalar)
 
+    # No IEEE division or square root (in float32 on CUDA one hardware reciprocal square root).
+    # The branch stays: it keeps the register kernel's wind stage one basic block per vertex,
+    # so ptxas does not hoist many vertices' triangles at once and spill them.
     @wp.func
-    def vertex_drag(x: vec3, q: vec3, w: scalar, e: vec3, a2: scalar, v_air: vec3, coef_h2: scalar, inv_h: scalar):
-        le = wp.length(e)
-        if le > scalar(1.0e-12):
-            n = e / le
+    def vertex_drag(x: vec3, q: vec3, w: scalar, e: vec3, a2: scalar, v_air: vec3, coef_h2: scalar, h: scalar,
+                    inv_h: scalar):
+        le2 = wp.dot(e, e)
+        if le2 > scalar(1.0e-24):
+            if wp.static(scalar == wp.float32):
+                n = e * fast_rsqrt(le2)
+            else:
+                n = e * (scalar(1.0) / wp.sqrt(le2))
             vn = wp.dot(v_air - (x - q) * inv_h, n)
             c = coef_h2 * scalar(0.5) * a2 * vn * wp.abs(vn)
             # the cap: drag brings the vertex at most to the air's normal speed, stable at any dt
-            return q - drag_limit(w * c, wp.abs(vn) / inv_h) * n
+            return q - drag_limit(w * c, wp.abs(vn) * h) * n
         return q
 
     return vertex_drag
@@ -81,12 +89,16 @@ def vertex_drag_func(scalar):
 
 @functools.cache
 def tri_cross_func(scalar):
-    """``tri_cross(x0, x1, x2)``: ``cross(x1 - x0, x2 - x0)``, twice the area times the normal."""
+    """``tri_cross(x0, x1, x2) -> (t, |t|)``: ``t = cross(x1 - x0, x2 - x0)``, twice the area times
+    the normal, and its length (in float32 on CUDA the hardware's approximate square root)."""
     _, vec3, _ = vec_types(scalar)
 
     @wp.func
     def tri_cross(x0: vec3, x1: vec3, x2: vec3):
-        return wp.cross(x1 - x0, x2 - x0)
+        t = wp.cross(x1 - x0, x2 - x0)
+        if wp.static(scalar == wp.float32):
+            return t, fast_sqrt(wp.dot(t, t))
+        return t, wp.sqrt(wp.dot(t, t))
 
     return tri_cross
 
@@ -126,6 +138,7 @@ def wind_vertex_func(scalar):
         ny: int,
         v_air: vec3,
         coef_h2: scalar,
+        h: scalar,
         inv_h: scalar,
         inv_mass: wp.array2d(dtype=scalar),
         pos: wp.array2d(dtype=vec3),
@@ -145,10 +158,11 @@ def wind_vertex_func(scalar):
                 if k == 1 or k >= 4:
                     o = nx
                     m = b + nx + 1
-                t = wp.static(tri_cross)(pos[b, f], pos[m, f], pos[b + o, f])
+                t, lt = wp.static(tri_cross)(pos[b, f], pos[m, f], pos[b + o, f])
                 e += t
-                a2 += wp.length(t)
-        prev[p, f] = wp.static(vertex_drag)(pos[p, f], prev[p, f], inv_mass[p, f], e, a2, v_air, coef_h2, inv_h)
+                a2 += lt
+        prev[p, f] = wp.static(vertex_drag)(pos[p, f], prev[p, f], inv_mass[p, f], e, a2, v_air, coef_h2, h,
+                                            inv_h)
 
     return wind_vertex
 
@@ -199,7 +213,7 @@ def wind_stage(scalar):
         flier ``f``, for a substep of ``h`` seconds."""
         v_air, coef_h2, inv_h = wp.static(flier_air)(f, nx, ny, t, h, dt, v0, amp, coef, modes, pos)
         for p in range(nx * ny):
-            wp.static(wind_vertex)(p, f, nx, ny, v_air, coef_h2, inv_h, inv_mass, pos, prev)
+            wp.static(wind_vertex)(p, f, nx, ny, v_air, coef_h2, h, inv_h, inv_mass, pos, prev)
 
     return apply_wind
 
@@ -233,4 +247,4 @@ def wind_particles(
         return
     v_air, coef_h2, inv_h = _air32(f, nx, ny, clock[0], h, h * float(substeps), wind_v0, wind_amp, wind_coef,
                                    wind_modes, pos)
-    _vertex32(p, f, nx, ny, v_air, coef_h2, inv_h, inv_mass, pos, prev)
+    _vertex32(p, f, nx, ny, v_air, coef_h2, h, inv_h, inv_mass, pos, prev)
