@@ -302,8 +302,10 @@ def test_stretch_settles_within_a_second_after_violence(scene, data):
     distance constraints: twisted half a turn about a pin, standing on its edge as an arch from
     one pin (1.08 % RMS at 30 x 5 sweeps) or jammed against the glass (3.4 % RMS); without
     collisions, tangled through itself. Poses held only by symmetry (paper turned over flat on
-    the board) buckle out before they sleep (kernels/sleep.py; tests/test_sleep.py).
-    benchmarks/RESULTS.md, section 4, has the counterexamples."""
+    the board) buckle out when they come to rest (kernels/sleep.py; tests/test_sleep.py).
+    benchmarks/RESULTS.md, section 4, has the counterexamples, and those that a long run still
+    finds (a sheet tangled through itself that Gauss-Seidel's fixed order keeps turning, crumpled
+    1 cm fliers): the CI-sized run asserts this property on its fixed examples."""
     board, calm = violent_scene(scene, data)
     n = frames_for(board, 1.0)
     board.step(n)
