@@ -1070,11 +1070,12 @@ class Board:
                         sleep_frames],
                 outputs=[group.active, group.rest_frames, group.inv_mass, group.pos, group.prev, group.delta, group.lam],
             )
-        if flags.sleeping:  # the fliers that fell asleep squeezed flat on the board wake and buckle
+        if flags.sleeping:  # fliers that came to rest squeezed flat on the board buckle out and stay awake
             for group in self._groups.values():
                 if group.count:
                     wp.launch(sleep_kernels.buckle_kernel(group.scalar), dim=group.capacity, device=self.device,
-                              inputs=[group.nx, group.ny, group.con_i, group.con_j, group.con_kind, group.rest, group.z_floor],
+                              inputs=[group.nx, group.ny, group.con_i, group.con_j, group.con_kind, group.rest,
+                                      group.z_floor, group.scalar(cfg.depth)],
                               outputs=[group.active, group.rest_frames, group.inv_mass, group.pos, group.prev])
         wp.launch(advance_clock, dim=1, inputs=[self._clock, self._clock.dtype(cfg.dt)], device=self.device)
 

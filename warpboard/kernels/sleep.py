@@ -36,8 +36,9 @@ HELD = wp.constant(3)  # stepped, never sleeps (a finger holds it)
 #: in a row (its count is then 1), until buckle_sleepers has checked it (in the same frame)
 JUST_ASLEEP = wp.constant(-1)
 FIRST_STILL = wp.constant(-2)
-#: compression (of the rest length) of a structural or shear constraint lying on the board that
-#: keeps a flier from sleeping: resting paper keeps under 1 % (RESULTS.md, section 4)
+#: compression (share of the rest length) of a structural or shear constraint lying on the board
+#: of paper turned over or crushed there that lifts one of its particles: resting paper keeps
+#: under 1 % RMS (RESULTS.md, section 4)
 BUCKLE_STRAIN = 0.02
 #: share of the height ``sqrt(L^2 - d^2)`` that restores a squeezed constraint's length ``L``
 #: by which one of its particles is lifted off the board
@@ -108,6 +109,7 @@ def buckle_kernel(scalar):
         con_kind: wp.array(dtype=int),
         rest: wp.array2d(dtype=scalar),
         z_floor: wp.array(dtype=scalar),
+        z_max: scalar,
         active: wp.array(dtype=int),
         rest_frames: wp.array(dtype=int),
         inv_mass: wp.array2d(dtype=scalar),
@@ -115,10 +117,12 @@ def buckle_kernel(scalar):
         prev: wp.array2d(dtype=vec3),
     ):
         """Check a flier that came to rest in this frame, still for the first frame or fallen
-        asleep (``rest_frames`` FIRST_STILL or JUST_ASLEEP; others cost one read). Where it lies turned over on itself or crushed on the board (grid cells on
-        the board facing both ways, or one with under CRUSHED_AREA of its area) and squeezed there, lift a particle of each squeezed constraint (at
-        rest: ``prev`` follows) and wake it. In constraint order, so the same flier gives the
-        same bits; a lifted particle no longer lies on the board, so each is lifted once."""
+        asleep (``rest_frames`` FIRST_STILL or JUST_ASLEEP; others cost one read). Where it lies
+        turned over on itself or crushed on the board (grid cells on the board facing both ways,
+        or one with under CRUSHED_AREA of its rest area) and squeezed there, lift a particle of
+        each squeezed constraint (at rest: ``prev`` follows; no higher than the glass at
+        ``z_max``, m) and wake it. In constraint order, so the same flier gives the same bits; a
+        lifted particle no longer lies on the board, so each is lifted once."""
         f = wp.tid()
         mark = rest_frames[f]
         if mark >= 0:
@@ -161,7 +165,8 @@ def buckle_kernel(scalar):
                         p = i
                     if inv_mass[p, f] > scalar(0.0):
                         x = pos[p, f]
-                        x = vec3(x[0], x[1], zf + scalar(BUCKLE_LIFT) * wp.sqrt(length * length - dist * dist))
+                        z = zf + scalar(BUCKLE_LIFT) * wp.sqrt(length * length - dist * dist)
+                        x = vec3(x[0], x[1], wp.min(z, z_max))
                         pos[p, f] = x
                         prev[p, f] = x
                         lifted += 1
