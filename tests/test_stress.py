@@ -304,8 +304,9 @@ def test_stretch_settles_within_a_second_after_violence(scene, data):
     collisions, tangled through itself. Poses held only by symmetry (paper turned over flat on
     the board) buckle out when they come to rest (kernels/sleep.py; tests/test_sleep.py).
     benchmarks/RESULTS.md, section 4, has the counterexamples, and those that a long run still
-    finds (a sheet tangled through itself that Gauss-Seidel's fixed order keeps turning, crumpled
-    1 cm fliers): the CI-sized run asserts this property on its fixed examples."""
+    finds (a sheet tangled through itself that keeps turning at the speed cap, crumpled 1 cm
+    fliers; benchmarks/stress_probe.py finds and replays them). The CI-sized run asserts this
+    property on its fixed examples."""
     board, calm = violent_scene(scene, data)
     n = frames_for(board, 1.0)
     board.step(n)

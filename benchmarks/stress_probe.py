@@ -1,0 +1,173 @@
+"""Probe a recovery property of tests/test_stress.py on random examples, keep each failing board
+and replay it.
+
+    python benchmarks/stress_probe.py --seed 6 --examples 40 --out /tmp/probe     # ~3 min on a CPU
+    python benchmarks/stress_probe.py --replay /tmp/probe/fail_6_0.npz --seconds 4 [--set damping=10]
+
+A probe runs the property's body (``settles``: the one the suite asserts; ``strict``: the expected
+failure) on ``--examples`` Hypothesis examples drawn with ``--seed``, without shrinking. For
+each failure it writes ``fail_<seed>_<k>.npz`` (the solver settings, the fliers' specs and
+every flier's positions and previous positions when the property failed) and prints what each
+flier looked like: its stretch, the share of its particles on the board, its grid cells facing
+the viewer, away or crushed (as kernels/sleep.py counts them), its height and its fastest
+particle. A replay rebuilds that board (same settings, fliers and pins), writes the saved state
+back and steps it, printing each flier's stretch and kinetic energy every 0.5 s; ``--set`` changes
+solver settings for the replay (``depth=2.0``, ``iterations=40``) to tell causes apart.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import io
+import json
+import os
+import sys
+
+import numpy as np
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "tests"))
+
+import warp as wp  # noqa: E402
+
+wp.config.quiet = True
+
+import warpboard as wb  # noqa: E402
+from warpboard._files import atomic_write_bytes  # noqa: E402
+
+
+def config_to_json(cfg: wb.SimConfig) -> str:
+    return json.dumps(dataclasses.asdict(cfg))
+
+
+def config_from_json(text: str) -> wb.SimConfig:
+    d = json.loads(text)
+    if d.get("wind") is not None:
+        d["wind"] = wb.Wind(**{k: tuple(v) if isinstance(v, list) else v for k, v in d["wind"].items()})
+    return wb.SimConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
+
+
+def describe(board) -> list[dict]:
+    """What each flier of ``board`` looks like (see the module docstring)."""
+    rows = []
+    for f in board.fliers:
+        p = board.positions(f).astype(np.float64)
+        zf = float(f._group.z_floor.numpy()[f._slot])
+        on = p[..., 2] <= zf + 1e-4
+        a, b, d = p[:-1, :-1], p[:-1, 1:], p[1:, :-1]
+        side = (b[..., 0] - a[..., 0]) * (d[..., 1] - a[..., 1]) - (b[..., 1] - a[..., 1]) * (d[..., 0] - a[..., 0])
+        rest = f._group.rest_np[:, f._slot].astype(np.float64)
+        cells_on = on[:-1, :-1] & on[:-1, 1:] & on[1:, :-1]
+        crushed = np.abs(side) < 0.25 * rest[0] * rest[1]
+        s = wb.flier_stretch(board, f)
+        rows.append({
+            "shape": list(f.shape), "size_m": [round(x, 4) for x in f.size], "rms": round(s["rms"], 5),
+            "max": round(s["max"], 5), "on_board": round(float(on.mean()), 3),
+            "cells_up": int((cells_on & ~crushed & (side > 0)).sum()),
+            "cells_down": int((cells_on & ~crushed & (side < 0)).sum()),
+            "cells_crushed": int((cells_on & crushed).sum()), "z_max_m": round(float(p[..., 2].max()), 4),
+            "speed_max_m_s": round(float(np.linalg.norm(board.velocities(f), axis=-1).max()), 4),
+            "asleep": board.is_asleep(f), "pins": sum(1 for q in board.pins if q.flier is f),
+        })
+    return rows
+
+
+def probe(args) -> int:
+    import conftest  # noqa: F401  (the suite's Hypothesis settings: no local constants)
+    import test_stress as T
+    from hypothesis import HealthCheck, Phase, given, seed, settings
+    from hypothesis import strategies as st
+
+    test = {"settles": T.test_stretch_settles_within_a_second_after_violence,
+            "strict": T.test_stretch_recovers_the_undisturbed_figure_within_a_second_after_violence}[args.property]
+    inner = test.hypothesis.inner_test
+    built = []
+    build = T.build
+
+    def keep(cfg, fliers):
+        board = build(cfg, fliers)
+        built.append(board)
+        return board
+
+    T.build = keep
+    fails, passed = [], [0]
+
+    @seed(args.seed)
+    @settings(max_examples=args.examples, derandomize=False, database=None, deadline=None,
+              phases=[Phase.generate], suppress_health_check=list(HealthCheck))
+    @given(T.recovering_scenes(), st.data())
+    def run(scene, data):
+        built.clear()
+        try:
+            inner(scene, data)
+            passed[0] += 1
+        except AssertionError as e:
+            board = built[0]  # the violent one (the twin is built second)
+            path = os.path.join(args.out, f"fail_{args.seed}_{len(fails)}.npz")
+            buf = io.BytesIO()
+            state = {f"pos_{i}": f._group.pos.numpy()[:, f._slot] for i, f in enumerate(board.fliers)}
+            state.update({f"prev_{i}": f._group.prev.numpy()[:, f._slot] for i, f in enumerate(board.fliers)})
+            np.savez(buf, config=config_to_json(board.config), fliers=json.dumps(scene[1]), **state)
+            atomic_write_bytes(path, buf.getvalue())
+            fails.append({"file": path, "error": str(e)[:300], "fliers": describe(board)})
+
+    os.makedirs(args.out, exist_ok=True)
+    run()
+    summary = {"property": args.property, "seed": args.seed, "examples": args.examples, "passed": passed[0],
+               "failed": fails}
+    atomic_write_bytes(os.path.join(args.out, f"probe_{args.property}_{args.seed}.json"),
+                       json.dumps(summary, indent=1).encode())
+    print(f"{args.property}, seed {args.seed}: {passed[0]} passed, {len(fails)} failed")
+    for rec in fails:
+        print(rec["file"], rec["error"][:120])
+        for row in rec["fliers"]:
+            print("   ", row)
+    return 0
+
+
+def replay(args) -> int:
+    import test_stress as T
+
+    data = np.load(args.replay)
+    cfg = config_from_json(str(data["config"]))
+    for item in args.set:
+        key, value = item.split("=", 1)
+        cfg = dataclasses.replace(cfg, **{key: type(getattr(cfg, key))(value)})
+    fliers = [(tuple(s), tuple(t), [tuple(p) for p in pins], a) for s, t, pins, a in json.loads(str(data["fliers"]))]
+    board = T.build(cfg, fliers)
+    for i, f in enumerate(board.fliers):
+        g = f._group
+        pos, prev = g.pos.numpy(), g.prev.numpy()
+        pos[:, f._slot], prev[:, f._slot] = data[f"pos_{i}"], data[f"prev_{i}"]
+        g.pos.assign(pos)
+        g.prev.assign(prev)
+    board.wake()
+    print(f"dt {cfg.dt:.4f} s, {cfg.substeps} x {cfg.iterations} sweeps, damping {cfg.damping}/s, depth {cfg.depth} m")
+    for row in describe(board):
+        print("   ", row)
+    for _ in range(max(1, round(args.seconds / 0.5))):
+        board.step(T.frames_for(board, 0.5))
+        cols = []
+        for f in board.fliers:
+            v = board.velocities(f).astype(np.float64)
+            ke = 0.5 * float((board.masses(f) * (v ** 2).sum(-1)).sum())
+            cols.append(f"rms {wb.flier_stretch(board, f)['rms']:.4f} KE {ke:.2e} J{' asleep' if board.is_asleep(f) else ''}")
+        print(f"t {board.time:6.2f} s | " + " | ".join(cols))
+    return 0
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--property", choices=["settles", "strict"], default="settles")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--examples", type=int, default=20)
+    ap.add_argument("--out", default="stress_probe")
+    ap.add_argument("--replay", default=None, help="a saved fail_*.npz to step again")
+    ap.add_argument("--seconds", type=float, default=4.0)
+    ap.add_argument("--set", action="append", default=[], help="KEY=VALUE solver setting for the replay")
+    args = ap.parse_args(argv)
+    return replay(args) if args.replay else probe(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
