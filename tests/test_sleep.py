@@ -116,18 +116,21 @@ def test_paper_turned_over_flat_on_the_board_buckles_out_instead_of_sleeping(ker
     assert wb.flier_stretch(board, f)["rms"] < 0.1 * squeezed["rms"]  # turned back: 0.1 % left
 
 
-def test_paper_crushed_by_landing_on_the_ledge_opens_out_instead_of_sleeping():
+@pytest.mark.parametrize("dt, iterations", [(1 / 75, 8), (1 / 17, 36)])
+def test_paper_crushed_by_landing_on_the_ledge_opens_out_instead_of_sleeping(dt, iterations):
     """A 1 cm flier falls 0.6 m and lands on the ledge at 3.4 m/s: 4.5 cm in a substep of 1/75 s,
     so the ledge stops all its rows at once and squashes it into a line, 45 % short. When it
-    would fall asleep that way it is lifted and opens out (lying on the ledge)."""
-    board = wb.Board(config=wb.SimConfig(dt=1 / 75, substeps=1, iterations=8), device="cpu")
+    comes to rest that way it is lifted and opens out (lying on the ledge). At 1/17 s the push
+    toward the board takes back 1.7 mm a substep: a lift of a quarter of the cell (0.8 mm) fell
+    back before the constraints could open the flier, and it was lifted again every half second."""
+    board = wb.Board(config=wb.SimConfig(dt=dt, substeps=1, iterations=iterations), device="cpu")
     f = board.add_flier((0.01, 0.01), (1, 1), center=(1.0, 0.6))
     crushed = False
-    for _ in range(60):
+    for _ in range(round(0.8 / dt)):
         board.step()
         crushed |= wb.flier_stretch(board, f)["rms"] > 0.3
     assert crushed and np.all(board.positions(f)[..., 1] == 0.0)  # a line along the ledge
-    board.step(150)
+    board.step(round(2.0 / dt))
     assert wb.flier_stretch(board, f)["rms"] < 0.01
 
 

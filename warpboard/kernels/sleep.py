@@ -42,7 +42,7 @@ FIRST_STILL = wp.constant(-2)
 BUCKLE_STRAIN = 0.02
 #: share of the height ``sqrt(L^2 - d^2)`` that restores a squeezed constraint's length ``L``
 #: by which one of its particles is lifted off the board
-BUCKLE_LIFT = 0.25
+BUCKLE_LIFT = 0.5
 #: a particle within this height of its flier's stacking height lies on the board, m
 ON_BOARD = 1e-4
 #: a grid cell on the board whose area (as the viewer sees it) is under this share of its rest
