@@ -132,7 +132,12 @@ def replay(args) -> int:
     cfg = config_from_json(str(data["config"]))
     for item in args.set:
         key, value = item.split("=", 1)
-        cfg = dataclasses.replace(cfg, **{key: type(getattr(cfg, key))(value)})
+        current = getattr(cfg, key)
+        if isinstance(current, bool):
+            parsed = value.strip().lower() in ("1", "true", "yes", "on")
+        else:
+            parsed = type(current)(value)
+        cfg = dataclasses.replace(cfg, **{key: parsed})
     fliers = [(tuple(s), tuple(t), [tuple(p) for p in pins], a) for s, t, pins, a in json.loads(str(data["fliers"]))]
     board = T.build(cfg, fliers)
     for i, f in enumerate(board.fliers):
