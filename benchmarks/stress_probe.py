@@ -34,6 +34,7 @@ wp.config.quiet = True
 
 import warpboard as wb  # noqa: E402
 from warpboard._files import atomic_write_bytes  # noqa: E402
+from warpboard.kernels.sleep import CRUSHED_AREA, ON_BOARD  # noqa: E402
 
 
 def config_to_json(cfg: wb.SimConfig) -> str:
@@ -53,12 +54,12 @@ def describe(board) -> list[dict]:
     for f in board.fliers:
         p = board.positions(f).astype(np.float64)
         zf = float(f._group.z_floor.numpy()[f._slot])
-        on = p[..., 2] <= zf + 1e-4
+        on = p[..., 2] <= zf + ON_BOARD
         a, b, d = p[:-1, :-1], p[:-1, 1:], p[1:, :-1]
         side = (b[..., 0] - a[..., 0]) * (d[..., 1] - a[..., 1]) - (b[..., 1] - a[..., 1]) * (d[..., 0] - a[..., 0])
         rest = f._group.rest_np[:, f._slot].astype(np.float64)
         cells_on = on[:-1, :-1] & on[:-1, 1:] & on[1:, :-1]
-        crushed = np.abs(side) < 0.25 * rest[0] * rest[1]
+        crushed = np.abs(side) < CRUSHED_AREA * rest[0] * rest[1]
         s = wb.flier_stretch(board, f)
         rows.append({
             "shape": list(f.shape), "size_m": [round(x, 4) for x in f.size], "rms": round(s["rms"], 5),
