@@ -13,6 +13,10 @@
 #   quality and the default one, and their agreement with the generic kernel on this card.
 #   trees (SECTIONS=trees TREES="baseline_head mid_head"): the package of each older tree (made with
 #   git archive, carried along) timed by this tree's benchmark, as the baseline section does for one.
+#   calm (SECTIONS=calm): a board with no wind, then resting, then asleep (what a scene that uses
+#   nothing pays), at CALM_SIZES fliers.
+#   accuracy (SECTIONS=accuracy): benchmarks/accuracy.py's scenes on the card at the seed's settings
+#   (errors there against the CPU's: the fast-math functions are approximate only on CUDA).
 #   profile (SECTIONS=profile): each kernel's GPU time in a frame of the unrolled and tiled designs
 #   at 1k and 10k fliers (benchmarks/frame_profile.py).
 set -u
@@ -91,6 +95,18 @@ if [[ $SECTIONS == *quality-default* ]]; then  # the default quality (3 x 4, col
         --out "$OUT/default" > "$OUT/default.log" 2>&1
     echo "quality-default rc $?"
     tail -6 "$OUT/default.log"
+fi
+if [[ $SECTIONS == *calm* ]]; then
+    timeout ${CALM_LIMIT:-200} python3 benchmarks/gpu_scale.py --device cuda:0 --frames 50 --sections calm \
+        --sizes ${CALM_SIZES:-1000,100000} --out "$OUT/calm" > "$OUT/calm.log" 2>&1
+    echo "calm rc $?"
+    tail -8 "$OUT/calm.log"
+fi
+if [[ $SECTIONS == *accuracy* ]]; then
+    timeout ${ACC_LIMIT:-200} python3 benchmarks/accuracy.py --device cuda:0 --quick --no-numpy --no-plot \
+        --variants "${ACC_VARIANTS:-seed (GS 15 it, approx sqrt)}" --out "$OUT/accuracy" > "$OUT/accuracy.log" 2>&1
+    echo "accuracy rc $?"
+    tail -8 "$OUT/accuracy.log"
 fi
 if [[ $SECTIONS == *profile* ]]; then  # about a minute on a warm machine
     timeout 300 python3 benchmarks/frame_profile.py --device cuda:0 --sizes 1000,10000 --kernels unrolled,tiled \
