@@ -70,6 +70,30 @@ def test_release_after_grab_swings_back_under_the_pins(device):
     assert_finite(board)
 
 
+@pytest.mark.parametrize("kernel", ["generic", "unrolled", "tiled", "split"])
+@pytest.mark.parametrize("dt, iterations", [(1 / 75, 30), (1 / 29, 21)])
+def test_a_small_flier_landing_fast_on_the_ledge_stops_whole_instead_of_crushing(kernel, dt, iterations):
+    """A 1 cm flier falls 0.6 m and lands on the ledge at 3.4 m/s: 4.5 cm in a substep of 1/75 s,
+    four times its size. Stopped particle by particle, all its rows would end on the ledge's line
+    (a flier squashed 45 % short, with no direction left to open along; it then stood out of the
+    board, on its edge); at 1/29 s gravity alone moves it 1.2 cm a substep, so it was crushed
+    again on every step of its rest. It stops whole, its rows apart, and rests on the ledge in
+    shape (with the shape restore off: this is the contact's work)."""
+    solver = "colored" if kernel in ("tiled", "split") else "gauss-seidel"
+    board = wb.Board(config=wb.SimConfig(dt=dt, substeps=1, iterations=iterations, kernel=kernel, solver=solver,
+                                         restore_strain=0.0), device="cpu")
+    f = board.add_flier((0.01, 0.01), (1, 1), center=(1.0, 0.6), angle=0.3)
+    worst, fastest = 0.0, 0.0
+    for _ in range(round(1.0 / dt)):
+        board.step()
+        worst = max(worst, wb.flier_stretch(board, f)["rms"])
+        fastest = max(fastest, float(np.abs(board.velocities(f)[..., 1]).max()))
+    assert fastest * dt > 0.02  # it did land fast: more than twice its size in a substep
+    assert board.positions(f)[..., 1].min() == 0.0  # on the ledge
+    assert worst < 0.05, worst
+    assert wb.flier_stretch(board, f)["rms"] < 0.01
+
+
 def test_a_finger_dragged_off_the_board_stops_the_paper_at_the_edge_in_shape():
     """A 1 cm flier is smaller than a finger's reach (grab_radius, 2 cm): the grab holds all of
     it. Dragged past the ledge and the side, it stops at the corner with its shape kept (each held

@@ -117,21 +117,27 @@ def test_paper_turned_over_flat_on_the_board_buckles_out_instead_of_sleeping(ker
 
 
 @pytest.mark.parametrize("dt, iterations", [(1 / 75, 8), (1 / 17, 36)])
-def test_paper_crushed_by_landing_on_the_ledge_opens_out_instead_of_sleeping(dt, iterations):
-    """A 1 cm flier falls 0.6 m and lands on the ledge at 3.4 m/s: 4.5 cm in a substep of 1/75 s,
-    so the ledge stops all its rows at once and squashes it into a line, 45 % short. When it
-    comes to rest that way it is lifted and opens out (lying on the ledge). At 1/17 s the push
-    toward the board takes back 1.7 mm a substep: a lift of a quarter of the cell (0.8 mm) fell
-    back before the constraints could open the flier, and it was lifted again every half second."""
-    board = wb.Board(config=wb.SimConfig(dt=dt, substeps=1, iterations=iterations), device="cpu")
+def test_paper_crushed_flat_on_the_ledge_opens_out_instead_of_sleeping(dt, iterations):
+    """A 1 cm flier squashed into a line along the ledge, 45 % short, as a landing at 3.4 m/s
+    left it before landings stopped fliers whole (tests/test_physics.py): when it comes to rest
+    that way it is lifted and opens out, lying on the ledge. At 1/17 s the push toward the board
+    takes back 1.7 mm a substep: a lift of a quarter of the cell (0.8 mm) fell back before the
+    constraints could open the flier, and it was lifted again every half second. (The shape
+    restore is off: this is the rest check's work.)"""
+    board = wb.Board(config=wb.SimConfig(dt=dt, substeps=1, iterations=iterations, restore_strain=0.0), device="cpu")
     f = board.add_flier((0.01, 0.01), (1, 1), center=(1.0, 0.6))
-    crushed = False
-    for _ in range(round(0.8 / dt)):
-        board.step()
-        crushed |= wb.flier_stretch(board, f)["rms"] > 0.3
-    assert crushed and np.all(board.positions(f)[..., 1] == 0.0)  # a line along the ledge
+
+    def crush(xyz):
+        cx = xyz[..., 0].mean()
+        xyz[..., 0] = cx + 0.55 * (xyz[..., 0] - cx) + 1e-4 * np.arange(4)[:, None]  # rows a hair apart
+        xyz[..., 1] = 0.0
+
+    write_positions(board, f, crush)
+    f._group.prev.assign(f._group.pos)
+    assert wb.flier_stretch(board, f)["rms"] > 0.3
     board.step(round(2.0 / dt))
     assert wb.flier_stretch(board, f)["rms"] < 0.01
+    assert board.positions(f)[..., 1].min() == 0.0  # on the ledge
 
 
 def test_paper_pinned_flat_and_squeezed_by_its_weight_still_sleeps_flat():

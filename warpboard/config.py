@@ -124,6 +124,13 @@ class SimConfig:
     #: nothing until it is touched, pinned, unpinned, blown or woken, m/s (0: never sleep)
     sleep_speed: float = 0.005
     sleep_time: float = 0.5  #: s, see ``sleep_speed``
+    #: RMS stretch (structural and shear constraints) above which an awake flier that no finger
+    #: holds is put back into its flat shape, over a quarter second: paper dragged through itself
+    #: into a tangle, or crushed, that the constraints alone cannot undo (kernels/restore.py).
+    #: Checked every 0.1 s, restored after three checks in a row over it; 0 turns it off. The
+    #: default is the stability map's line of paper-like (benchmarks/RESULTS.md, section 4);
+    #: resting paper keeps under 1 %. Raise it for soft paper (XPBD compliance).
+    restore_strain: float = 0.05
     wind: Wind | None = None  #: None: no wind, and no wind work in the kernels
     #: paper-paper collisions (within a flier and between fliers): proximity push to half a paper
     #: thickness and a continuous check with a fail-safe, once per frame (warpboard/collisions.py)
@@ -159,6 +166,7 @@ class SimConfig:
         object.__setattr__(self, "friction", check_real("friction", self.friction, low=0.0))
         object.__setattr__(self, "sleep_speed", check_real("sleep_speed", self.sleep_speed, low=0.0))
         object.__setattr__(self, "sleep_time", check_real("sleep_time", self.sleep_time, low=0.0, high=1e6))
+        object.__setattr__(self, "restore_strain", check_real("restore_strain", self.restore_strain, low=0.0))
         object.__setattr__(self, "grammage", check_real("grammage", self.grammage, low=1e-6, high=1e3))
         object.__setattr__(self, "thickness", check_real("thickness", self.thickness, low=0.0))
         object.__setattr__(self, "lift", check_real("lift", self.lift, low=0.0))
@@ -181,6 +189,16 @@ class SimConfig:
     def substep_dt(self) -> float:
         """Time of one substep, s."""
         return self.dt / self.substeps
+
+    @property
+    def restore_frames(self) -> tuple[int, int, float]:
+        """Frames between two stretch checks, frames of a restore, and the share of the way to
+        its shape a restored flier moves each frame (kernels/restore.py)."""
+        from .kernels import restore
+
+        check = max(1, math.ceil(restore.RESTORE_CHECK / self.dt - 1e-9))
+        frames = max(1, math.ceil(restore.RESTORE_TIME / self.dt - 1e-9))
+        return check, frames, -math.expm1(-restore.RESTORE_RATE * self.dt)
 
     @property
     def sleep_frames(self) -> int:

@@ -23,6 +23,7 @@ import warp as wp
 from . import grid
 from .config import SimConfig, Wind, check_real, check_vector
 from .kernels import edit, grab as grab_kernels
+from .kernels import restore as restore_kernels
 from .kernels import sleep as sleep_kernels
 from .kernels import step_split, step_tiled, step_unrolled
 from .kernels.step import MAX_ATTACH, StepFlags, advance_clock, step_kernel
@@ -201,6 +202,9 @@ class _FlierGroup:
             "z_floor": wp.zeros(capacity, dtype=scalar, device=d),
             "active": wp.zeros(capacity, dtype=int, device=d),  # slot state: kernels.sleep.EMPTY, AWAKE, ...
             "rest_frames": wp.zeros(capacity, dtype=int, device=d),  # frames in a row the flier stayed still
+            # frames since the last stretch check, or (< 0) of a restore: kernels.restore
+            "health": wp.zeros(capacity, dtype=int, device=d),
+            "strained": wp.zeros(capacity, dtype=int, device=d),  # stretch checks in a row over the limit
             # scratch and anchors only for the variants that use them; a (1, 1) stand-in otherwise
             "delta": wp.zeros((self.n, capacity) if self.uses_jacobi else (1, 1), dtype=vec3, device=d),
             "lam": wp.zeros((self.n_con, capacity) if self.uses_xpbd else (1, 1), dtype=scalar, device=d),
@@ -591,7 +595,7 @@ class Board:
                   inputs=[slots_d, wp.array(rest_in, dtype=group.scalar, device=d),
                           wp.array(z0.astype(dt), dtype=group.scalar, device=d),
                           wp.array(np.ones(k, dtype=np.int32), dtype=int, device=d)],
-                  outputs=[group.rest, group.z_floor, group.active])
+                  outputs=[group.rest, group.z_floor, group.active, group.rest_frames, group.health, group.strained])
         ids = (self._next_id + np.asarray(order)).tolist()
         sizes, centers, angles = size.tolist(), center.tolist(), angle.tolist()
         layer_list, slot_list = layers.tolist(), slots.tolist()
@@ -630,7 +634,7 @@ class Board:
         wp.launch(edit.write_flier_params, dim=1, device=d,
                   inputs=[sl, wp.zeros((grid.KIND_COUNT, 1), dtype=group.scalar, device=d),
                           wp.zeros(1, dtype=group.scalar, device=d), wp.zeros(1, dtype=int, device=d)],
-                  outputs=[group.rest, group.z_floor, group.active])
+                  outputs=[group.rest, group.z_floor, group.active, group.rest_frames, group.health, group.strained])
         group.slots[slot] = None
         group.free.append(slot)
         group.count -= 1
@@ -1070,6 +1074,16 @@ class Board:
                         sleep_frames],
                 outputs=[group.active, group.rest_frames, group.inv_mass, group.pos, group.prev, group.delta, group.lam],
             )
+        if cfg.restore_strain > 0.0:  # tangled or crushed fliers are pulled back to their shape
+            check_frames, restore_frames, beta = cfg.restore_frames
+            for group in self._groups.values():
+                if group.count:
+                    wp.launch(restore_kernels.restore_kernel(group.scalar), dim=group.capacity, device=self.device,
+                              inputs=[group.nx, group.ny, group.con_i, group.con_j, group.con_kind, group.rest,
+                                      group.z_floor, bounds, group.scalar(cfg.restore_strain), check_frames,
+                                      restore_frames, group.scalar(beta)],
+                              outputs=[group.active, group.rest_frames, group.health, group.strained,
+                                       group.inv_mass, group.pos, group.prev])
         if flags.sleeping:  # fliers that came to rest squeezed flat on the board buckle out and stay awake
             for group in self._groups.values():
                 if group.count:
@@ -1097,6 +1111,8 @@ class Board:
         for _ in range(cfg.substeps):
             wp.launch(step_split.verlet_particles, dim=(group.n, cap), device=d, inputs=[damp, accel_h2, max_move],
                       outputs=state)
+            wp.launch(step_split.frame_impacts, dim=cap, device=d, inputs=[bounds, group.rest],
+                      outputs=[group.active, group.inv_mass, group.pos])
             for _ in range(cfg.iterations):
                 for start, count in group.colour_groups:
                     wp.launch(project, dim=(count, cap), device=d,

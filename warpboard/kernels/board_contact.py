@@ -43,3 +43,42 @@ def board_contact_func(scalar):
         return vec3(cx, cy, cz)
 
     return board_contact
+
+
+#: share of a flier's smaller cell side that its particles may go into the ledge or the frame's
+#: sides in one substep; deeper, the whole flier stops (frame_impact_shift)
+IMPACT_DEPTH = 0.5
+
+
+@functools.cache
+def frame_impact_funcs(scalar):
+    """``(frame_reach, frame_impact_shift)`` for ``scalar`` precision.
+
+    A flier that moves more than a row of its grid in a substep toward the ledge (or a side of
+    the frame) puts several rows past it at once, and the contact, particle by particle, stops
+    them all on the same line: the rows collapse onto each other, with no direction left along
+    which the constraints could open them (a 1 cm flier landing at 3 m/s, 4.5 cm a substep at
+    1/75 s, was squashed into a line). So after the Verlet step the flier's free particles'
+    deepest reach past each of the four sides is measured, and where it passes IMPACT_DEPTH of
+    a cell, the flier's free particles are moved back as a whole, by the excess: the flier
+    stops on the frame with its rows apart, an inelastic impact (its previous positions do not
+    move, so the velocity into the frame is what goes). A resting flier's reach, gravity's
+    g h^2 a substep, stays under it."""
+    _, vec3, vec4 = vec_types(scalar)
+
+    @wp.func
+    def frame_reach(x: vec3, w: scalar, bounds: vec3, reach: vec4):
+        """``reach`` (past the left side, right side, ledge, top) updated with particle ``x``
+        when it is free (``w > 0``)."""
+        r = wp.max(reach, vec4(-x[0], x[0] - bounds[0], -x[1], x[1] - bounds[1]))
+        return wp.where(w > scalar(0.0), r, reach)
+
+    @wp.func
+    def frame_impact_shift(reach: vec4, allow: scalar):
+        """The translation that brings a flier's reach past each side back to ``allow``, m."""
+        z = scalar(0.0)
+        sx = wp.max(reach[0] - allow, z) - wp.max(reach[1] - allow, z)
+        sy = wp.max(reach[2] - allow, z) - wp.max(reach[3] - allow, z)
+        return vec3(sx, sy, z)
+
+    return frame_reach, frame_impact_shift

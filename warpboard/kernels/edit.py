@@ -33,14 +33,21 @@ def write_flier_params(
     rest: wp.array2d(dtype=Any),
     z_floor: wp.array(dtype=Any),
     active: wp.array(dtype=int),
+    rest_frames: wp.array(dtype=int),
+    health: wp.array(dtype=int),
+    strained: wp.array(dtype=int),
 ):
-    """Write per-flier data into slots: rest lengths (KIND_COUNT, k), stacking height, activity."""
+    """Write per-flier data into slots: rest lengths (KIND_COUNT, k), stacking height, activity;
+    the slot's rest and stretch-check counts start again."""
     k = wp.tid()
     f = slots[k]
     for c in range(rest_in.shape[0]):
         rest[c, f] = rest_in[c, k]
     z_floor[f] = z_floor_in[k]
     active[f] = active_in[k]
+    rest_frames[f] = 0
+    health[f] = 0
+    strained[f] = 0
 
 
 @wp.kernel

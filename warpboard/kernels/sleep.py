@@ -31,6 +31,7 @@ EMPTY = wp.constant(0)  # no flier in the slot
 AWAKE = wp.constant(1)  # stepped, may fall asleep
 ASLEEP = wp.constant(2)  # skipped until woken
 HELD = wp.constant(3)  # stepped, never sleeps (a finger holds it)
+RESTORING = wp.constant(4)  # not stepped: moved back to its shape (kernels/restore.py)
 
 #: ``rest_frames`` of a flier put to sleep in this frame, and of one still for the first frame
 #: in a row (its count is then 1), until buckle_sleepers has checked it (in the same frame)

@@ -23,7 +23,7 @@ import warp as wp
 
 wp.set_module_options({"enable_backward": False})  # no gradients: half the code to compile
 
-from .board_contact import board_contact_func
+from .board_contact import IMPACT_DEPTH, board_contact_func, frame_impact_funcs
 from .constraints import constraint_projector, distance_moves
 from .integrate import verlet_integrator
 from .sleep import AWAKE, HELD, sleep_stage
@@ -93,6 +93,7 @@ def step_kernel(flags: StepFlags):
     moves = exact if flags.exact_sqrt else approx
     verlet_particle = verlet_integrator(scalar)
     board_contact = board_contact_func(scalar)
+    frame_reach, frame_impact_shift = frame_impact_funcs(scalar)
     apply_wind = wind_stage(scalar)
     attach_particles = attacher(scalar)
     settle_flier = sleep_stage(scalar)
@@ -146,12 +147,20 @@ def step_kernel(flags: StepFlags):
         n_con = con_i.shape[0]
         zf = z_floor[f]
         t0 = clock[0]
+        allow = scalar(IMPACT_DEPTH) * wp.min(rest[0, f], rest[1, f])
         if wp.static(flags.has_wind):  # the frame's wind impulse, before its first substep
             wp.static(apply_wind)(f, nx, ny, t0, h, h * scalar(substeps), wind_v0, wind_amp, wind_coef,
                                   wind_modes, inv_mass, pos, prev)
         for s in range(substeps):
+            reach = vec4(scalar(-1.0e30), scalar(-1.0e30), scalar(-1.0e30), scalar(-1.0e30))
             for p in range(n):
                 wp.static(verlet_particle)(p, f, damp, accel_h2, max_move, inv_mass, pos, prev)
+                reach = wp.static(frame_reach)(pos[p, f], inv_mass[p, f], bounds, reach)
+            shift = wp.static(frame_impact_shift)(reach, allow)
+            if shift[0] != scalar(0.0) or shift[1] != scalar(0.0):  # the flier hit the frame as a whole
+                for p in range(n):
+                    if inv_mass[p, f] > scalar(0.0):
+                        pos[p, f] = pos[p, f] + shift
             if wp.static(flags.xpbd):
                 for c in range(n_con):
                     lam[c, f] = scalar(0.0)

@@ -1,9 +1,10 @@
 # One frame of every flier as a launch per stage, one thread per particle or per constraint of
-# every flier at once: Verlet (thread per particle), then for each sweep one launch per colour
+# every flier at once: Verlet (thread per particle), the frame's impact (thread per flier,
+# board_contact.frame_impact_funcs), then for each sweep one launch per colour
 # group (thread per constraint of that colour, of every flier; no two constraints of a colour
 # share a particle) and the board contact (thread per particle). The frame is captured as a CUDA
 # graph like any other, but its launch count grows with the substeps, sweeps and colours:
-# substeps x (1 + sweeps x (colours + 1)), 159 for a 7x7 grid at the default 3 x 4.
+# substeps x (2 + sweeps x (colours + 1)), 162 for a 7x7 grid at the default 3 x 4.
 #
 # It is the third design of issue 5, kept for the benchmark's comparison: every launch reads and
 # writes its particles in memory, so a frame moves the flier through DRAM once per colour group
@@ -16,12 +17,13 @@ import warp as wp
 
 wp.set_module_options({"enable_backward": False})  # no gradients: half the code to compile
 
-from .board_contact import board_contact_func
+from .board_contact import IMPACT_DEPTH, board_contact_func, frame_impact_funcs
 from .constraints import constraint_projector
 from .integrate import verlet_integrator
 from .sleep import AWAKE, HELD, sleep_stage
 
 _contact = board_contact_func(wp.float32)
+_reach, _impact_shift = frame_impact_funcs(wp.float32)
 _verlet = verlet_integrator(wp.float32)
 
 
@@ -45,6 +47,29 @@ def verlet_particles(
     p, f = wp.tid()
     if stepped(active[f]):
         _verlet(p, f, damp, accel_h2, max_move, inv_mass, pos, prev)
+
+
+@wp.kernel(enable_backward=False)
+def frame_impacts(
+    bounds: wp.vec3,
+    rest: wp.array2d(dtype=float),
+    active: wp.array(dtype=int),
+    inv_mass: wp.array2d(dtype=float),
+    pos: wp.array2d(dtype=wp.vec3),
+):
+    """A flier that hit the frame deeper than IMPACT_DEPTH of a cell stops as a whole (thread per
+    flier, after the Verlet launch; board_contact.py)."""
+    f = wp.tid()
+    if stepped(active[f]):
+        n = pos.shape[0]
+        reach = wp.vec4(-1.0e30)
+        for p in range(n):
+            reach = _reach(pos[p, f], inv_mass[p, f], bounds, reach)
+        shift = _impact_shift(reach, float(IMPACT_DEPTH) * wp.min(rest[0, f], rest[1, f]))
+        if shift[0] != 0.0 or shift[1] != 0.0:
+            for p in range(n):
+                if inv_mass[p, f] > 0.0:
+                    pos[p, f] = pos[p, f] + shift
 
 
 @wp.kernel(enable_backward=False)

@@ -22,7 +22,7 @@ import warp as wp
 wp.set_module_options({"enable_backward": False})  # no gradients: half the code to compile
 
 from .. import grid
-from .board_contact import board_contact_func
+from .board_contact import IMPACT_DEPTH, board_contact_func, frame_impact_funcs
 from .constraints import distance_moves
 from .integrate import verlet_move
 from .sleep import ASLEEP, AWAKE, HELD, settle
@@ -31,6 +31,7 @@ MAX_PARTICLES = 1024  # particle indices are packed in 10 bits (see slot_table)
 INDEX_BITS = 10
 
 _contact = board_contact_func(wp.float32)
+_reach, _impact_shift = frame_impact_funcs(wp.float32)
 _move = verlet_move(wp.float32)
 _exact, _approx = distance_moves(wp.float32)
 
@@ -41,6 +42,12 @@ _exact, _approx = distance_moves(wp.float32)
 # a template over the tile's type, so the shape in the stub's annotation does not bind it.)
 _SharedVec3 = wp.tile(dtype=wp.vec3, shape=(MAX_PARTICLES,), storage="shared")
 _SharedFloat = wp.tile(dtype=float, shape=(MAX_PARTICLES,), storage="shared")
+
+
+@wp.func
+def _max4(a: wp.vec4, b: wp.vec4):
+    """Componentwise maximum (the block's reduction of the frame reach)."""
+    return wp.max(a, b)
 
 
 @wp.func_native("if (ok) t.data(wp::tile_coord(i)) = v;")
@@ -134,6 +141,7 @@ def tiled_step_kernel(n_pad: int, exact_sqrt: bool, sleeping: bool):
             _store_float(tw, p, w, ok)
         wp.tile_scatter_masked(tw, 0, 0.0, False)  # the barrier
         n_rows = slots.shape[0]
+        allow = float(IMPACT_DEPTH) * wp.min(tr[0], tr[1])
         for s in range(substeps):
             for r in range(0, n, bd):  # Verlet
                 p = r + lane
@@ -149,6 +157,23 @@ def tiled_step_kernel(n_pad: int, exact_sqrt: bool, sleeping: bool):
                 _store_vec3(tx, p, x, ok)  # a thread reads and writes its own particles only
                 _store_vec3(tq, p, q, ok)
             wp.tile_scatter_masked(tq, 0, wp.vec3(0.0), False)  # the barrier
+            reach = wp.vec4(-1.0e30)  # the flier's impact on the frame (board_contact.py)
+            for r in range(0, n, bd):
+                p = r + lane
+                if p < n:
+                    reach = _reach(tx[p], tw[p], bounds, reach)
+            shift = _impact_shift(wp.tile_reduce(_max4, wp.tile(reach, preserve_type=True))[0], allow)
+            if shift[0] != 0.0 or shift[1] != 0.0:  # the same in every lane: the block branches together
+                for r in range(0, n, bd):
+                    p = r + lane
+                    ok = p < n
+                    x = wp.vec3(0.0)
+                    if ok:
+                        x = tx[p]
+                        if tw[p] > 0.0:
+                            x = x + shift
+                    _store_vec3(tx, p, x, ok)
+                wp.tile_scatter_masked(tx, 0, wp.vec3(0.0), False)  # the barrier
             for it in range(iterations):
                 for row in range(n_rows):  # a row's constraints share no particle: one per thread
                     for l in range(lane, lanes, bd):

@@ -24,6 +24,7 @@ import sys
 import tempfile
 
 from .. import grid
+from .board_contact import IMPACT_DEPTH
 from .wind import vertex_triangles
 
 # 8x8. Grids above 4x4 already spill on sm_90, and a 7x7 kernel takes 20-30 s to compile
@@ -69,6 +70,7 @@ def _source(nx: int, ny: int, order: tuple[int, ...], has_wind: bool, exact_sqrt
     ]
     for k in range(grid.KIND_COUNT):
         L.append(f"    r{k} = rest[{k}, f]")
+    L.append(f"    allow = float({IMPACT_DEPTH!r}) * wp.min(r0, r1)")
     for p in range(n):
         L.append(f"    x{p} = pos[{p}, f]")
         L.append(f"    q{p} = prev[{p}, f]")
@@ -88,6 +90,13 @@ def _source(nx: int, ny: int, order: tuple[int, ...], has_wind: bool, exact_sqrt
     L.append("    for s in range(substeps):")
     for p in range(n):
         L.append(f"        x{p}, q{p} = F.verlet(x{p}, q{p}, w{p}, damp, accel_h2, max_move)")
+    L.append("        reach = wp.vec4(-1.0e30)")  # the flier's impact on the frame (board_contact.py)
+    for p in range(n):
+        L.append(f"        reach = F.frame_reach(x{p}, w{p}, bounds, reach)")
+    L.append("        shift = F.frame_impact_shift(reach, allow)")
+    L.append("        hit = shift[0] != 0.0 or shift[1] != 0.0")
+    for p in range(n):
+        L.append(f"        x{p} = wp.where(hit and w{p} > 0.0, x{p} + shift, x{p})")
     L.append("        for it in range(iterations):")
     for i, j, k in zip(ci.tolist(), cj.tolist(), ck.tolist()):
         L.append(f"            d = x{j} - x{i}")

@@ -2,7 +2,7 @@
 # files' own value-level functions, taken at float32, so that the formulas exist once.
 import warp as wp
 
-from .board_contact import board_contact_func
+from .board_contact import board_contact_func, frame_impact_funcs
 from .constraints import distance_moves
 from .integrate import verlet_move
 from .sleep import ASLEEP, AWAKE, HELD, settle  # noqa: F401 (used by generated code)
@@ -14,6 +14,7 @@ gust_velocity = gust_field(wp.float32)
 tri_cross = tri_cross_func(wp.float32)
 vertex_drag = vertex_drag_func(wp.float32)
 board_contact = board_contact_func(wp.float32)
+frame_reach, frame_impact_shift = frame_impact_funcs(wp.float32)
 _move = verlet_move(wp.float32)
 pair_moves_exact, pair_moves_approx = distance_moves(wp.float32)  # guards inside, as selects
 

@@ -1,0 +1,198 @@
+"""Shape restore (kernels/restore.py): paper tangled through itself or crushed, which the
+constraints alone cannot undo, is put back into its shape; paper strained by a finger, a pin or
+its own motion is left to the solver."""
+
+import os
+
+import numpy as np
+import pytest
+import warp as wp
+
+import warpboard as wb
+from conftest import A4, hanging_board, write_positions
+from warpboard.kernels import restore
+from warpboard.kernels.sleep import AWAKE, RESTORING
+
+KERNELS = ["generic", "unrolled", "tiled", "split"]
+DATA = os.path.join(os.path.dirname(__file__), "data")
+
+
+def config(kernel="generic", **kw):
+    solver = "colored" if kernel in ("tiled", "split") else "gauss-seidel"
+    return wb.SimConfig(kernel=kernel, solver=solver, **kw)
+
+
+def kinetic(board, f):
+    v = board.velocities(f).astype(np.float64)
+    return 0.5 * float((board.masses(f) * (v ** 2).sum(-1)).sum())
+
+
+def spin(board, f):
+    """Angular velocity of ``f`` about the board's normal through its centre of mass, rad/s."""
+    m = board.masses(f).reshape(-1)
+    x = board.positions(f).reshape(-1, 3).astype(np.float64)
+    v = board.velocities(f).reshape(-1, 3).astype(np.float64)
+    r = x - (m[:, None] * x).sum(0) / m.sum()
+    lz = (m * (r[:, 0] * v[:, 1] - r[:, 1] * v[:, 0])).sum()
+    return float(lz / (m * (r[:, 0] ** 2 + r[:, 1] ** 2)).sum())
+
+
+def spinning_sheet(restore_strain, kernel="generic"):
+    """The counterexample of the long stress run (benchmarks/RESULTS.md, section 4): a 1.09 m x
+    1.2 m sheet (10 x 5) that a finger dragged through itself, between the board and the glass,
+    turning in the board's plane with its corners at the speed cap (30 m/s), 8 % RMS."""
+    d = np.load(os.path.join(DATA, "tangled_spinning_sheet.npz"))
+    cfg = config(kernel, dt=float(d["dt"]), substeps=int(d["substeps"]), iterations=int(d["iterations"]),
+                 damping=float(d["damping"]), sqrt=str(d["sqrt"]), restore_strain=restore_strain)
+    board = wb.Board(size=tuple(d["board_size"]), config=cfg, device="cpu")
+    f = board.add_flier(tuple(d["size"]), tuple(int(v) for v in d["texture"]), center=(1.5, 1.5), angle=float(d["angle"]))
+    write_positions(board, f, lambda xyz: xyz.__setitem__(Ellipsis, d["pos"].reshape(xyz.shape)))
+    prev = f._group.prev.numpy()
+    prev[:, f._slot] = d["prev"]
+    f._group.prev.assign(prev)
+    return board, f
+
+
+def test_a_tangle_keeps_turning_at_the_speed_cap_without_the_restore():
+    """What the restore is for: the tangle's compressed constraints feed its turn (the
+    projection along a constraint's current direction adds angular momentum to a compressed
+    turning pair), faster than damping at 2.4/s takes it out."""
+    board, f = spinning_sheet(0.0)
+    assert f.shape == (10, 5)
+    assert kinetic(board, f) > 5.0 and abs(spin(board, f)) > 10.0 and wb.flier_stretch(board, f)["rms"] > 0.05
+    board.step(round(1.0 / board.config.dt))
+    assert kinetic(board, f) > 5.0  # joules, a second later
+    assert abs(spin(board, f)) > 10.0  # rad/s
+    assert wb.flier_stretch(board, f)["rms"] > 0.05
+
+
+@pytest.mark.parametrize("kernel", KERNELS)
+def test_a_tangled_spinning_sheet_is_put_back_into_its_shape_and_stops(kernel):
+    board, f = spinning_sheet(0.05, kernel)
+    states, spins = [], []
+    for _ in range(round(1.0 / board.config.dt)):
+        board.step()
+        states.append(int(f._group.active.numpy()[f._slot]))
+        spins.append(spin(board, f))
+    assert RESTORING in states  # restored once: three checks (0.3 s), then a quarter second
+    end = len(states) - states[::-1].index(RESTORING)  # the first frame after the restore
+    assert RESTORING not in states[end:]
+    assert max(abs(w) for w in spins[end:end + 20]) < 0.1  # no longer turning (then it falls to the ledge)
+    assert wb.flier_stretch(board, f)["rms"] < 0.005  # in its shape
+    p = board.positions(f)
+    assert np.isfinite(p).all() and (p[..., 2] >= 0).all() and (p[..., 2] <= board.config.depth).all()
+    assert (p[..., 0] >= 0).all() and (p[..., 0] <= board.size[0]).all() and (p[..., 1] >= 0).all()
+
+
+def scrambled_sheet(kernel="generic", restore_strain=0.05):
+    """A 10 x 5 sheet whose particles were shuffled among their own places (a seed that leaves
+    a tangle that the solver cannot undo: 9.8 % RMS at rest)."""
+    board = wb.Board(size=(3.0, 2.5), config=config(kernel, restore_strain=restore_strain), device="cpu")
+    f = board.add_flier((1.09, 1.2), (253, 1012), center=(1.5, 1.25))
+    rng = np.random.default_rng(1)
+
+    def scramble(xyz):
+        flat = xyz.reshape(-1, 3)
+        flat[:] = flat[rng.permutation(len(flat))]
+
+    write_positions(board, f, scramble)
+    f._group.prev.assign(f._group.pos)
+    return board, f
+
+
+def test_a_scrambled_sheet_stays_tangled_without_the_restore_and_comes_back_with_it():
+    stuck, f = scrambled_sheet(restore_strain=0.0)
+    stuck.step(120)
+    assert wb.flier_stretch(stuck, f)["rms"] > 0.05
+    board, g = scrambled_sheet()
+    board.step(60)
+    assert wb.flier_stretch(board, g)["rms"] < 0.005
+
+
+def test_the_restore_is_deterministic_on_the_cpu():
+    runs = []
+    for _ in range(2):
+        board, f = scrambled_sheet()
+        board.step(45)
+        runs.append(board.positions(f).copy())
+    np.testing.assert_array_equal(runs[0], runs[1])
+
+
+def test_the_shape_comes_back_around_a_pin_and_within_the_frame():
+    """A pinned particle stays put and the shape is fitted around it. A shape whose best place
+    reaches past the ledge is moved up as a whole, not clipped into a line: the restore's last
+    frame (health -1) of a tangle squeezed against the ledge puts it in its shape, on the ledge."""
+    board, f = scrambled_sheet()
+    board.pin(f, (0.0, 1.0))
+    pinned_at = board.positions(f)[-1, 0].copy()  # row ny - 1, column 0: v = 1, u = 0
+    board.step(60)
+    assert wb.flier_stretch(board, f)["rms"] < 0.01
+    np.testing.assert_array_equal(board.positions(f)[-1, 0], pinned_at)
+
+    low, g = scrambled_sheet()
+    write_positions(low, g, lambda xyz: xyz.__setitem__((Ellipsis, 1), 0.25 * xyz[..., 1] - 0.1))  # about y = 0.2
+    group = g._group
+    group.prev.assign(group.pos)
+    centre = low.positions(g)[..., 0].mean()
+    cfg = low.config
+    for name, value in (("active", RESTORING), ("health", -1)):
+        a = getattr(group, name).numpy()
+        a[g._slot] = value
+        getattr(group, name).assign(a)
+    wp.launch(restore.restore_kernel(wp.float32), dim=group.capacity, device="cpu",
+              inputs=[group.nx, group.ny, group.con_i, group.con_j, group.con_kind, group.rest, group.z_floor,
+                      wp.vec3(low.size[0], low.size[1], cfg.depth), cfg.restore_strain, 6, 15, 0.5],
+              outputs=[group.active, group.rest_frames, group.health, group.strained, group.inv_mass, group.pos,
+                       group.prev])
+    p = low.positions(g)
+    assert int(group.active.numpy()[g._slot]) == AWAKE
+    assert wb.flier_stretch(low, g)["rms"] < 1e-5  # its shape, exactly
+    assert p[..., 1].min() == pytest.approx(0.0, abs=1e-6) and p[..., 1].max() > 1.0  # on the ledge, whole
+    assert abs(p[..., 0].mean() - centre) < 0.5
+    np.testing.assert_array_equal(low.velocities(g), 0.0)  # at rest
+
+
+def test_a_held_flier_is_never_restored_and_a_flier_strained_by_its_pins_is_tried_once():
+    """A finger stretching paper between it and a pin is the user's doing: no restore while it
+    holds. Pins placed on paper stretched 20 % keep it stretched: one restore, then the flier is
+    left to its pins until a check finds it under the limit again."""
+    board, f = hanging_board(config=wb.SimConfig())
+    corner = board.positions(f)[0, 3, :2]
+    g = board.grab(tuple(corner))
+    board.move_grab(g, (corner[0], corner[1] - 0.1))  # 10 cm below where its pins let it hang
+    states = []
+    for _ in range(90):
+        board.step()
+        states.append(int(f._group.active.numpy()[f._slot]))
+    assert wb.flier_stretch(board, f)["rms"] > 0.05
+    assert RESTORING not in states
+    board.release(g)
+
+    stretched = wb.Board(config=wb.SimConfig(), device="cpu")
+    h = stretched.add_flier(A4, (512, 512), center=(1.0, 0.7))
+
+    def widen(xyz):
+        cx = xyz[..., 0].mean()
+        xyz[..., 0] = cx + 1.2 * (xyz[..., 0] - cx)
+
+    write_positions(stretched, h, widen)
+    h._group.prev.assign(h._group.pos)
+    for uv in [(0, 1), (1, 1), (0, 0), (1, 0)]:
+        stretched.pin(h, uv)
+    runs, last = 0, None
+    for _ in range(240):
+        stretched.step()
+        state = int(h._group.active.numpy()[h._slot])
+        runs += state == RESTORING and last != RESTORING
+        last = state
+    assert runs == 1
+    assert wb.flier_stretch(stretched, h)["rms"] > 0.05  # its pins hold it stretched
+    assert np.isfinite(stretched.positions(h)).all()
+
+
+def test_bad_restore_settings_are_refused():
+    for bad in (-0.1, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match="restore_strain"):
+            wb.SimConfig(restore_strain=bad)
+    with pytest.raises(TypeError, match="restore_strain"):
+        wb.SimConfig(restore_strain="5 %")

@@ -1,0 +1,221 @@
+# Stage: shape restoring. Paper cannot pass through itself, and it does not stretch by
+# percents; a sheet of distance constraints without collisions can do both. A violent gesture
+# (a finger that jumps metres in a frame) can drag a flier through itself into a tangle that
+# Gauss-Seidel cannot undo: a local minimum whose constraints stay strained by 8-25 % RMS, at
+# rest, or turning at the speed cap for ever. A tangle keeps feeding that turn: the
+# projection along a constraint's current direction is not the constraint force of the
+# previous positions (SHAKE's), and a compressed constraint of a turning pair adds angular
+# momentum, k r x (v_j - v_i) per projection; in a tangle such constraints stay compressed
+# sweep after sweep (benchmarks/RESULTS.md, section 4). A small flier that lands faster than
+# its own size per substep is crushed into a line the same way.
+#
+# So every RESTORE_CHECK seconds each awake flier that no finger holds has its RMS stretch
+# (structural and shear constraints) measured; above SimConfig.restore_strain it is restored
+# for RESTORE_TIME: every frame, each free particle moves a share beta of the way to the
+# flier's rest shape laid flat, parallel to the board, at the rigid placement that fits it best
+# (Mueller et al. 2005, "Meshless deformations based on shape matching", in the board's plane),
+# and its velocity shrinks by the same share. Position and previous position move together, so
+# the pull itself adds no velocity. Pins and other kinematic particles stay put and weigh as
+# much as the whole flier in the fit, so that the shape comes back around them; the shape is
+# kept within the board's frame as a whole (a clamp per particle would crush it again against
+# the ledge). A flier whose pose was mirrored by the tangle comes back face down (a turn
+# about an axis in the board's plane), not mirrored.
+#
+# Cost: one read and write of a counter per awake flier and frame, a pass over the constraints
+# every RESTORE_CHECK, and the restore itself only for the fliers that need it. Asleep fliers
+# cost one read; restore_strain = 0 compiles the stage out.
+import functools
+
+import warp as wp
+
+wp.set_module_options({"enable_backward": False})  # no gradients: half the code to compile
+
+from .. import grid
+from .sleep import AWAKE, RESTORING
+from .types import vec_types
+
+#: seconds between two stretch checks of an awake flier
+RESTORE_CHECK = 0.1
+#: checks in a row that must find a flier over the limit before it is restored: paper that a
+#: finger let go of strained, or a long strip toppling at a coarse substep, is over it for a
+#: moment and comes back by itself; a tangle stays
+RESTORE_CHECKS = 3
+#: seconds a restore lasts
+RESTORE_TIME = 0.25
+#: rate at which a restored flier closes the distance to its shape, 1/s: each frame moves it
+#: a share 1 - exp(-RESTORE_RATE dt) of the way (8 % at 1/240 s, 74 % at 1/15 s), so a quarter
+#: second closes all but exp(-5), under 1 %
+RESTORE_RATE = 20.0
+
+
+@functools.cache
+def restore_funcs(scalar):
+    """``(rms_strain, restore_flier)`` for ``scalar`` precision."""
+    vec2, vec3, _ = vec_types(scalar)
+    last_kind = max(grid.STRUCTURAL_KINDS + grid.SHEAR_KINDS)
+
+    @wp.func
+    def rms_strain(f: int, con_i: wp.array(dtype=int), con_j: wp.array(dtype=int), con_kind: wp.array(dtype=int),
+                   rest: wp.array2d(dtype=scalar), pos: wp.array2d(dtype=vec3)):
+        """RMS of ``(|x_j - x_i| - l) / l`` over the structural and shear constraints of flier ``f``."""
+        s = scalar(0.0)
+        count = int(0)
+        for c in range(con_i.shape[0]):
+            k = con_kind[c]
+            if k <= wp.static(last_kind):
+                length = rest[k, f]
+                e = (wp.length(pos[con_j[c], f] - pos[con_i[c], f]) - length) / length
+                s += e * e
+                count += 1
+        return wp.sqrt(s / scalar(wp.max(count, 1)))
+
+    @wp.func
+    def restore_flier(f: int, nx: int, ny: int, rest: wp.array2d(dtype=scalar), z_floor: wp.array(dtype=scalar),
+                      bounds: vec3, beta: scalar, inv_mass: wp.array2d(dtype=scalar), pos: wp.array2d(dtype=vec3),
+                      prev: wp.array2d(dtype=vec3)):
+        """Move each free particle of flier ``f`` a share ``beta`` of the way to the flier's flat
+        rest shape at its best rigid placement in the board's plane, at rest (see the module
+        comment)."""
+        n = nx * ny
+        dx = rest[0, f]
+        dy = rest[1, f]
+        mass = scalar(0.0)  # of the free particles: the weight of each kinematic one
+        for p in range(n):
+            w = inv_mass[p, f]
+            if w > scalar(0.0):
+                mass += scalar(1.0) / w
+        if mass == scalar(0.0):
+            return  # held everywhere: nothing to move
+        wsum = scalar(0.0)
+        cx = vec3(scalar(0.0), scalar(0.0), scalar(0.0))  # weighted centres: current and rest
+        cq = vec2(scalar(0.0), scalar(0.0))
+        for p in range(n):
+            w = inv_mass[p, f]
+            m = mass
+            if w > scalar(0.0):
+                m = scalar(1.0) / w
+            r = p / nx
+            q = vec2(scalar(p - r * nx) * dx, scalar(r) * dy)
+            wsum += m
+            cx += m * pos[p, f]
+            cq += m * q
+        cx = cx / wsum
+        cq = cq / wsum
+        a00 = scalar(0.0)  # sum m (x - cx)_a (q - cq)_b, a in (x, y), b in (u, v)
+        a01 = scalar(0.0)
+        a10 = scalar(0.0)
+        a11 = scalar(0.0)
+        for p in range(n):
+            w = inv_mass[p, f]
+            m = mass
+            if w > scalar(0.0):
+                m = scalar(1.0) / w
+            r = p / nx
+            q = vec2(scalar(p - r * nx) * dx, scalar(r) * dy) - cq
+            x = pos[p, f] - cx
+            a00 += m * x[0] * q[0]
+            a01 += m * x[0] * q[1]
+            a10 += m * x[1] * q[0]
+            a11 += m * x[1] * q[1]
+        flip = scalar(1.0)  # mirrored in the board's plane: the shape comes back face down
+        if a00 * a11 - a01 * a10 < scalar(0.0):
+            flip = scalar(-1.0)
+            a01 = -a01
+            a11 = -a11
+        angle = wp.atan2(a10 - a01, a00 + a11)  # the rotation that best fits (a 2x2 polar decomposition)
+        cs = wp.cos(angle)
+        sn = wp.sin(angle)
+        # the shape within the board's frame as a whole: its corners bound it
+        lo = vec2(scalar(1.0e30), scalar(1.0e30))
+        hi = vec2(scalar(-1.0e30), scalar(-1.0e30))
+        for corner in range(4):
+            u = scalar(corner % 2) * scalar(nx - 1) * dx - cq[0]
+            v = (scalar(corner / 2) * scalar(ny - 1) * dy - cq[1]) * flip
+            g = vec2(cx[0] + cs * u - sn * v, cx[1] + sn * u + cs * v)
+            lo = wp.min(lo, g)
+            hi = wp.max(hi, g)
+        sx = wp.where(lo[0] < scalar(0.0), -lo[0], wp.min(bounds[0] - hi[0], scalar(0.0)))
+        sy = wp.where(lo[1] < scalar(0.0), -lo[1], wp.min(bounds[1] - hi[1], scalar(0.0)))
+        gz = wp.clamp(cx[2], z_floor[f], bounds[2])
+        for p in range(n):
+            if inv_mass[p, f] > scalar(0.0):
+                r = p / nx
+                u = scalar(p - r * nx) * dx - cq[0]
+                v = (scalar(r) * dy - cq[1]) * flip
+                goal = vec3(cx[0] + cs * u - sn * v + sx, cx[1] + sn * u + cs * v + sy, gz)
+                x = pos[p, f]
+                y = x + beta * (goal - x)
+                pos[p, f] = y
+                prev[p, f] = y
+
+    return rms_strain, restore_flier
+
+
+@functools.cache
+def restore_kernel(scalar):
+    """``restore_fliers`` for ``scalar`` precision: thread per flier slot, after the step."""
+    _, vec3, _ = vec_types(scalar)
+    rms_strain, restore_flier = restore_funcs(scalar)
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def restore_fliers(
+        nx: int,
+        ny: int,
+        con_i: wp.array(dtype=int),
+        con_j: wp.array(dtype=int),
+        con_kind: wp.array(dtype=int),
+        rest: wp.array2d(dtype=scalar),
+        z_floor: wp.array(dtype=scalar),
+        bounds: vec3,
+        limit: scalar,
+        check_frames: int,
+        restore_frames: int,
+        beta: scalar,
+        active: wp.array(dtype=int),
+        rest_frames: wp.array(dtype=int),
+        health: wp.array(dtype=int),
+        strained: wp.array(dtype=int),
+        inv_mass: wp.array2d(dtype=scalar),
+        pos: wp.array2d(dtype=vec3),
+        prev: wp.array2d(dtype=vec3),
+    ):
+        """Count the frames of each awake flier; every ``check_frames`` measure its stretch, and
+        after RESTORE_CHECKS checks in a row above ``limit`` (RMS) make it RESTORING for
+        ``restore_frames`` frames: the step kernels skip it while this one moves it a share
+        ``beta`` of the way to its shape each frame, and the whole way in the last. ``health``
+        counts the frames since the last check, or up to 0 from ``-restore_frames`` during a
+        restore; ``strained`` counts the checks in a row over the limit, and is -1 after a
+        restore until a check finds the flier under it (a flier that a pin or its own weight
+        strains again is restored once, not again and again). A finger that takes a RESTORING
+        flier (HELD) ends its restore."""
+        f = wp.tid()
+        state = active[f]
+        h = health[f]
+        if state == RESTORING:
+            h += 1
+            restore_flier(f, nx, ny, rest, z_floor, bounds, wp.where(h == 0, scalar(1.0), beta), inv_mass, pos, prev)
+            health[f] = h
+            if h == 0:  # in its shape, at rest: the step takes it again
+                active[f] = AWAKE
+                rest_frames[f] = 0
+            return
+        if state != AWAKE:
+            return
+        if h < 0:  # a finger took it during its restore
+            h = 0
+        if h + 1 < check_frames:
+            health[f] = h + 1
+            return
+        health[f] = 0
+        count = strained[f]
+        if rms_strain(f, con_i, con_j, con_kind, rest, pos) <= limit:
+            strained[f] = 0
+        elif count >= 0:  # over the limit again (not since its last restore)
+            count += 1
+            strained[f] = count
+            if count >= wp.static(RESTORE_CHECKS):
+                active[f] = RESTORING
+                health[f] = -restore_frames
+                strained[f] = -1  # until a check finds it under the limit: its load, not a tangle
+
+    return restore_fliers
