@@ -138,6 +138,8 @@ def main(argv=None):
     ap.add_argument("--default-sizes", default=None, help="flier counts of the designs part at the default quality")
     ap.add_argument("--design-kernels", default="generic,unrolled,unrolled-colored,tiled,split", help="designs to time")
     ap.add_argument("--design-textures", default="512", help="texture sizes (px) of the designs part: 512 (7x7), 1024 (11x11), 2048 (18x18)")
+    ap.add_argument("--restore-strain", type=float, default=None,
+                    help="SimConfig.restore_strain of the designs part (0: the shape restore left out)")
     ap.add_argument("--out", default=os.environ.get("OUT", os.path.join(os.path.dirname(__file__), "results")))
     args = ap.parse_args(argv)
     wp.config.quiet = True
@@ -214,6 +216,9 @@ def main(argv=None):
             for tex in (int(x) for x in args.design_textures.split(",")):
                 for n in sizes_q:
                     kw = dict(wind=wind, **q)
+                    if args.restore_strain is not None:
+                        kw["restore_strain"] = args.restore_strain
+                        qname = f"{qname.split(' ')[0]} (restore {args.restore_strain:g})"
                     which = args.design_kernels.split(",")
                     if n <= 100000 and "generic" in which:  # (1M fliers in memory take 60-70 ms a frame: measured before)
                         record(tex, n, wb.SimConfig(kernel="generic", **kw), f"{qname}: generic", graphs=(True,))

@@ -281,7 +281,7 @@ def violent_second(board, data):
 
 
 def violent_scene(scene, data):
-    """The board after a violent second (and its undisturbed twin, run for as long): the scene's
+    """The board after a violent second, and its undisturbed twin run for as long: the scene's
     solver within the work budget, which must keep SWEEPS_PER_SECOND."""
     cfg, fliers, wind = scene
     cfg = affordable(cfg, fliers)
@@ -293,34 +293,43 @@ def violent_scene(scene, data):
     return board, calm
 
 
-@pytest.mark.xfail(strict=False, reason="open: about one random example in seven fails (a 1 cm flier crumpled or "
-                   "crushed that opens late or jitters, a sheet tangled through itself that keeps turning at the speed "
-                   "cap); benchmarks/RESULTS.md, section 4, and benchmarks/stress_probe.py")
+def normal_figure(calm, frames):
+    """The twin's largest RMS stretch over its next ``frames`` frames (a flier of the twin lands on
+    the ledge or topples too, at its own time), and its figure after them (at rest by then)."""
+    worst = wb.stretch(calm)["rms"]
+    for _ in range(frames):
+        calm.step()
+        worst = max(worst, wb.stretch(calm)["rms"])
+    return worst, wb.stretch(calm)["rms"]
+
+
 @settings(phases=[Phase.explicit, Phase.reuse, Phase.generate])  # shrinking a 5 s scene takes minutes
 @given(recovering_scenes(), st.data())
 def test_stretch_settles_within_a_second_after_violence(scene, data):
-    """After the violent second, one second of calm brings the stretch down to what the pose the
-    paper ends in keeps at rest (two seconds later), and that is paper-like.
+    """After the violent second, one second of calm brings the stretch down to its normal figure
+    (the largest the undisturbed twin shows in that second), or to what the pose the paper ends
+    in keeps at rest (two seconds later), and that rest is paper-like, or no worse than the
+    twin's.
 
     The violence can leave paper in a pose that real paper keeps too, strained in a sheet of
     distance constraints: twisted half a turn about a pin, standing on its edge as an arch from
-    one pin (1.08 % RMS at 30 x 5 sweeps) or jammed against the glass (3.4 % RMS); without
-    collisions, tangled through itself. Poses held only by symmetry (paper turned over flat on
-    the board) buckle out when they come to rest (kernels/sleep.py; tests/test_sleep.py).
-    benchmarks/RESULTS.md, section 4, has the counterexamples, and those that a long run still
-    finds (a sheet tangled through itself that keeps turning at the speed cap, crumpled 1 cm
-    fliers; benchmarks/stress_probe.py finds and replays them): about one example in seven, so it
-    runs as an expected failure."""
+    one pin (1.08 % RMS at 30 x 5 sweeps) or jammed against the glass (3.4 % RMS). Poses held only
+    by symmetry (paper turned over flat on the board) buckle out when they come to rest
+    (kernels/sleep.py); paper tangled through itself or crushed is put back into its shape
+    (kernels/restore.py). And a solver that leaves paper strained at rest leaves the twin so too:
+    a 1 cm flier on the ledge keeps 7 % RMS under its own weight at one substep of 1/75 s and 8
+    sweeps (gravity moves it half a cell a substep). benchmarks/RESULTS.md, section 4, has the
+    counterexamples; benchmarks/stress_probe.py finds and replays them."""
     board, calm = violent_scene(scene, data)
     n = frames_for(board, 1.0)
     board.step(n)
-    calm.step(n)
-    after, normal = wb.stretch(board), wb.stretch(calm)
+    normal, twin_rest = normal_figure(calm, n)
+    after = wb.stretch(board)
     board.step(2 * n)
     check_sane(board)
     settled = wb.stretch(board)
-    assert settled["rms"] <= PAPER_LIKE_RMS, settled
-    assert after["rms"] <= max(1.5 * normal["rms"] + 0.002, RESTING_RMS, 1.25 * settled["rms"] + 0.002), (
+    assert settled["rms"] <= max(PAPER_LIKE_RMS, 1.25 * twin_rest + 0.002), (settled, twin_rest)
+    assert after["rms"] <= max(1.5 * normal + 0.002, RESTING_RMS, 1.25 * settled["rms"] + 0.002), (
         after, settled, normal)
 
 
@@ -330,16 +339,16 @@ def test_stretch_settles_within_a_second_after_violence(scene, data):
 @settings(phases=[Phase.explicit, Phase.reuse, Phase.generate])  # a known failure: no minutes of shrinking it
 @given(recovering_scenes(), st.data())
 def test_stretch_recovers_the_undisturbed_figure_within_a_second_after_violence(scene, data):
-    """The stricter property: one second after the violence the stretch is back under what an
-    undisturbed twin of the board shows, or what paper carrying its own weight shows at rest
-    (RESTING_RMS), whichever is larger, whatever pose the paper ended in."""
+    """The stricter property: one second after the violence the stretch is back under its normal
+    figure (the largest the undisturbed twin shows in that second), or what paper carrying its own
+    weight shows at rest (RESTING_RMS), whichever is larger, whatever pose the paper ended in."""
     board, calm = violent_scene(scene, data)
     n = frames_for(board, 1.0)
     board.step(n)
-    calm.step(n)
+    normal, _ = normal_figure(calm, n)
     check_sane(board)
-    after, normal = wb.stretch(board), wb.stretch(calm)
-    assert after["rms"] <= max(1.5 * normal["rms"] + 0.002, RESTING_RMS), (after, normal)
+    after = wb.stretch(board)
+    assert after["rms"] <= max(1.5 * normal + 0.002, RESTING_RMS), (after, normal)
 
 
 def test_default_solver_recovers_within_a_second_after_violence():

@@ -2,9 +2,12 @@
 
 - :mod:`.integrate`: Verlet integration (Jakobsen 2001).
 - :mod:`.constraints`: distance-constraint projection (Jakobsen 2001; Provot 1995).
-- :mod:`.board_contact`: the board, its ledge, its frame and its glass.
+- :mod:`.board_contact`: the board, its ledge, its frame and its glass; a flier that hits the frame
+  faster than a row of its grid a substep stops whole.
 - :mod:`.wind`: drag of a gusty wind on each vertex, by the area and normal of its triangles.
 - :mod:`.grab`: kinematic particles held by fingers and pins.
+- :mod:`.sleep`: resting fliers fall asleep; paper at rest turned over or crushed flat buckles out.
+- :mod:`.restore`: paper tangled through itself or crushed is put back into its shape.
 - :mod:`.edit`: writing fliers into, and reading them out of, the device arrays.
 - :mod:`.step`: one frame of every flier, the stages fused into one launch per grid shape.
 - :mod:`.step_unrolled`: the same, generated per grid shape with the flier in registers (CUDA default).

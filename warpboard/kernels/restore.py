@@ -6,24 +6,33 @@
 # projection along a constraint's current direction is not the constraint force of the
 # previous positions (SHAKE's), and a compressed constraint of a turning pair adds angular
 # momentum, k r x (v_j - v_i) per projection; in a tangle such constraints stay compressed
-# sweep after sweep (benchmarks/RESULTS.md, section 4). A small flier that lands faster than
-# its own size per substep is crushed into a line the same way.
+# sweep after sweep (benchmarks/RESULTS.md, section 4). Paper crushed into a line is such a
+# state too (a landing no longer crushes it: board_contact.frame_impact_funcs).
 #
 # So every RESTORE_CHECK seconds each awake flier that no finger holds has its RMS stretch
-# (structural and shear constraints) measured; above SimConfig.restore_strain it is restored
-# for RESTORE_TIME: every frame, each free particle moves a share beta of the way to the
-# flier's rest shape laid flat, parallel to the board, at the rigid placement that fits it best
-# (Mueller et al. 2005, "Meshless deformations based on shape matching", in the board's plane),
-# and its velocity shrinks by the same share. Position and previous position move together, so
-# the pull itself adds no velocity. Pins and other kinematic particles stay put and weigh as
-# much as the whole flier in the fit, so that the shape comes back around them; the shape is
-# kept within the board's frame as a whole (a clamp per particle would crush it again against
-# the ledge). A flier whose pose was mirrored by the tangle comes back face down (a turn
-# about an axis in the board's plane), not mirrored.
+# (structural and shear constraints) measured. After RESTORE_CHECKS checks in a row over
+# SimConfig.restore_strain (paper-like, 5 %, by default), the flier is RESTORING for RESTORE_TIME:
+# the step kernels skip it (as they skip a sleeping one), and this kernel moves each free
+# particle a share beta of the way to the flier's rest shape laid flat, parallel to the board,
+# at the rigid placement that fits it best (Mueller et al. 2005, "Meshless deformations based on
+# shape matching", in the board's plane), every frame, and the whole way in the last; the flier
+# is then at rest in its shape, and the step takes it again. A pull inside the step would fight
+# the constraints, which drag the half-restored tangle back into its minimum (a crumpled 1 cm
+# flier stayed at 15 % under a pull of half the way a frame).
+# - Pins and other kinematic particles stay put and weigh as much as the whole flier in the fit,
+#   so the shape comes back around them.
+# - The shape is kept within the board's frame as a whole: a clamp per particle would crush it
+#   against the ledge again.
+# - A pose that the tangle mirrored comes back face down (a turn about an axis in the board's
+#   plane), not mirrored.
+# - Paper strained for a moment (let go of by a finger, a long strip toppling at a coarse
+#   substep) is under the limit again before the third check. A flier that its pins or its own
+#   weight strain again after a restore is not restored again until a check finds it under the
+#   limit: a restore is for states the constraints cannot leave, not for a load they carry.
 #
-# Cost: one read and write of a counter per awake flier and frame, a pass over the constraints
-# every RESTORE_CHECK, and the restore itself only for the fliers that need it. Asleep fliers
-# cost one read; restore_strain = 0 compiles the stage out.
+# Cost: one read and write of a counter per awake flier and frame; a pass over the constraints
+# every RESTORE_CHECK; the restore itself only for the fliers that need it. Asleep fliers cost
+# one read. restore_strain = 0 leaves the launch out.
 import functools
 
 import warp as wp
