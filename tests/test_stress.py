@@ -4,12 +4,12 @@ runs 300 examples per property.
 
 Finiteness (positions and velocities), the board's bounds and the flier count are asserted over
 the whole range (1 to 50 substeps and sweeps). Energy that never grows without wind or grabs is
-asserted (in float64) wherever the solver holds the paper. That after random violence the stretch
-settles within 1 s to what the pose the paper ends in keeps at rest, and that the stricter bound
-(an undisturbed twin's figure, whatever the pose) holds, are expected failures, with the
-counterexamples in benchmarks/RESULTS.md, section 4; the default solver's recovery is asserted in
-a scripted scene, and the states that used to freeze (paper turned over or crushed flat) in
-tests/test_sleep.py."""
+asserted (in float64) wherever the solver holds the paper. After random violence the stretch
+settles within 1 s to its normal figure (the undisturbed twin's) or to what the pose the paper
+ends in keeps at rest; the stricter bound (the twin's figure, whatever the pose) is an expected
+failure, with the counterexamples in benchmarks/RESULTS.md, section 4. The default solver's
+recovery is asserted in a scripted scene, the states that used to freeze (paper turned over or
+crushed flat) in tests/test_sleep.py, and tangles put back into shape in tests/test_restore.py."""
 
 import dataclasses
 import math
@@ -334,8 +334,8 @@ def test_stretch_settles_within_a_second_after_violence(scene, data):
 
 
 @pytest.mark.xfail(strict=False, reason="open: the violence can leave paper strained in a pose it keeps: twisted "
-                   "about a pin, standing on its edge as an arch (1.08 %), jammed against the glass (3.4 %), tangled "
-                   "through itself without collisions; benchmarks/RESULTS.md, section 4")
+                   "about a pin, standing on its edge as an arch (1.08 %), leaning on the glass from its pins (1.3 to "
+                   "3.4 %), under the shape restore's limit; benchmarks/RESULTS.md, section 4")
 @settings(phases=[Phase.explicit, Phase.reuse, Phase.generate])  # a known failure: no minutes of shrinking it
 @given(recovering_scenes(), st.data())
 def test_stretch_recovers_the_undisturbed_figure_within_a_second_after_violence(scene, data):

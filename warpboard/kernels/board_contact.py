@@ -11,6 +11,9 @@
 # also stops float32 rounding of the constraint corrections (which is not symmetric between
 # particles at different distances from the origin) from sliding a resting flier along the ledge.
 # The board plane and the glass are frictionless.
+#
+# A flier that moves more than half a cell past the ledge or a side of the frame in one substep
+# stops there as a whole, after the Verlet step and before the sweeps (frame_impact_funcs).
 import functools
 
 import warp as wp
@@ -63,7 +66,9 @@ def frame_impact_funcs(scalar):
     a cell, the flier's free particles are moved back as a whole, by the excess: the flier
     stops on the frame with its rows apart, an inelastic impact (its previous positions do not
     move, so the velocity into the frame is what goes). A resting flier's reach, gravity's
-    g h^2 a substep, stays under it."""
+    g h^2 a substep, stays under it wherever gravity moves it less than half a cell a substep
+    (a 1 cm flier: substeps under 13 ms); where it does not, the flier on the ledge is held up
+    by the excess, as the ledge would hold a rigid one."""
     _, vec3, vec4 = vec_types(scalar)
 
     @wp.func

@@ -40,7 +40,7 @@ import warp as wp
 wp.set_module_options({"enable_backward": False})  # no gradients: half the code to compile
 
 from .. import grid
-from .sleep import AWAKE, RESTORING
+from .sleep import AWAKE, HELD, RESTORING
 from .types import vec_types
 
 #: seconds between two stretch checks of an awake flier
@@ -195,8 +195,8 @@ def restore_kernel(scalar):
         counts the frames since the last check, or up to 0 from ``-restore_frames`` during a
         restore; ``strained`` counts the checks in a row over the limit, and is -1 after a
         restore until a check finds the flier under it (a flier that a pin or its own weight
-        strains again is restored once, not again and again). A finger that takes a RESTORING
-        flier (HELD) ends its restore."""
+        strains again is restored once, not again and again, until a finger has held it). A
+        finger that takes a RESTORING flier (HELD) ends its restore."""
         f = wp.tid()
         state = active[f]
         h = health[f]
@@ -208,6 +208,8 @@ def restore_kernel(scalar):
                 active[f] = AWAKE
                 rest_frames[f] = 0
             return
+        if state == HELD:  # what a finger does to it is the finger's: checked afresh once it lets go
+            strained[f] = 0
         if state != AWAKE:
             return
         if h < 0:  # a finger took it during its restore

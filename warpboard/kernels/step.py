@@ -1,6 +1,7 @@
 # One frame of every flier of a grid shape, in one launch: one thread per flier runs all its
-# substeps (wind once per frame, Verlet, `iterations` sweeps of its constraints, board contact). The launch
-# count per frame is one per grid shape, whatever the substep and iteration counts.
+# substeps (wind once per frame, Verlet, the frame's impact, `iterations` sweeps of its
+# constraints, board contact). The launch count per frame is one per grid shape, whatever the
+# substep and iteration counts.
 #
 # Solver variants, each compiled only when a scene asks for it (cached kernel factory keyed by
 # the flags, wp.static inside):
