@@ -140,8 +140,8 @@ def test_the_shape_comes_back_around_a_pin_and_within_the_frame():
         a[g._slot] = value
         getattr(group, name).assign(a)
     wp.launch(restore.restore_kernel(wp.float32), dim=group.capacity, device="cpu",
-              inputs=[group.nx, group.ny, group.con_i, group.con_j, group.con_kind, group.rest, group.z_floor,
-                      wp.vec3(low.size[0], low.size[1], cfg.depth), cfg.restore_strain, 6, 15, 0.5],
+              inputs=[group.nx, group.ny, group.rest, group.z_floor, wp.vec3(low.size[0], low.size[1], cfg.depth),
+                      cfg.restore_strain, 6, 15, 0.5],
               outputs=[group.active, group.rest_frames, group.health, group.strained, group.inv_mass, group.pos,
                        group.prev])
     p = low.positions(g)

@@ -594,7 +594,7 @@ class Board:
         wp.launch(edit.write_flier_params, dim=k, device=d,
                   inputs=[slots_d, wp.array(rest_in, dtype=group.scalar, device=d),
                           wp.array(z0.astype(dt), dtype=group.scalar, device=d),
-                          wp.array(np.ones(k, dtype=np.int32), dtype=int, device=d)],
+                          wp.array(np.ones(k, dtype=np.int32), dtype=int, device=d), cfg.restore_frames[0]],
                   outputs=[group.rest, group.z_floor, group.active, group.rest_frames, group.health, group.strained])
         ids = (self._next_id + np.asarray(order)).tolist()
         sizes, centers, angles = size.tolist(), center.tolist(), angle.tolist()
@@ -633,7 +633,7 @@ class Board:
         sl = wp.array([slot], dtype=int, device=d)
         wp.launch(edit.write_flier_params, dim=1, device=d,
                   inputs=[sl, wp.zeros((grid.KIND_COUNT, 1), dtype=group.scalar, device=d),
-                          wp.zeros(1, dtype=group.scalar, device=d), wp.zeros(1, dtype=int, device=d)],
+                          wp.zeros(1, dtype=group.scalar, device=d), wp.zeros(1, dtype=int, device=d), 1],
                   outputs=[group.rest, group.z_floor, group.active, group.rest_frames, group.health, group.strained])
         group.slots[slot] = None
         group.free.append(slot)
@@ -1079,8 +1079,8 @@ class Board:
             for group in self._groups.values():
                 if group.count:
                     wp.launch(restore_kernels.restore_kernel(group.scalar), dim=group.capacity, device=self.device,
-                              inputs=[group.nx, group.ny, group.con_i, group.con_j, group.con_kind, group.rest,
-                                      group.z_floor, bounds, group.scalar(cfg.restore_strain), check_frames,
+                              inputs=[group.nx, group.ny, group.rest, group.z_floor, bounds,
+                                      group.scalar(cfg.restore_strain), check_frames,
                                       restore_frames, group.scalar(beta)],
                               outputs=[group.active, group.rest_frames, group.health, group.strained,
                                        group.inv_mass, group.pos, group.prev])

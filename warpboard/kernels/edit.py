@@ -30,6 +30,7 @@ def write_flier_params(
     rest_in: wp.array2d(dtype=Any),
     z_floor_in: wp.array(dtype=Any),
     active_in: wp.array(dtype=int),
+    stagger: int,
     rest: wp.array2d(dtype=Any),
     z_floor: wp.array(dtype=Any),
     active: wp.array(dtype=int),
@@ -38,7 +39,8 @@ def write_flier_params(
     strained: wp.array(dtype=int),
 ):
     """Write per-flier data into slots: rest lengths (KIND_COUNT, k), stacking height, activity;
-    the slot's rest and stretch-check counts start again."""
+    the slot's rest count starts again, and its stretch-check count at ``slot % stagger`` (so
+    that the fliers of a group take their checks in turn, kernels/restore.py)."""
     k = wp.tid()
     f = slots[k]
     for c in range(rest_in.shape[0]):
@@ -46,7 +48,7 @@ def write_flier_params(
     z_floor[f] = z_floor_in[k]
     active[f] = active_in[k]
     rest_frames[f] = 0
-    health[f] = 0
+    health[f] = f % stagger
     strained[f] = 0
 
 

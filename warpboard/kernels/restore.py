@@ -39,7 +39,6 @@ import warp as wp
 
 wp.set_module_options({"enable_backward": False})  # no gradients: half the code to compile
 
-from .. import grid
 from .sleep import AWAKE, HELD, RESTORING
 from .types import vec_types
 
@@ -61,22 +60,33 @@ RESTORE_RATE = 20.0
 def restore_funcs(scalar):
     """``(rms_strain, restore_flier)`` for ``scalar`` precision."""
     vec2, vec3, _ = vec_types(scalar)
-    last_kind = max(grid.STRUCTURAL_KINDS + grid.SHEAR_KINDS)
 
     @wp.func
-    def rms_strain(f: int, con_i: wp.array(dtype=int), con_j: wp.array(dtype=int), con_kind: wp.array(dtype=int),
-                   rest: wp.array2d(dtype=scalar), pos: wp.array2d(dtype=vec3)):
-        """RMS of ``(|x_j - x_i| - l) / l`` over the structural and shear constraints of flier ``f``."""
+    def rms_strain(f: int, nx: int, ny: int, rest: wp.array2d(dtype=scalar), pos: wp.array2d(dtype=vec3)):
+        """RMS of ``(|x_j - x_i| - l) / l`` over the structural and shear constraints of flier
+        ``f`` (grid.build_constraints' kinds 0, 1 and 2), walked cell by cell: a particle is read
+        by its own cell and its neighbours', not once per constraint through the index lists."""
+        dx = rest[0, f]
+        dy = rest[1, f]
+        dd = rest[2, f]
         s = scalar(0.0)
-        count = int(0)
-        for c in range(con_i.shape[0]):
-            k = con_kind[c]
-            if k <= wp.static(last_kind):
-                length = rest[k, f]
-                e = (wp.length(pos[con_j[c], f] - pos[con_i[c], f]) - length) / length
-                s += e * e
-                count += 1
-        return wp.sqrt(s / scalar(wp.max(count, 1)))
+        for r in range(ny):
+            for c in range(nx):
+                p = r * nx + c
+                x = pos[p, f]
+                if c + 1 < nx:
+                    e = wp.length(pos[p + 1, f] - x) / dx - scalar(1.0)
+                    s += e * e
+                if r + 1 < ny:
+                    e = wp.length(pos[p + nx, f] - x) / dy - scalar(1.0)
+                    s += e * e
+                    if c + 1 < nx:  # the cell's two diagonals
+                        e = wp.length(pos[p + nx + 1, f] - x) / dd - scalar(1.0)
+                        s += e * e
+                        e = wp.length(pos[p + nx, f] - pos[p + 1, f]) / dd - scalar(1.0)
+                        s += e * e
+        count = (nx - 1) * ny + nx * (ny - 1) + 2 * (nx - 1) * (ny - 1)
+        return wp.sqrt(s / scalar(count))
 
     @wp.func
     def restore_flier(f: int, nx: int, ny: int, rest: wp.array2d(dtype=scalar), z_floor: wp.array(dtype=scalar),
@@ -170,9 +180,6 @@ def restore_kernel(scalar):
     def restore_fliers(
         nx: int,
         ny: int,
-        con_i: wp.array(dtype=int),
-        con_j: wp.array(dtype=int),
-        con_kind: wp.array(dtype=int),
         rest: wp.array2d(dtype=scalar),
         z_floor: wp.array(dtype=scalar),
         bounds: vec3,
@@ -219,7 +226,7 @@ def restore_kernel(scalar):
             return
         health[f] = 0
         count = strained[f]
-        if rms_strain(f, con_i, con_j, con_kind, rest, pos) <= limit:
+        if rms_strain(f, nx, ny, rest, pos) <= limit:
             strained[f] = 0
         elif count >= 0:  # over the limit again (not since its last restore)
             count += 1
