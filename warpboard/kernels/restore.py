@@ -89,6 +89,17 @@ def restore_funcs(scalar):
         return wp.sqrt(s / scalar(count))
 
     @wp.func
+    def fit_weight(w: scalar, mass: scalar):
+        """A particle's weight in the fit: its mass, or ``mass`` (the flier's) if kinematic."""
+        return wp.where(w > scalar(0.0), scalar(1.0) / wp.where(w > scalar(0.0), w, scalar(1.0)), mass)
+
+    @wp.func
+    def rest_uv(p: int, nx: int, dx: scalar, dy: scalar):
+        """Particle ``p``'s place in the flat rest shape, m (column and row times the cell)."""
+        r = p / nx
+        return vec2(scalar(p - r * nx) * dx, scalar(r) * dy)
+
+    @wp.func
     def restore_flier(f: int, nx: int, ny: int, rest: wp.array2d(dtype=scalar), z_floor: wp.array(dtype=scalar),
                       bounds: vec3, beta: scalar, inv_mass: wp.array2d(dtype=scalar), pos: wp.array2d(dtype=vec3),
                       prev: wp.array2d(dtype=vec3)):
@@ -100,24 +111,17 @@ def restore_funcs(scalar):
         dy = rest[1, f]
         mass = scalar(0.0)  # of the free particles: the weight of each kinematic one
         for p in range(n):
-            w = inv_mass[p, f]
-            if w > scalar(0.0):
-                mass += scalar(1.0) / w
+            mass += fit_weight(inv_mass[p, f], scalar(0.0))
         if mass == scalar(0.0):
             return  # held everywhere: nothing to move
         wsum = scalar(0.0)
         cx = vec3(scalar(0.0), scalar(0.0), scalar(0.0))  # weighted centres: current and rest
         cq = vec2(scalar(0.0), scalar(0.0))
         for p in range(n):
-            w = inv_mass[p, f]
-            m = mass
-            if w > scalar(0.0):
-                m = scalar(1.0) / w
-            r = p / nx
-            q = vec2(scalar(p - r * nx) * dx, scalar(r) * dy)
+            m = fit_weight(inv_mass[p, f], mass)
             wsum += m
             cx += m * pos[p, f]
-            cq += m * q
+            cq += m * rest_uv(p, nx, dx, dy)
         cx = cx / wsum
         cq = cq / wsum
         a00 = scalar(0.0)  # sum m (x - cx)_a (q - cq)_b, a in (x, y), b in (u, v)
@@ -125,12 +129,8 @@ def restore_funcs(scalar):
         a10 = scalar(0.0)
         a11 = scalar(0.0)
         for p in range(n):
-            w = inv_mass[p, f]
-            m = mass
-            if w > scalar(0.0):
-                m = scalar(1.0) / w
-            r = p / nx
-            q = vec2(scalar(p - r * nx) * dx, scalar(r) * dy) - cq
+            m = fit_weight(inv_mass[p, f], mass)
+            q = rest_uv(p, nx, dx, dy) - cq
             x = pos[p, f] - cx
             a00 += m * x[0] * q[0]
             a01 += m * x[0] * q[1]
@@ -158,9 +158,9 @@ def restore_funcs(scalar):
         gz = wp.clamp(cx[2], z_floor[f], bounds[2])
         for p in range(n):
             if inv_mass[p, f] > scalar(0.0):
-                r = p / nx
-                u = scalar(p - r * nx) * dx - cq[0]
-                v = (scalar(r) * dy - cq[1]) * flip
+                q = rest_uv(p, nx, dx, dy) - cq
+                u = q[0]
+                v = q[1] * flip
                 goal = vec3(cx[0] + cs * u - sn * v + sx, cx[1] + sn * u + cs * v + sy, gz)
                 x = pos[p, f]
                 y = x + beta * (goal - x)
