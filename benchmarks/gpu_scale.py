@@ -139,7 +139,8 @@ def main(argv=None):
     ap.add_argument("--design-kernels", default="generic,unrolled,unrolled-colored,tiled,split", help="designs to time")
     ap.add_argument("--design-textures", default="512", help="texture sizes (px) of the designs part: 512 (7x7), 1024 (11x11), 2048 (18x18)")
     ap.add_argument("--restore-strain", type=float, default=None,
-                    help="SimConfig.restore_strain of the designs part (0: the shape restore left out)")
+                    help="SimConfig.restore_strain of the designs and calm parts (0: the shape restore left "
+                         "out; it is out under wind anyway)")
     ap.add_argument("--out", default=os.environ.get("OUT", os.path.join(os.path.dirname(__file__), "results")))
     args = ap.parse_args(argv)
     wp.config.quiet = True
@@ -198,10 +199,12 @@ def main(argv=None):
             for n in ([1000] if args.quick else [1000, 100000]):
                 record(tex, n, cfg, "wind")
     if "calm" in sections:  # pays only for what it uses: no wind, then resting and asleep
-        awake = wb.SimConfig(sleep_speed=0.0, **base)
+        calm = dict(base) if args.restore_strain is None else dict(base, restore_strain=args.restore_strain)
+        tag = "" if args.restore_strain is None else f" (restore {args.restore_strain:g})"
+        awake = wb.SimConfig(sleep_speed=0.0, **calm)
         for n in (sizes if args.sizes else [10000] if args.quick else [1000, 100000, 1000000]):
-            record(512, n, awake, "no wind, awake", graphs=(True,), grabs=0)
-            record(512, n, wb.SimConfig(**base), "no wind, resting (asleep)", graphs=(True,), grabs=0, settle=True)
+            record(512, n, awake, "no wind, awake" + tag, graphs=(True,), grabs=0)
+            record(512, n, wb.SimConfig(**calm), "no wind, resting (asleep)" + tag, graphs=(True,), grabs=0, settle=True)
     # designs, on the scene (wind, four grabs): the generic fused kernel (one thread per
     # flier, flier in memory), the generated one (one thread per flier, flier in registers), the tiled one (one block per
     # flier, flier in shared memory, one thread per constraint of a colour row) and the split one
@@ -264,7 +267,7 @@ def main(argv=None):
     for r in rows:
         print(f"{r['label'][:30]:30s} {r['grid']:6s} {r['fliers']:8d} {r['asleep']:8d} {r['graph']!s:5s} {r['ms_per_frame_batch']:9.3f} "
               f"{r['flier_steps_per_s'] / 1e6:8.2f} {r.get('floor_ms', float('nan')):8.3f} {r.get('achieved_over_floor', float('nan')):14.3f}")
-    awake_ms = {r["fliers"]: r["ms_per_frame_batch"] for r in rows if r["label"] == "no wind, awake"}
+    awake_ms = {r["fliers"]: r["ms_per_frame_batch"] for r in rows if r["label"].startswith("no wind, awake")}
     for r in rows:
         if r["label"].startswith("no wind, resting") and r["fliers"] in awake_ms:
             print(f"resting/awake at {r['fliers']} fliers ({r['asleep']} asleep): {r['ms_per_frame_batch'] / awake_ms[r['fliers']]:.3f}")

@@ -13,8 +13,8 @@
 #   quality and the default one, and their agreement with the generic kernel on this card.
 #   trees (SECTIONS=trees TREES="baseline_head mid_head"): the package of each older tree (made with
 #   git archive, carried along) timed by this tree's benchmark, as the baseline section does for one.
-#   norestore (SECTIONS=norestore): this tree's kernels with SimConfig(restore_strain=0), the shape
-#   restore's launch left out, to time what it costs.
+#   norestore (SECTIONS=norestore): the calm section with SimConfig(restore_strain=0), the shape
+#   restore's launch left out, to time what it costs (under wind it is left out anyway).
 #   calm (SECTIONS=calm): a board with no wind, then resting, then asleep (what a scene that uses
 #   nothing pays), at CALM_SIZES fliers.
 #   accuracy (SECTIONS=accuracy): benchmarks/accuracy.py's scenes on the card at the seed's settings
@@ -98,12 +98,11 @@ if [[ $SECTIONS == *quality-default* ]]; then  # the default quality (3 x 4, col
     echo "quality-default rc $?"
     tail -6 "$OUT/default.log"
 fi
-if [[ $SECTIONS == *norestore* ]]; then  # this tree's kernels with the shape restore left out (its cost)
-    timeout ${NR_LIMIT:-200} python3 benchmarks/gpu_scale.py --device cuda:0 --frames 100 --sections designs \
-        --design-sizes ${NR_SIZES:-1000,1000000} --design-quality seed --design-kernels ${NR_KERNELS:-unrolled,tiled} \
-        --restore-strain 0 --out "$OUT/norestore" > "$OUT/norestore.log" 2>&1
+if [[ $SECTIONS == *norestore* ]]; then  # the calm board with the shape restore left out (its cost; no wind: under wind it is out anyway)
+    timeout ${NR_LIMIT:-200} python3 benchmarks/gpu_scale.py --device cuda:0 --frames 50 --sections calm \
+        --sizes ${CALM_SIZES:-1000,100000} --restore-strain 0 --out "$OUT/norestore" > "$OUT/norestore.log" 2>&1
     echo "norestore rc $?"
-    tail -6 "$OUT/norestore.log"
+    tail -8 "$OUT/norestore.log"
 fi
 if [[ $SECTIONS == *calm* ]]; then
     timeout ${CALM_LIMIT:-200} python3 benchmarks/gpu_scale.py --device cuda:0 --frames 50 --sections calm \

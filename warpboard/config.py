@@ -127,9 +127,11 @@ class SimConfig:
     #: RMS stretch (structural and shear constraints) above which an awake flier that no finger
     #: holds is put back into its flat shape, over a quarter second: paper dragged through itself
     #: into a tangle, or crushed, that the constraints alone cannot undo (kernels/restore.py).
-    #: Checked every 0.1 s, restored after three checks in a row over it; 0 turns it off. The
-    #: default is the stability map's line of paper-like (benchmarks/RESULTS.md, section 4);
-    #: resting paper keeps under 1 %. Raise it for soft paper (XPBD compliance).
+    #: Checked every 0.1 s, restored after three checks in a row over it; 0 turns it off, and so
+    #: does wind (gusts load paper on pins past it at coarse settings: stretch cannot tell that
+    #: from a tangle), until it drops. The default is the stability map's line of paper-like
+    #: (benchmarks/RESULTS.md, section 4); resting paper keeps under 1 %. Raise it for soft paper
+    #: (XPBD compliance).
     restore_strain: float = 0.05
     wind: Wind | None = None  #: None: no wind, and no wind work in the kernels
     #: paper-paper collisions (within a flier and between fliers): proximity push to half a paper

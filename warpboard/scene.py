@@ -1074,7 +1074,7 @@ class Board:
                         sleep_frames],
                 outputs=[group.active, group.rest_frames, group.inv_mass, group.pos, group.prev, group.delta, group.lam],
             )
-        if cfg.restore_strain > 0.0:  # tangled or crushed fliers are pulled back to their shape
+        if cfg.restore_strain > 0.0 and cfg.wind is None:  # tangled or crushed fliers go back into their shape
             check_frames, restore_frames, beta = cfg.restore_frames
             for group in self._groups.values():
                 if group.count:

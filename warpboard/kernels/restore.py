@@ -30,9 +30,15 @@
 #   weight strain again after a restore is not restored again until a check finds it under the
 #   limit: a restore is for states the constraints cannot leave, not for a load they carry.
 #
-# Cost: one read and write of a counter per awake flier and frame; a pass over the constraints
-# every RESTORE_CHECK; the restore itself only for the fliers that need it. Asleep fliers cost
-# one read. restore_strain = 0 leaves the launch out.
+# - Under wind the stage is left out, as sleeping is: gusts load paper past the limit wherever
+#   the solver is coarse for the grid (an 18x18 sheet on four pins in a gusty 1.5 m/s at 3 x 4
+#   sweeps averages 5 % RMS), and stretch cannot tell a load from a tangle. When the wind drops,
+#   a tangle it left is put back.
+#
+# Cost: one read and write of a counter per awake flier and frame; a pass over the structural
+# and shear constraints every RESTORE_CHECK, the group's fliers in turn; the restore itself only
+# for the fliers that need it. Asleep fliers cost one read. restore_strain = 0, or wind, leaves
+# the launch out.
 import functools
 
 import warp as wp
