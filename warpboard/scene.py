@@ -1112,7 +1112,7 @@ class Board:
             wp.launch(step_split.verlet_particles, dim=(group.n, cap), device=d, inputs=[damp, accel_h2, max_move],
                       outputs=state)
             wp.launch(step_split.frame_impacts, dim=cap, device=d, inputs=[bounds, group.rest],
-                      outputs=[group.active, group.inv_mass, group.pos])
+                      outputs=[group.active, group.inv_mass, group.pos, group.prev])
             for _ in range(cfg.iterations):
                 for start, count in group.colour_groups:
                     wp.launch(project, dim=(count, cap), device=d,

@@ -55,7 +55,7 @@ IMPACT_DEPTH = 0.5
 
 @functools.cache
 def frame_impact_funcs(scalar):
-    """``(frame_reach, frame_impact_shift)`` for ``scalar`` precision.
+    """``(frame_reach, frame_impact_shift, frame_impact_move)`` for ``scalar`` precision.
 
     A flier that moves more than a row of its grid in a substep toward the ledge (or a side of
     the frame) puts several rows past it at once, and the contact, particle by particle, stops
@@ -63,9 +63,10 @@ def frame_impact_funcs(scalar):
     which the constraints could open them (a 1 cm flier landing at 3 m/s, 4.5 cm a substep at
     1/75 s, was squashed into a line). So after the Verlet step the flier's free particles'
     deepest reach past each of the four sides is measured, and where it passes IMPACT_DEPTH of
-    a cell, the flier's free particles are moved back as a whole, by the excess: the flier
-    stops on the frame with its rows apart, an inelastic impact (its previous positions do not
-    move, so the velocity into the frame is what goes). A resting flier's reach, gravity's
+    a cell, the flier's free particles are moved back as a whole, by the excess (each by no more
+    than its own move into the frame in that substep): the flier stops on the frame with its rows
+    apart, an inelastic impact (its previous positions do not move, so the velocity into the
+    frame is what goes). A resting flier's reach, gravity's
     g h^2 a substep, stays under it wherever gravity moves it less than half a cell a substep
     (a 1 cm flier: substeps under 13 ms); where it does not, the flier on the ledge is held up
     by the excess, as the ledge would hold a rigid one."""
@@ -86,4 +87,14 @@ def frame_impact_funcs(scalar):
         sy = wp.max(reach[2] - allow, z) - wp.max(reach[3] - allow, z)
         return vec3(sx, sy, z)
 
-    return frame_reach, frame_impact_shift
+    @wp.func
+    def frame_impact_move(shift: vec3, x: vec3, q: vec3):
+        """A particle's part of the flier's ``shift``: no more than takes back its own move of
+        the substep, ``x - q``, so that the impact only removes motion into the frame. (A flier
+        that the impact deforms, one sweep a substep, has particles coming back out; moving them
+        too fed its rebound: a 1 cm flier bounced from a 0.6 m fall to the board's top.)"""
+        z = vec3(scalar(0.0), scalar(0.0), scalar(0.0))
+        back = q - x
+        return wp.min(wp.max(shift, wp.min(z, back)), wp.max(z, back))
+
+    return frame_reach, frame_impact_shift, frame_impact_move

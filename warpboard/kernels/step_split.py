@@ -23,7 +23,7 @@ from .integrate import verlet_integrator
 from .sleep import AWAKE, HELD, sleep_stage
 
 _contact = board_contact_func(wp.float32)
-_reach, _impact_shift = frame_impact_funcs(wp.float32)
+_reach, _impact_shift, _impact_move = frame_impact_funcs(wp.float32)
 _verlet = verlet_integrator(wp.float32)
 
 
@@ -56,6 +56,7 @@ def frame_impacts(
     active: wp.array(dtype=int),
     inv_mass: wp.array2d(dtype=float),
     pos: wp.array2d(dtype=wp.vec3),
+    prev: wp.array2d(dtype=wp.vec3),
 ):
     """A flier that hit the frame deeper than IMPACT_DEPTH of a cell stops as a whole (thread per
     flier, after the Verlet launch; board_contact.py)."""
@@ -69,7 +70,8 @@ def frame_impacts(
         if shift[0] != 0.0 or shift[1] != 0.0:
             for p in range(n):
                 if inv_mass[p, f] > 0.0:
-                    pos[p, f] = pos[p, f] + shift
+                    x = pos[p, f]
+                    pos[p, f] = x + _impact_move(shift, x, prev[p, f])
 
 
 @wp.kernel(enable_backward=False)

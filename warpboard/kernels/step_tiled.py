@@ -31,7 +31,7 @@ MAX_PARTICLES = 1024  # particle indices are packed in 10 bits (see slot_table)
 INDEX_BITS = 10
 
 _contact = board_contact_func(wp.float32)
-_reach, _impact_shift = frame_impact_funcs(wp.float32)
+_reach, _impact_shift, _impact_move = frame_impact_funcs(wp.float32)
 _move = verlet_move(wp.float32)
 _exact, _approx = distance_moves(wp.float32)
 
@@ -171,7 +171,7 @@ def tiled_step_kernel(n_pad: int, exact_sqrt: bool, sleeping: bool):
                     if ok:
                         x = tx[p]
                         if tw[p] > 0.0:
-                            x = x + shift
+                            x = x + _impact_move(shift, x, tq[p])
                     _store_vec3(tx, p, x, ok)
                 wp.tile_scatter_masked(tx, 0, wp.vec3(0.0), False)  # the barrier
             for it in range(iterations):

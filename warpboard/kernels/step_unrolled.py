@@ -96,7 +96,7 @@ def _source(nx: int, ny: int, order: tuple[int, ...], has_wind: bool, exact_sqrt
     L.append("        shift = F.frame_impact_shift(reach, allow)")
     L.append("        hit = shift[0] != 0.0 or shift[1] != 0.0")
     for p in range(n):
-        L.append(f"        x{p} = wp.where(hit and w{p} > 0.0, x{p} + shift, x{p})")
+        L.append(f"        x{p} = wp.where(hit and w{p} > 0.0, x{p} + F.frame_impact_move(shift, x{p}, q{p}), x{p})")
     L.append("        for it in range(iterations):")
     for i, j, k in zip(ci.tolist(), cj.tolist(), ck.tolist()):
         L.append(f"            d = x{j} - x{i}")
