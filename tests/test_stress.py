@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 hypothesis = pytest.importorskip("hypothesis")
-from hypothesis import HealthCheck, Phase, assume, given, settings  # noqa: E402
+from hypothesis import HealthCheck, Phase, assume, example, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 from hypothesis.stateful import RuleBasedStateMachine, initialize, invariant, precondition, rule  # noqa: E402
 
@@ -167,6 +167,9 @@ HOLDS = 0.005  # the solver holds the paper: every constraint, bending included,
 @settings(suppress_health_check=[HealthCheck.filter_too_much, HealthCheck.too_slow, HealthCheck.data_too_large,
                                  HealthCheck.large_base_example])
 @given(calm_scenes())
+# a 1 cm flier landing on a corner at one sweep a substep, deformed by the impact: the frame's
+# impact moved its rebounding particles too and it bounced from 0.6 m to the board's top
+@example(scene=(wb.SimConfig(dt=1 / 240, substeps=8, iterations=1, damping=0.0), [((0.01, 0.01), (1, 1), [], 1.0)]))
 def test_energy_never_grows_without_wind_or_grabs_while_the_solver_holds_the_paper(scene):
     """Kinetic plus potential energy never grows from one second to the next.
 
