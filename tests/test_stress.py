@@ -170,8 +170,16 @@ HOLDS = 0.005  # the solver holds the paper: every constraint, bending included,
 # a 1 cm flier landing on a corner at one sweep a substep, deformed by the impact: the frame's
 # impact moved its rebounding particles too and it bounced from 0.6 m to the board's top
 @example(scene=(wb.SimConfig(dt=1 / 240, substeps=8, iterations=1, damping=0.0), [((0.01, 0.01), (1, 1), [], 1.0)]))
+# the bouncing strip above
+@example(scene=(wb.SimConfig(dt=1 / 32, substeps=12, iterations=8, damping=1.0), [((2.0, 1 / 22), (1, 1), [(0.0, 0.0)], 0.0)]))
 def test_energy_never_grows_without_wind_or_grabs_while_the_solver_holds_the_paper(scene):
-    """Kinetic plus potential energy never grows from one second to the next.
+    """Kinetic plus potential energy never grows from one second to the next: each second's
+    largest sum (sampled every frame) is no larger than the one before.
+
+    The largest, not a sample at the second's end: a long strip on a pin bounces on its own
+    stretch (a 2 m strip at 12 x 8 sweeps of a 1/32 s frame, with a period of 0.375 s), trading
+    3e-4 J with the constraints, which the sum leaves out; samples a second apart land on
+    different phases of that bounce (one rose by 2.7e-4 J), while its peaks fall.
 
     Asserted where the solver holds the paper (all constraints within ``HOLDS`` at every sample).
     Where it does not (one sweep per frame on a large sheet, say), the under-resolved constraints
@@ -197,9 +205,12 @@ def test_energy_never_grows_without_wind_or_grabs_while_the_solver_holds_the_pap
 
     board.step(1)
     energies, strains = [wb.energy(board)["total"]], [worst_strains()]
-    for _ in range(3):
-        board.step(per_second)
-        energies.append(wb.energy(board)["total"])
+    for _ in range(3):  # each second's largest sum, sampled every frame
+        top = -math.inf
+        for _ in range(per_second):
+            board.step()
+            top = max(top, wb.energy(board)["total"])
+        energies.append(top)
         strains.append(worst_strains())
     check_sane(board)
     assume(max(s.max() for s in strains[1:]) < HOLDS)
