@@ -193,7 +193,7 @@ class SimConfig:
         return self.dt / self.substeps
 
     @property
-    def restore_frames(self) -> tuple[int, int, float]:
+    def restore_schedule(self) -> tuple[int, int, float]:
         """Frames between two stretch checks, frames of a restore, and the share of the way to
         its shape a restored flier moves each frame (kernels/restore.py)."""
         from .kernels import restore

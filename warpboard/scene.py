@@ -594,7 +594,7 @@ class Board:
         wp.launch(edit.write_flier_params, dim=k, device=d,
                   inputs=[slots_d, wp.array(rest_in, dtype=group.scalar, device=d),
                           wp.array(z0.astype(dt), dtype=group.scalar, device=d),
-                          wp.array(np.ones(k, dtype=np.int32), dtype=int, device=d), cfg.restore_frames[0]],
+                          wp.array(np.ones(k, dtype=np.int32), dtype=int, device=d), cfg.restore_schedule[0]],
                   outputs=[group.rest, group.z_floor, group.active, group.rest_frames, group.health, group.strained])
         ids = (self._next_id + np.asarray(order)).tolist()
         sizes, centers, angles = size.tolist(), center.tolist(), angle.tolist()
@@ -1075,7 +1075,7 @@ class Board:
                 outputs=[group.active, group.rest_frames, group.inv_mass, group.pos, group.prev, group.delta, group.lam],
             )
         if cfg.restore_strain > 0.0 and cfg.wind is None:  # tangled or crushed fliers go back into their shape
-            check_frames, restore_frames, beta = cfg.restore_frames
+            check_frames, restore_frames, beta = cfg.restore_schedule
             for group in self._groups.values():
                 if group.count:
                     wp.launch(restore_kernels.restore_kernel(group.scalar), dim=group.capacity, device=self.device,
