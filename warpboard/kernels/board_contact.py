@@ -55,7 +55,7 @@ IMPACT_DEPTH = 0.5
 
 @functools.cache
 def frame_impact_funcs(scalar):
-    """``(frame_reach, frame_impact_shift)`` for ``scalar`` precision.
+    """``(frame_reach, frame_impact_shift, frame_impact_move)`` for ``scalar`` precision.
 
     A flier that moves more than a row of its grid in a substep toward the ledge (or a side of
     the frame) puts several rows past it at once, and the contact, particle by particle, stops
@@ -63,36 +63,38 @@ def frame_impact_funcs(scalar):
     which the constraints could open them (a 1 cm flier landing at 3 m/s, 4.5 cm a substep at
     1/75 s, was squashed into a line). So after the Verlet step the flier's free particles'
     deepest reach past each of the four sides is measured, and where it passes IMPACT_DEPTH of
-    a cell, the flier's free particles are moved back as a whole, by the excess, but by no more
-    than the smallest move toward that side that one of them made in the substep: the flier
-    stops on the frame with its rows apart, an inelastic impact (its previous positions do not
-    move, so the velocity into the frame is what goes, and no particle is sent back out). (A
-    flier that the impact deforms, at one sweep a substep, has particles coming back out;
-    moving them too fed its rebound: a 1 cm flier bounced from a 0.6 m fall to the board's top.)
-    A resting flier's reach, gravity's g h^2 a substep, stays under IMPACT_DEPTH of a cell
-    wherever gravity moves it less than that (a 1 cm flier: substeps under 13 ms); where it does
-    not, the flier on the ledge is held up by the excess, as the ledge would hold a rigid one."""
+    a cell, the flier's free particles are moved back as a whole, by the excess (each by no more
+    than its own move into the frame in that substep): the flier stops on the frame with its rows
+    apart, an inelastic impact (its previous positions do not move, so the velocity into the
+    frame is what goes). A resting flier's reach, gravity's
+    g h^2 a substep, stays under it wherever gravity moves it less than half a cell a substep
+    (a 1 cm flier: substeps under 13 ms); where it does not, the flier on the ledge is held up
+    by the excess, as the ledge would hold a rigid one."""
     _, vec3, vec4 = vec_types(scalar)
 
     @wp.func
-    def frame_reach(x: vec3, q: vec3, w: scalar, bounds: vec3, reach: vec4, least: vec4):
-        """``reach`` (deepest past the left side, right side, ledge, top) and ``least`` (the
-        smallest move toward each, since ``q``) updated with particle ``x`` if free (``w > 0``)."""
-        m = x - q
-        free = w > scalar(0.0)
-        r = wp.where(free, wp.max(reach, vec4(-x[0], x[0] - bounds[0], -x[1], x[1] - bounds[1])), reach)
-        lm = wp.where(free, wp.min(least, vec4(-m[0], m[0], -m[1], m[1])), least)
-        return r, lm
+    def frame_reach(x: vec3, w: scalar, bounds: vec3, reach: vec4):
+        """``reach`` (past the left side, right side, ledge, top) updated with particle ``x``
+        when it is free (``w > 0``)."""
+        r = wp.max(reach, vec4(-x[0], x[0] - bounds[0], -x[1], x[1] - bounds[1]))
+        return wp.where(w > scalar(0.0), r, reach)
 
     @wp.func
-    def frame_impact_shift(reach: vec4, least: vec4, allow: scalar):
-        """The translation that brings a flier's reach past each side back to ``allow``, but no
-        further than the least move toward that side, m."""
+    def frame_impact_shift(reach: vec4, allow: scalar):
+        """The translation that brings a flier's reach past each side back to ``allow``, m."""
         z = scalar(0.0)
-        left = wp.min(wp.max(reach[0] - allow, z), wp.max(least[0], z))
-        right = wp.min(wp.max(reach[1] - allow, z), wp.max(least[1], z))
-        ledge = wp.min(wp.max(reach[2] - allow, z), wp.max(least[2], z))
-        top = wp.min(wp.max(reach[3] - allow, z), wp.max(least[3], z))
-        return vec3(left - right, ledge - top, z)
+        sx = wp.max(reach[0] - allow, z) - wp.max(reach[1] - allow, z)
+        sy = wp.max(reach[2] - allow, z) - wp.max(reach[3] - allow, z)
+        return vec3(sx, sy, z)
 
-    return frame_reach, frame_impact_shift
+    @wp.func
+    def frame_impact_move(shift: vec3, x: vec3, q: vec3):
+        """A particle's part of the flier's ``shift``: no more than takes back its own move of
+        the substep, ``x - q``, so that the impact only removes motion into the frame. (A flier
+        that the impact deforms, one sweep a substep, has particles coming back out; moving them
+        too fed its rebound: a 1 cm flier bounced from a 0.6 m fall to the board's top.)"""
+        z = vec3(scalar(0.0), scalar(0.0), scalar(0.0))
+        back = q - x
+        return wp.min(wp.max(shift, wp.min(z, back)), wp.max(z, back))
+
+    return frame_reach, frame_impact_shift, frame_impact_move

@@ -94,7 +94,7 @@ def step_kernel(flags: StepFlags):
     moves = exact if flags.exact_sqrt else approx
     verlet_particle = verlet_integrator(scalar)
     board_contact = board_contact_func(scalar)
-    frame_reach, frame_impact_shift = frame_impact_funcs(scalar)
+    frame_reach, frame_impact_shift, frame_impact_move = frame_impact_funcs(scalar)
     apply_wind = wind_stage(scalar)
     attach_particles = attacher(scalar)
     settle_flier = sleep_stage(scalar)
@@ -154,15 +154,15 @@ def step_kernel(flags: StepFlags):
                                   wind_modes, inv_mass, pos, prev)
         for s in range(substeps):
             reach = vec4(scalar(-1.0e30), scalar(-1.0e30), scalar(-1.0e30), scalar(-1.0e30))
-            least = vec4(scalar(1.0e30), scalar(1.0e30), scalar(1.0e30), scalar(1.0e30))
             for p in range(n):
                 wp.static(verlet_particle)(p, f, damp, accel_h2, max_move, inv_mass, pos, prev)
-                reach, least = wp.static(frame_reach)(pos[p, f], prev[p, f], inv_mass[p, f], bounds, reach, least)
-            shift = wp.static(frame_impact_shift)(reach, least, allow)
+                reach = wp.static(frame_reach)(pos[p, f], inv_mass[p, f], bounds, reach)
+            shift = wp.static(frame_impact_shift)(reach, allow)
             if shift[0] != scalar(0.0) or shift[1] != scalar(0.0):  # the flier hit the frame as a whole
                 for p in range(n):
                     if inv_mass[p, f] > scalar(0.0):
-                        pos[p, f] = pos[p, f] + shift
+                        x = pos[p, f]
+                        pos[p, f] = x + wp.static(frame_impact_move)(shift, x, prev[p, f])
             if wp.static(flags.xpbd):
                 for c in range(n_con):
                     lam[c, f] = scalar(0.0)

@@ -23,7 +23,7 @@ from .integrate import verlet_integrator
 from .sleep import AWAKE, HELD, sleep_stage
 
 _contact = board_contact_func(wp.float32)
-_reach, _impact_shift = frame_impact_funcs(wp.float32)
+_reach, _impact_shift, _impact_move = frame_impact_funcs(wp.float32)
 _verlet = verlet_integrator(wp.float32)
 
 
@@ -64,14 +64,14 @@ def frame_impacts(
     if stepped(active[f]):
         n = pos.shape[0]
         reach = wp.vec4(-1.0e30)
-        least = wp.vec4(1.0e30)
         for p in range(n):
-            reach, least = _reach(pos[p, f], prev[p, f], inv_mass[p, f], bounds, reach, least)
-        shift = _impact_shift(reach, least, float(IMPACT_DEPTH) * wp.min(rest[0, f], rest[1, f]))
+            reach = _reach(pos[p, f], inv_mass[p, f], bounds, reach)
+        shift = _impact_shift(reach, float(IMPACT_DEPTH) * wp.min(rest[0, f], rest[1, f]))
         if shift[0] != 0.0 or shift[1] != 0.0:
             for p in range(n):
                 if inv_mass[p, f] > 0.0:
-                    pos[p, f] = pos[p, f] + shift
+                    x = pos[p, f]
+                    pos[p, f] = x + _impact_move(shift, x, prev[p, f])
 
 
 @wp.kernel(enable_backward=False)

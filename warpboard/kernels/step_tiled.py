@@ -31,7 +31,7 @@ MAX_PARTICLES = 1024  # particle indices are packed in 10 bits (see slot_table)
 INDEX_BITS = 10
 
 _contact = board_contact_func(wp.float32)
-_reach, _impact_shift = frame_impact_funcs(wp.float32)
+_reach, _impact_shift, _impact_move = frame_impact_funcs(wp.float32)
 _move = verlet_move(wp.float32)
 _exact, _approx = distance_moves(wp.float32)
 
@@ -48,12 +48,6 @@ _SharedFloat = wp.tile(dtype=float, shape=(MAX_PARTICLES,), storage="shared")
 def _max4(a: wp.vec4, b: wp.vec4):
     """Componentwise maximum (the block's reduction of the frame reach)."""
     return wp.max(a, b)
-
-
-@wp.func
-def _min4(a: wp.vec4, b: wp.vec4):
-    """Componentwise minimum (the block's reduction of the least moves toward the frame)."""
-    return wp.min(a, b)
 
 
 @wp.func_native("if (ok) t.data(wp::tile_coord(i)) = v;")
@@ -164,13 +158,11 @@ def tiled_step_kernel(n_pad: int, exact_sqrt: bool, sleeping: bool):
                 _store_vec3(tq, p, q, ok)
             wp.tile_scatter_masked(tq, 0, wp.vec3(0.0), False)  # the barrier
             reach = wp.vec4(-1.0e30)  # the flier's impact on the frame (board_contact.py)
-            least = wp.vec4(1.0e30)
             for r in range(0, n, bd):
                 p = r + lane
                 if p < n:
-                    reach, least = _reach(tx[p], tq[p], tw[p], bounds, reach, least)
-            shift = _impact_shift(wp.tile_reduce(_max4, wp.tile(reach, preserve_type=True))[0],
-                                  wp.tile_reduce(_min4, wp.tile(least, preserve_type=True))[0], allow)
+                    reach = _reach(tx[p], tw[p], bounds, reach)
+            shift = _impact_shift(wp.tile_reduce(_max4, wp.tile(reach, preserve_type=True))[0], allow)
             if shift[0] != 0.0 or shift[1] != 0.0:  # the same in every lane: the block branches together
                 for r in range(0, n, bd):
                     p = r + lane
@@ -179,7 +171,7 @@ def tiled_step_kernel(n_pad: int, exact_sqrt: bool, sleeping: bool):
                     if ok:
                         x = tx[p]
                         if tw[p] > 0.0:
-                            x = x + shift
+                            x = x + _impact_move(shift, x, tq[p])
                     _store_vec3(tx, p, x, ok)
                 wp.tile_scatter_masked(tx, 0, wp.vec3(0.0), False)  # the barrier
             for it in range(iterations):

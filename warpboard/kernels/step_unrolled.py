@@ -88,15 +88,18 @@ def _source(nx: int, ny: int, order: tuple[int, ...], has_wind: bool, exact_sqrt
                 L.append("    a2 = a2 + lt")
             L.append(f"    q{p} = F.vertex_drag(x{p}, q{p}, w{p}, e, a2, v_air, coef_h2, h, inv_h)")
     L.append("    for s in range(substeps):")
-    L.append("        reach = wp.vec4(-1.0e30)")  # the flier's impact on the frame (board_contact.py)
-    L.append("        least = wp.vec4(1.0e30)")
+    # the flier's impact on the frame (board_contact.py): its reach after the Verlet step is
+    # taken from the moves first, then each particle's Verlet step and its part of the shift run
+    # together, so that no pass needs every position and previous position at once (a pass
+    # after the Verlet one took the 7x7 kernel's spill frame from 224 to 1,376 bytes on sm_90)
+    L.append("        reach = wp.vec4(-1.0e30)")
     for p in range(n):
-        L.append(f"        x{p}, q{p} = F.verlet(x{p}, q{p}, w{p}, damp, accel_h2, max_move)")
-        L.append(f"        reach, least = F.frame_reach(x{p}, q{p}, w{p}, bounds, reach, least)")
-    L.append("        shift = F.frame_impact_shift(reach, least, allow)")
+        L.append(f"        reach = F.frame_reach(x{p} + F.step_move(x{p}, q{p}, damp, accel_h2, max_move), w{p}, bounds, reach)")
+    L.append("        shift = F.frame_impact_shift(reach, allow)")
     L.append("        hit = shift[0] != 0.0 or shift[1] != 0.0")
     for p in range(n):
-        L.append(f"        x{p} = wp.where(hit and w{p} > 0.0, x{p} + shift, x{p})")
+        L.append(f"        x{p}, q{p} = F.verlet(x{p}, q{p}, w{p}, damp, accel_h2, max_move)")
+        L.append(f"        x{p} = wp.where(hit and w{p} > 0.0, x{p} + F.frame_impact_move(shift, x{p}, q{p}), x{p})")
     L.append("        for it in range(iterations):")
     for i, j, k in zip(ci.tolist(), cj.tolist(), ck.tolist()):
         L.append(f"            d = x{j} - x{i}")

@@ -14,8 +14,9 @@ gust_velocity = gust_field(wp.float32)
 tri_cross = tri_cross_func(wp.float32)
 vertex_drag = vertex_drag_func(wp.float32)
 board_contact = board_contact_func(wp.float32)
-frame_reach, frame_impact_shift = frame_impact_funcs(wp.float32)
+frame_reach, frame_impact_shift, frame_impact_move = frame_impact_funcs(wp.float32)
 _move = verlet_move(wp.float32)
+step_move = _move  # the Verlet move alone: the impact takes its reach before the step (step_unrolled.py)
 pair_moves_exact, pair_moves_approx = distance_moves(wp.float32)  # guards inside, as selects
 
 
