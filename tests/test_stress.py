@@ -172,14 +172,20 @@ HOLDS = 0.005  # the solver holds the paper: every constraint, bending included,
 @example(scene=(wb.SimConfig(dt=1 / 240, substeps=8, iterations=1, damping=0.0), [((0.01, 0.01), (1, 1), [], 1.0)]))
 # the bouncing strip above
 @example(scene=(wb.SimConfig(dt=1 / 32, substeps=12, iterations=8, damping=1.0), [((2.0, 1 / 22), (1, 1), [(0.0, 0.0)], 0.0)]))
+# an undamped pendulum at one substep of 1/32 s, whose sum swings by 0.2 % within a swing
+@example(scene=(wb.SimConfig(dt=1 / 32, substeps=1, iterations=12, damping=0.0), [((0.25, 0.25), (1, 1), [(0.0, 0.0)], 0.0)]))
 def test_energy_never_grows_without_wind_or_grabs_while_the_solver_holds_the_paper(scene):
-    """Kinetic plus potential energy never grows from one second to the next: each second's
-    largest sum (sampled every frame) is no larger than the one before.
+    """Kinetic plus potential energy never grows from one second to the next: the sum one second
+    in is no larger than at the start, and each later second's largest sum (sampled every frame)
+    is no larger than the second's before.
 
     The largest, not a sample at the second's end: a long strip on a pin bounces on its own
     stretch (a 2 m strip at 12 x 8 sweeps of a 1/32 s frame, with a period of 0.375 s), trading
     3e-4 J with the constraints, which the sum leaves out; samples a second apart land on
-    different phases of that bounce (one rose by 2.7e-4 J), while its peaks fall.
+    different phases of that bounce (one rose by 2.7e-4 J), while its peaks fall. The first
+    second is a sample against the start, which is a single sample: the sum of an undamped
+    pendulum at one substep of 1/32 s swings by 0.2 % within a swing (Verlet's energy error,
+    of order (omega h)^2), so a peak would stand above the start.
 
     Asserted where the solver holds the paper (all constraints within ``HOLDS`` at every sample).
     Where it does not (one sweep per frame on a large sheet, say), the under-resolved constraints
@@ -204,24 +210,31 @@ def test_energy_never_grows_without_wind_or_grabs_while_the_solver_holds_the_pap
         return np.array([wb.flier_stretch(board, f, kinds=kinds)["max"] for f in board.fliers])
 
     board.step(1)
-    energies, strains = [wb.energy(board)["total"]], [worst_strains()]
+    start, strains = wb.energy(board)["total"], [worst_strains()]
+    peaks = []
     for _ in range(3):  # each second's largest sum, sampled every frame
         top = -math.inf
         for _ in range(per_second):
             board.step()
             top = max(top, wb.energy(board)["total"])
-        energies.append(top)
+        peaks.append(top)
         strains.append(worst_strains())
+        if len(peaks) == 1:
+            after_one = wb.energy(board)["total"]
     check_sane(board)
     assume(max(s.max() for s in strains[1:]) < HOLDS)
     mass = np.array([float(board.masses(f).sum()) for f in board.fliers])
     weight = mass * (float(np.linalg.norm(cfg.gravity)) + cfg.push)  # N
     diagonal = np.array([math.hypot(*f.size) for f in board.fliers])  # m
-    tolerance = 1e-3 * max(abs(e) for e in energies) + mass.sum() * 9.81 * 1e-6
-    for k, (a, b) in enumerate(zip(energies, energies[1:])):
-        # what a flier's relaxing stretch can give back: its weight times the length it gave up
-        released = float((weight * diagonal * np.maximum(strains[k] - strains[k + 1], 0.0)).sum())
-        assert b <= a + tolerance + released, (energies, strains)
+    tolerance = 1e-3 * max(abs(e) for e in [start] + peaks) + mass.sum() * 9.81 * 1e-6
+
+    def released(k):  # what a flier's relaxing stretch can give back: its weight times the length it gave up
+        return float((weight * diagonal * np.maximum(strains[k] - strains[k + 1], 0.0)).sum())
+
+    # the first second against the start (a sample each: the start is one), then each second's peak
+    assert after_one <= start + tolerance + released(0), (start, after_one, peaks, strains)
+    for k in (1, 2):
+        assert peaks[k] <= peaks[k - 1] + tolerance + released(k), (start, peaks, strains)
 
 
 @pytest.mark.parametrize("kernel", ["generic", "unrolled"])
