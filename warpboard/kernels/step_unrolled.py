@@ -12,9 +12,9 @@
 # spills to shared memory (BLOCK_DIM below).
 #
 # Same physics and operation order as step.py's Gauss-Seidel path (wind, Verlet, the frame's
-# impact, sweeps in the group's constraint order, board contact after each sweep); used for float32 Gauss-Seidel scenes
-# without long-range attachments on grids of at most MAX_PARTICLES particles, the rest falls back
-# to step.py. The generated source is written to a module file (atomically) so that Warp can
+# impact, sweeps in the group's constraint order, board contact after each sweep); used for
+# float32 Gauss-Seidel scenes without long-range attachments on grids of at most MAX_PARTICLES
+# particles, the rest falls back to step.py. The generated source is written to a module file (atomically) so that Warp can
 # read it like any other kernel.
 import functools
 import hashlib
