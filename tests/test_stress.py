@@ -334,30 +334,38 @@ def normal_figure(calm, frames):
 @given(recovering_scenes(), st.data())
 def test_stretch_settles_within_a_second_after_violence(scene, data):
     """After the violent second, one second of calm brings the stretch down to its normal figure
-    (the largest the undisturbed twin shows in that second), or to what the pose the paper ends
-    in keeps at rest (two seconds later), and that rest is paper-like, or no worse than the
-    twin's.
+    (the largest the undisturbed twin shows in that second), or to what the paper keeps from
+    then on (the largest it shows from 1.5 s to 3 s after the violence: the pose it ends in, and
+    the swing a gust left, which the twin does not have: a 2.6 m strip on a pin blown at 13 m/s
+    still swings at 3 m/s two seconds later, at 0.5-1.1 % RMS, with damping at 0.5/s), and three
+    seconds after the violence the paper is paper-like. Asserted where the solver holds the
+    paper at rest: where the undisturbed twin itself ends over the paper-like line (a 1 cm flier
+    on the ledge keeps 7 % RMS under its own weight at one substep of 1/75 s and 8 sweeps, as
+    gravity moves it half a cell a substep; large sheets at 600 sweeps a second keep 9 %), there
+    is no figure to come back to.
 
     The violence can leave paper in a pose that real paper keeps too, strained in a sheet of
     distance constraints: twisted half a turn about a pin, standing on its edge as an arch from
     one pin (1.08 % RMS at 30 x 5 sweeps) or jammed against the glass (3.4 % RMS). Poses held only
     by symmetry (paper turned over flat on the board) buckle out when they come to rest
     (kernels/sleep.py); paper tangled through itself or crushed is put back into its shape
-    (kernels/restore.py). And a solver that leaves paper strained at rest leaves the twin so too:
-    a 1 cm flier on the ledge keeps 7 % RMS under its own weight at one substep of 1/75 s and 8
-    sweeps (gravity moves it half a cell a substep). benchmarks/RESULTS.md, section 4, has the
-    counterexamples; benchmarks/stress_probe.py finds and replays them."""
+    (kernels/restore.py). benchmarks/RESULTS.md, section 4, has the counterexamples;
+    benchmarks/stress_probe.py finds and replays them."""
     board, calm = violent_scene(scene, data)
     n = frames_for(board, 1.0)
     board.step(n)
     normal, twin_rest = normal_figure(calm, n)
     after = wb.stretch(board)
-    board.step(2 * n)
+    board.step(n // 2)
+    keeps = 0.0  # the largest the paper shows from 1.5 s to 3 s after the violence
+    for _ in range(2 * n - n // 2):
+        board.step()
+        keeps = max(keeps, wb.stretch(board)["rms"])
     check_sane(board)
+    assume(twin_rest <= PAPER_LIKE_RMS)  # the solver holds this paper at rest, undisturbed
     settled = wb.stretch(board)
-    assert settled["rms"] <= max(PAPER_LIKE_RMS, 1.25 * twin_rest + 0.002), (settled, twin_rest)
-    assert after["rms"] <= max(1.5 * normal + 0.002, RESTING_RMS, 1.25 * settled["rms"] + 0.002), (
-        after, settled, normal)
+    assert settled["rms"] <= PAPER_LIKE_RMS, (settled, twin_rest)
+    assert after["rms"] <= max(1.5 * normal + 0.002, RESTING_RMS, 1.25 * keeps + 0.002), (after, keeps, normal)
 
 
 @pytest.mark.xfail(strict=False, reason="open: the violence can leave paper strained in a pose it keeps: twisted "
