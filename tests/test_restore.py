@@ -46,7 +46,11 @@ def spinning_sheet(restore_strain, kernel="generic"):
                  damping=float(d["damping"]), sqrt=str(d["sqrt"]), restore_strain=restore_strain)
     board = wb.Board(size=tuple(d["board_size"]), config=cfg, device="cpu")
     f = board.add_flier(tuple(d["size"]), tuple(int(v) for v in d["texture"]), center=(1.5, 1.5), angle=float(d["angle"]))
-    write_positions(board, f, lambda xyz: xyz.__setitem__(Ellipsis, d["pos"].reshape(xyz.shape)))
+
+    def saved(xyz):
+        xyz[...] = d["pos"].reshape(xyz.shape)
+
+    write_positions(board, f, saved)
     prev = f._group.prev.numpy()
     prev[:, f._slot] = d["prev"]
     f._group.prev.assign(prev)
@@ -130,7 +134,11 @@ def test_the_shape_comes_back_around_a_pin_and_within_the_frame():
     np.testing.assert_array_equal(board.positions(f)[-1, 0], pinned_at)
 
     low, g = scrambled_sheet()
-    write_positions(low, g, lambda xyz: xyz.__setitem__((Ellipsis, 1), 0.25 * xyz[..., 1] - 0.1))  # about y = 0.2
+
+    def squeeze(xyz):  # the tangle squeezed against the ledge, about y = 0.2
+        xyz[..., 1] = 0.25 * xyz[..., 1] - 0.1
+
+    write_positions(low, g, squeeze)
     group = g._group
     group.prev.assign(group.pos)
     centre = low.positions(g)[..., 0].mean()
