@@ -14,9 +14,10 @@
 # lies flat with its width 8 % short at the turn; a small flier squashed into a line on the
 # ledge, as landings left one before the frame's impacts stopped fliers whole, board_contact.py):
 # the constraints' corrections stay in the plane, and the push toward the board takes back any
-# lift smaller than a fraction of a millimetre. Real paper would buckle out of the plane. So one particle of each such constraint
-# is lifted, by a share BUCKLE_LIFT of the height that would give the constraint its length, and
-# the flier stays awake to unfold (benchmarks/RESULTS.md, section 4).
+# lift smaller than a fraction of a millimetre. Real paper would buckle out of the plane. So one
+# particle of each such constraint is lifted, by a share BUCKLE_LIFT of the height that would
+# give the constraint its length, and the flier stays awake to unfold (benchmarks/RESULTS.md,
+# section 4).
 import functools
 
 import warp as wp
