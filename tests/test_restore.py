@@ -149,7 +149,7 @@ def test_the_shape_comes_back_around_a_pin_and_within_the_frame():
         getattr(group, name).assign(a)
     wp.launch(restore.restore_kernel(wp.float32), dim=group.capacity, device="cpu",
               inputs=[group.nx, group.ny, group.rest, group.z_floor, wp.vec3(low.size[0], low.size[1], cfg.depth),
-                      cfg.restore_strain, 6, 15, 0.5],
+                      cfg.restore_strain, 6, 15, 0.5, 1e-8],
               outputs=[group.active, group.rest_frames, group.health, group.strained, group.inv_mass, group.pos,
                        group.prev])
     p = low.positions(g)
@@ -196,6 +196,26 @@ def test_a_held_flier_is_never_restored_and_a_flier_strained_by_its_pins_is_trie
     assert runs == 1
     assert wb.flier_stretch(stretched, h)["rms"] > 0.05  # its pins hold it stretched
     assert np.isfinite(stretched.positions(h)).all()
+
+
+def test_a_strip_swinging_through_its_shape_is_restored_once():
+    """A 40 cm x 1.2 cm strip (2 x 12) clamped at one end by three pins is a cantilever in the
+    board's plane that the default sweeps cannot hold: it swings down, strained past the limit,
+    and is restored; on its way down again it passes under the limit, moving. That does not count
+    as back in its shape (it was restored every 1.4 s, for ever): one restore in six seconds."""
+    board = wb.Board(size=(3.0, 2.0), config=wb.SimConfig(), device="cpu")
+    f = board.add_flier((0.40, 0.0123), (58, 1), center=(1.5, 1.2), pins=[(0, 1), (0, 0), (0.15, 1)])
+    assert f.shape == (2, 12)
+    runs, last, worst = 0, None, 0.0
+    for _ in range(360):
+        board.step()
+        state = int(f._group.active.numpy()[f._slot])
+        runs += state == RESTORING and last != RESTORING
+        last = state
+        worst = max(worst, wb.flier_stretch(board, f)["rms"])
+    assert worst > 0.3  # it did swing down past the limit, crushing cells at the clamp
+    assert runs == 1
+    assert np.isfinite(board.positions(f)).all()
 
 
 def test_bad_restore_settings_are_refused():

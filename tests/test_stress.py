@@ -322,12 +322,23 @@ def violent_scene(scene, data):
 
 def normal_figure(calm, frames):
     """The twin's largest RMS stretch over its next ``frames`` frames (a flier of the twin lands on
-    the ledge or topples too, at its own time), and its figure after them (at rest by then)."""
+    the ledge or topples too, at its own time)."""
     worst = wb.stretch(calm)["rms"]
     for _ in range(frames):
         calm.step()
         worst = max(worst, wb.stretch(calm)["rms"])
-    return worst, wb.stretch(calm)["rms"]
+    return worst
+
+
+def kept_figure(board, n):
+    """The largest RMS stretch ``board`` shows from 1.5 s to 3 s after the violence, ``n`` frames
+    a second, stepped on from 1 s after it."""
+    board.step(n // 2)
+    keeps = 0.0
+    for _ in range(2 * n - n // 2):
+        board.step()
+        keeps = max(keeps, wb.stretch(board)["rms"])
+    return keeps
 
 
 @settings(phases=[Phase.explicit, Phase.reuse, Phase.generate])  # shrinking a 5 s scene takes minutes
@@ -339,10 +350,11 @@ def test_stretch_settles_within_a_second_after_violence(scene, data):
     the swing a gust left, which the twin does not have: a 2.6 m strip on a pin blown at 13 m/s
     still swings at 3 m/s two seconds later, at 0.5-1.1 % RMS, with damping at 0.5/s), and three
     seconds after the violence the paper is paper-like. Asserted where the solver holds the
-    paper at rest: where the undisturbed twin itself ends over the paper-like line (a 1 cm flier
-    on the ledge keeps 7 % RMS under its own weight at one substep of 1/75 s and 8 sweeps, as
-    gravity moves it half a cell a substep; large sheets at 600 sweeps a second keep 9 %), there
-    is no figure to come back to.
+    paper at rest: where the undisturbed twin itself goes over the paper-like line in the same
+    second and a half (a 1 cm flier on the ledge keeps 7 % RMS under its own weight at one
+    substep of 1/75 s and 8 sweeps, as gravity moves it half a cell a substep; large sheets at
+    600 sweeps a second keep 9 %; a 40 cm x 1.2 cm strip clamped at one end by three pins swings
+    down from them, a cantilever the sweeps cannot hold), there is no figure to come back to.
 
     The violence can leave paper in a pose that real paper keeps too, strained in a sheet of
     distance constraints: twisted half a turn about a pin, standing on its edge as an arch from
@@ -354,17 +366,17 @@ def test_stretch_settles_within_a_second_after_violence(scene, data):
     board, calm = violent_scene(scene, data)
     n = frames_for(board, 1.0)
     board.step(n)
-    normal, twin_rest = normal_figure(calm, n)
+    normal = normal_figure(calm, n)
     after = wb.stretch(board)
-    board.step(n // 2)
-    keeps = 0.0  # the largest the paper shows from 1.5 s to 3 s after the violence
-    for _ in range(2 * n - n // 2):
-        board.step()
-        keeps = max(keeps, wb.stretch(board)["rms"])
+    keeps = kept_figure(board, n)  # what the paper keeps from 1.5 s to 3 s after the violence
     check_sane(board)
-    assume(twin_rest <= PAPER_LIKE_RMS)  # the solver holds this paper at rest, undisturbed
+    # the solver holds this paper undisturbed: the twin's whole last second and a half, not one
+    # frame of it (a strip that the solver cannot hold swings down from its pins, at 1.8 % RMS
+    # on its way through its shape, 13 % hanging)
+    twin_keeps = kept_figure(calm, n)
+    assume(twin_keeps <= PAPER_LIKE_RMS)
     settled = wb.stretch(board)
-    assert settled["rms"] <= PAPER_LIKE_RMS, (settled, twin_rest)
+    assert settled["rms"] <= PAPER_LIKE_RMS, (settled, twin_keeps)
     assert after["rms"] <= max(1.5 * normal + 0.002, RESTING_RMS, 1.25 * keeps + 0.002), (after, keeps, normal)
 
 
@@ -380,7 +392,7 @@ def test_stretch_recovers_the_undisturbed_figure_within_a_second_after_violence(
     board, calm = violent_scene(scene, data)
     n = frames_for(board, 1.0)
     board.step(n)
-    normal, _ = normal_figure(calm, n)
+    normal = normal_figure(calm, n)
     check_sane(board)
     after = wb.stretch(board)
     assert after["rms"] <= max(1.5 * normal + 0.002, RESTING_RMS), (after, normal)

@@ -1075,13 +1075,13 @@ class Board:
                 outputs=[group.active, group.rest_frames, group.inv_mass, group.pos, group.prev, group.delta, group.lam],
             )
         if cfg.restore_strain > 0.0 and cfg.wind is None:  # tangled or crushed fliers go back into their shape
-            check_frames, restore_frames, beta = cfg.restore_schedule
+            check_frames, restore_frames, beta, still_move2 = cfg.restore_schedule
             for group in self._groups.values():
                 if group.count:
                     wp.launch(restore_kernels.restore_kernel(group.scalar), dim=group.capacity, device=self.device,
                               inputs=[group.nx, group.ny, group.rest, group.z_floor, bounds,
                                       group.scalar(cfg.restore_strain), check_frames,
-                                      restore_frames, group.scalar(beta)],
+                                      restore_frames, group.scalar(beta), group.scalar(still_move2)],
                               outputs=[group.active, group.rest_frames, group.health, group.strained,
                                        group.inv_mass, group.pos, group.prev])
         if flags.sleeping:  # fliers that came to rest squeezed flat on the board buckle out and stay awake

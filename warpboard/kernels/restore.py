@@ -28,7 +28,11 @@
 # - Paper strained for a moment (let go of by a finger, a long strip toppling at a coarse
 #   substep) is under the limit again before the third check. A flier that its pins or its own
 #   weight strain again after a restore is not restored again until a check finds it under the
-#   limit: a restore is for states the constraints cannot leave, not for a load they carry.
+#   limit and still (no particle faster than RESTORE_STILL_SPEED), or a finger has held it: a
+#   restore is for states the constraints cannot leave, not for a load they carry. A strip that
+#   the solver cannot hold (40 cm x 1.2 cm, clamped at one end by three pins: the cantilever
+#   swings down, at 3 x 4 sweeps) passes under the limit as it swings; without the stillness
+#   it was restored every 1.4 s, for ever (benchmarks/RESULTS.md, section 4).
 #
 # - Under wind the stage is left out, as sleeping is: gusts load paper past the limit wherever
 #   the solver is coarse for the grid (an 18x18 sheet on four pins in a gusty 1.5 m/s at 3 x 4
@@ -56,6 +60,9 @@ RESTORE_CHECK = 0.1
 RESTORE_CHECKS = 3
 #: seconds a restore lasts
 RESTORE_TIME = 0.25
+#: m/s: after a restore, a check under the limit clears the flier's mark only if no particle
+#: moves faster than this (paper passing through its shape as it swings is not back in it)
+RESTORE_STILL_SPEED = 0.05
 #: rate at which a restored flier closes the distance to its shape, 1/s: each frame moves it
 #: a share 1 - exp(-RESTORE_RATE dt) of the way (8 % at 1/240 s, 74 % at 1/15 s), so a quarter
 #: second closes all but exp(-5), under 1 %
@@ -64,7 +71,7 @@ RESTORE_RATE = 20.0
 
 @functools.cache
 def restore_funcs(scalar):
-    """``(rms_strain, restore_flier)`` for ``scalar`` precision."""
+    """``(rms_strain, still, restore_flier)`` for ``scalar`` precision."""
     vec2, vec3, _ = vec_types(scalar)
 
     @wp.func
@@ -98,6 +105,14 @@ def restore_funcs(scalar):
     def fit_weight(w: scalar, mass: scalar):
         """A particle's weight in the fit: its mass, or ``mass`` (the flier's) if kinematic."""
         return wp.where(w > scalar(0.0), scalar(1.0) / wp.where(w > scalar(0.0), w, scalar(1.0)), mass)
+
+    @wp.func
+    def still(f: int, n: int, move2: scalar, pos: wp.array2d(dtype=vec3), prev: wp.array2d(dtype=vec3)):
+        """Whether every particle of flier ``f`` moved less than ``sqrt(move2)`` in the last step."""
+        for p in range(n):
+            if wp.length_sq(pos[p, f] - prev[p, f]) >= move2:
+                return False
+        return True
 
     @wp.func
     def rest_uv(p: int, nx: int, dx: scalar, dy: scalar):
@@ -173,14 +188,14 @@ def restore_funcs(scalar):
                 pos[p, f] = y
                 prev[p, f] = y
 
-    return rms_strain, restore_flier
+    return rms_strain, still, restore_flier
 
 
 @functools.cache
 def restore_kernel(scalar):
     """``restore_fliers`` for ``scalar`` precision: thread per flier slot, after the step."""
     _, vec3, _ = vec_types(scalar)
-    rms_strain, restore_flier = restore_funcs(scalar)
+    rms_strain, still, restore_flier = restore_funcs(scalar)
 
     @wp.kernel(module="unique", enable_backward=False)
     def restore_fliers(
@@ -193,6 +208,7 @@ def restore_kernel(scalar):
         check_frames: int,
         restore_frames: int,
         beta: scalar,
+        still_move2: scalar,
         active: wp.array(dtype=int),
         rest_frames: wp.array(dtype=int),
         health: wp.array(dtype=int),
@@ -207,8 +223,9 @@ def restore_kernel(scalar):
         ``beta`` of the way to its shape each frame, and the whole way in the last. ``health``
         counts the frames since the last check, or up to 0 from ``-restore_frames`` during a
         restore; ``strained`` counts the checks in a row over the limit, and is -1 after a
-        restore until a check finds the flier under it (a flier that a pin or its own weight
-        strains again is restored once, not again and again, until a finger has held it). A
+        restore until a check finds the flier under it and still, every particle's move in the
+        frame under ``sqrt(still_move2)`` m (a flier that a pin or its own weight strains again
+        is restored once, not again and again, until a finger has held it). A
         finger that takes a RESTORING flier (HELD) ends its restore."""
         f = wp.tid()
         state = active[f]
@@ -233,7 +250,8 @@ def restore_kernel(scalar):
         health[f] = 0
         count = strained[f]
         if rms_strain(f, nx, ny, rest, pos) <= limit:
-            strained[f] = 0
+            if count >= 0 or still(f, nx * ny, still_move2, pos, prev):  # its mark goes once it is still
+                strained[f] = 0
         elif count >= 0:  # over the limit again (not since its last restore)
             count += 1
             strained[f] = count
