@@ -10,7 +10,7 @@ import warp as wp
 
 import warpboard as wb
 from conftest import A4, hanging_board, write_positions
-from warpboard.kernels import restore
+from warpboard.kernels import shape_checks
 from warpboard.kernels.sleep import AWAKE, RESTORING
 
 KERNELS = ["generic", "unrolled", "tiled", "split"]
@@ -147,9 +147,9 @@ def test_the_shape_comes_back_around_a_pin_and_within_the_frame():
         a = getattr(group, name).numpy()
         a[g._slot] = value
         getattr(group, name).assign(a)
-    wp.launch(restore.restore_kernel(wp.float32), dim=group.capacity, device="cpu",
-              inputs=[group.nx, group.ny, group.rest, group.z_floor, wp.vec3(low.size[0], low.size[1], cfg.depth),
-                      cfg.restore_strain, 6, 15, 0.5, 1e-8],
+    wp.launch(shape_checks.shape_check_kernel(wp.float32, True, False), dim=group.capacity, device="cpu",
+              inputs=[group.nx, group.ny, group.con_i, group.con_j, group.con_kind, group.rest, group.z_floor,
+                      wp.vec3(low.size[0], low.size[1], cfg.depth), cfg.restore_strain, 6, 15, 0.5, 1e-8],
               outputs=[group.active, group.rest_frames, group.health, group.strained, group.inv_mass, group.pos,
                        group.prev])
     p = low.positions(g)

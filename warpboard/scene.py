@@ -23,7 +23,7 @@ import warp as wp
 from . import grid
 from .config import SimConfig, Wind, check_real, check_vector
 from .kernels import edit, grab as grab_kernels
-from .kernels import restore as restore_kernels
+from .kernels import shape_checks
 from .kernels import sleep as sleep_kernels
 from .kernels import step_split, step_tiled, step_unrolled
 from .kernels.step import MAX_ATTACH, StepFlags, advance_clock, step_kernel
@@ -1074,23 +1074,12 @@ class Board:
                         sleep_frames],
                 outputs=[group.active, group.rest_frames, group.inv_mass, group.pos, group.prev, group.delta, group.lam],
             )
-        if cfg.restore_strain > 0.0 and cfg.wind is None:  # tangled or crushed fliers go back into their shape
-            check_frames, restore_frames, beta, still_move2 = cfg.restore_schedule
-            for group in self._groups.values():
-                if group.count:
-                    wp.launch(restore_kernels.restore_kernel(group.scalar), dim=group.capacity, device=self.device,
-                              inputs=[group.nx, group.ny, group.rest, group.z_floor, bounds,
-                                      group.scalar(cfg.restore_strain), check_frames,
-                                      restore_frames, group.scalar(beta), group.scalar(still_move2)],
-                              outputs=[group.active, group.rest_frames, group.health, group.strained,
-                                       group.inv_mass, group.pos, group.prev])
-        if flags.sleeping:  # fliers that came to rest squeezed flat on the board buckle out and stay awake
-            for group in self._groups.values():
-                if group.count:
-                    wp.launch(sleep_kernels.buckle_kernel(group.scalar), dim=group.capacity, device=self.device,
-                              inputs=[group.nx, group.ny, group.con_i, group.con_j, group.con_kind, group.rest,
-                                      group.z_floor, group.scalar(cfg.depth)],
-                              outputs=[group.active, group.rest_frames, group.inv_mass, group.pos, group.prev])
+        # tangled or crushed fliers go back into their shape; fliers that came to rest squeezed
+        # flat on the board buckle out and stay awake: one launch per grid shape for both
+        restoring = cfg.restore_strain > 0.0 and cfg.wind is None
+        for group in self._groups.values():
+            if group.count:
+                shape_checks.launch_shape_checks(group, bounds, cfg, restoring, flags.sleeping, self.device)
         wp.launch(advance_clock, dim=1, inputs=[self._clock, self._clock.dtype(cfg.dt)], device=self.device)
 
     def _launch_wind(self, group, h) -> None:

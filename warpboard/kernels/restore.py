@@ -28,11 +28,13 @@
 # - Paper strained for a moment (let go of by a finger, a long strip toppling at a coarse
 #   substep) is under the limit again before the third check. A flier that its pins or its own
 #   weight strain again after a restore is not restored again until a check finds it under the
-#   limit and still (no particle faster than RESTORE_STILL_SPEED), or a finger has held it: a
-#   restore is for states the constraints cannot leave, not for a load they carry. A strip that
-#   the solver cannot hold (40 cm x 1.2 cm, clamped at one end by three pins: the cantilever
-#   swings down, at 3 x 4 sweeps) passes under the limit as it swings; without the stillness
-#   it was restored every 1.4 s, for ever (benchmarks/RESULTS.md, section 4).
+#   limit, or a finger has held it: a restore is for states the constraints cannot leave, not
+#   for a load they carry. A pinned flier must also be still at that check (no particle faster
+#   than RESTORE_STILL_SPEED): a strip that the solver cannot hold (40 cm x 1.2 cm, clamped at
+#   one end by three pins: the cantilever swings down, at 3 x 4 sweeps) passes under the limit
+#   as it swings, and was restored every 1.4 s, for ever. A free flier falls from its restore
+#   and may land crushed (a 1 m x 2.6 cm strip at one substep of 1/16 s): its mark goes at the
+#   first check under the limit (benchmarks/RESULTS.md, section 4).
 #
 # - Under wind the stage is left out, as sleeping is: gusts load paper past the limit wherever
 #   the solver is coarse for the grid (an 18x18 sheet on four pins in a gusty 1.5 m/s at 3 x 4
@@ -71,7 +73,7 @@ RESTORE_RATE = 20.0
 
 @functools.cache
 def restore_funcs(scalar):
-    """``(rms_strain, still, restore_flier)`` for ``scalar`` precision."""
+    """``(rms_strain, pinned, still, restore_flier)`` for ``scalar`` precision."""
     vec2, vec3, _ = vec_types(scalar)
 
     @wp.func
@@ -105,6 +107,14 @@ def restore_funcs(scalar):
     def fit_weight(w: scalar, mass: scalar):
         """A particle's weight in the fit: its mass, or ``mass`` (the flier's) if kinematic."""
         return wp.where(w > scalar(0.0), scalar(1.0) / wp.where(w > scalar(0.0), w, scalar(1.0)), mass)
+
+    @wp.func
+    def pinned(f: int, n: int, inv_mass: wp.array2d(dtype=scalar)):
+        """Whether flier ``f`` has a kinematic particle (a pin: no finger holds an AWAKE flier)."""
+        for p in range(n):
+            if inv_mass[p, f] == scalar(0.0):
+                return True
+        return False
 
     @wp.func
     def still(f: int, n: int, move2: scalar, pos: wp.array2d(dtype=vec3), prev: wp.array2d(dtype=vec3)):
@@ -188,17 +198,21 @@ def restore_funcs(scalar):
                 pos[p, f] = y
                 prev[p, f] = y
 
-    return rms_strain, still, restore_flier
+    return rms_strain, pinned, still, restore_flier
 
 
 @functools.cache
-def restore_kernel(scalar):
-    """``restore_fliers`` for ``scalar`` precision: thread per flier slot, after the step."""
+def restore_stage(scalar):
+    """``check_restore(f, nx, ny, rest, z_floor, bounds, limit, check_frames, restore_frames,
+    beta, still_move2, active, rest_frames, health, strained, inv_mass, pos, prev)`` for
+    ``scalar`` precision: run after the step, in the shape checks' kernel
+    (kernels/shape_checks.py)."""
     _, vec3, _ = vec_types(scalar)
-    rms_strain, still, restore_flier = restore_funcs(scalar)
+    rms_strain, pinned, still, restore_flier = restore_funcs(scalar)
 
-    @wp.kernel(module="unique", enable_backward=False)
-    def restore_fliers(
+    @wp.func
+    def check_restore(
+        f: int,
         nx: int,
         ny: int,
         rest: wp.array2d(dtype=scalar),
@@ -217,17 +231,17 @@ def restore_kernel(scalar):
         pos: wp.array2d(dtype=vec3),
         prev: wp.array2d(dtype=vec3),
     ):
-        """Count the frames of each awake flier; every ``check_frames`` measure its stretch, and
+        """Count the frames of awake flier ``f``; every ``check_frames`` measure its stretch, and
         after RESTORE_CHECKS checks in a row above ``limit`` (RMS) make it RESTORING for
-        ``restore_frames`` frames: the step kernels skip it while this one moves it a share
+        ``restore_frames`` frames: the step kernels skip it while this stage moves it a share
         ``beta`` of the way to its shape each frame, and the whole way in the last. ``health``
         counts the frames since the last check, or up to 0 from ``-restore_frames`` during a
         restore; ``strained`` counts the checks in a row over the limit, and is -1 after a
-        restore until a check finds the flier under it and still, every particle's move in the
-        frame under ``sqrt(still_move2)`` m (a flier that a pin or its own weight strains again
-        is restored once, not again and again, until a finger has held it). A
+        restore until a check finds the flier under it, and a pinned one still too, every
+        particle's move in the frame under ``sqrt(still_move2)`` m (a flier that a pin or its
+        own weight strains again is restored once, not again and again, until a finger has held
+        it). A
         finger that takes a RESTORING flier (HELD) ends its restore."""
-        f = wp.tid()
         state = active[f]
         h = health[f]
         if state == RESTORING:
@@ -250,7 +264,9 @@ def restore_kernel(scalar):
         health[f] = 0
         count = strained[f]
         if rms_strain(f, nx, ny, rest, pos) <= limit:
-            if count >= 0 or still(f, nx * ny, still_move2, pos, prev):  # its mark goes once it is still
+            # a free flier's mark goes now (it falls from its restore and may land crushed); a
+            # pinned one's once it is still (swinging through its shape is not being back in it)
+            if count >= 0 or not pinned(f, nx * ny, inv_mass) or still(f, nx * ny, still_move2, pos, prev):
                 strained[f] = 0
         elif count >= 0:  # over the limit again (not since its last restore)
             count += 1
@@ -260,4 +276,4 @@ def restore_kernel(scalar):
                 health[f] = -restore_frames
                 strained[f] = -1  # until a check finds it under the limit: its load, not a tangle
 
-    return restore_fliers
+    return check_restore

@@ -6,8 +6,8 @@
 # off or has wind (wind moves every flier).
 #
 # When a flier comes to rest (its first still frame, and when it falls asleep), it is checked
-# for paper turned over on itself or crushed, and squeezed flat (buckle_sleepers, launched after
-# the step kernel of every design): grid cells lying on the board that face both ways or have
+# for paper turned over on itself or crushed, and squeezed flat (buckle_flier, in the shape
+# checks' kernel after the step kernel of every design): grid cells lying on the board that face both ways or have
 # lost most of their area, and a structural or shear constraint shorter than its rest length by
 # more than BUCKLE_STRAIN between two particles on the board. Paper in that state is in an
 # equilibrium only by symmetry about the board's plane (a strip turned over between its pins
@@ -35,7 +35,7 @@ HELD = wp.constant(3)  # stepped, never sleeps (a finger holds it)
 RESTORING = wp.constant(4)  # not stepped: moved back to its shape (kernels/restore.py)
 
 #: ``rest_frames`` of a flier put to sleep in this frame, and of one still for the first frame
-#: in a row (its count is then 1), until buckle_sleepers has checked it (in the same frame)
+#: in a row (its count is then 1), until buckle_flier has checked it (in the same frame)
 JUST_ASLEEP = wp.constant(-1)
 FIRST_STILL = wp.constant(-2)
 #: compression (share of the rest length) of a structural or shear constraint lying on the board
@@ -94,16 +94,19 @@ def sleep_stage(scalar):
 
 
 @functools.cache
-def buckle_kernel(scalar):
-    """``buckle_sleepers`` for ``scalar`` precision: thread per flier slot, after the step."""
+def buckle_stage(scalar):
+    """``buckle_flier(f, nx, ny, con_i, con_j, con_kind, rest, z_floor, z_max, active, rest_frames,
+    inv_mass, pos, prev)`` for ``scalar`` precision: run after the step, in the shape checks'
+    kernel (kernels/shape_checks.py)."""
     _, vec3, _ = vec_types(scalar)
 
     @wp.func
     def on_board(x: vec3, top: scalar):
         return x[2] <= top
 
-    @wp.kernel(module="unique", enable_backward=False)
-    def buckle_sleepers(
+    @wp.func
+    def buckle_flier(
+        f: int,
         nx: int,
         ny: int,
         con_i: wp.array(dtype=int),
@@ -118,14 +121,13 @@ def buckle_kernel(scalar):
         pos: wp.array2d(dtype=vec3),
         prev: wp.array2d(dtype=vec3),
     ):
-        """Check a flier that came to rest in this frame, still for the first frame or fallen
+        """Check flier ``f`` if it came to rest in this frame, still for the first frame or fallen
         asleep (``rest_frames`` FIRST_STILL or JUST_ASLEEP; others cost one read). Where it lies
         turned over on itself or crushed on the board (grid cells on the board facing both ways,
         or one with under CRUSHED_AREA of its rest area) and squeezed there, lift a particle of
         each squeezed constraint (at rest: ``prev`` follows; no higher than the glass at
         ``z_max``, m) and wake it. In constraint order, so the same flier gives the same bits; a
         lifted particle no longer lies on the board, so each is lifted once."""
-        f = wp.tid()
         mark = rest_frames[f]
         if mark >= 0:
             return
@@ -176,7 +178,7 @@ def buckle_kernel(scalar):
             active[f] = AWAKE
             rest_frames[f] = 0
 
-    return buckle_sleepers
+    return buckle_flier
 
 
 @wp.kernel

@@ -1,0 +1,67 @@
+"""Strips clamped at one end: the cantilever in the board's plane that the sweeps must hold.
+
+    python benchmarks/clamped_strip.py            # about 10 s on a CPU
+
+Each strip hangs from three pins at its left end (u, v) = (0, 1), (0, 0), (0.15, 1) on a 3 m x
+2 m board, level, and is stepped for 3 s. Printed: its grid, the RMS stretch every 0.5 s, how
+many times the shape restore ran (kernels/restore.py), and how far its far end dropped (m);
+straight and level it would not drop. Real paper is stiff enough in its plane to hold all of
+them within a millimetre (a 40 cm x 1.2 cm strip of 80 g/m^2 paper, E about 4 GPa: 0.5 mm at the
+tip); a sheet of distance constraints relaxed by a few Gauss-Seidel sweeps converges slowly
+along long rows of long cells.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+import warp as wp
+
+wp.config.quiet = True
+
+import warpboard as wb  # noqa: E402
+from warpboard.kernels.sleep import RESTORING  # noqa: E402
+
+PINS = [(0, 1), (0, 0), (0.15, 1)]
+STRIPS = [((0.20, 0.0123), (58, 1)), ((0.40, 0.0123), (58, 1)), ((0.40, 0.05), (200, 25)), ((1.0, 0.1), (1024, 100))]
+SOLVERS = [dict(), dict(substeps=10, iterations=4), dict(substeps=1, iterations=15), dict(sqrt="exact"),
+           dict(long_range=True)]
+
+
+def run(size, texture, seconds, device, **solver):
+    cfg = wb.SimConfig(**solver)
+    board = wb.Board(size=(3.0, 2.0), config=cfg, device=device)
+    f = board.add_flier(size, texture, center=(1.5, 1.2), pins=PINS)
+    tip0 = float(board.positions(f)[0, -1, 1])
+    rms, restores, last = [], 0, None
+    per = round(0.5 / cfg.dt)
+    for k in range(round(seconds / cfg.dt)):
+        board.step()
+        state = int(f._group.active.numpy()[f._slot])
+        restores += state == RESTORING and last != RESTORING
+        last = state
+        if (k + 1) % per == 0:
+            rms.append(wb.flier_stretch(board, f)["rms"])
+    drop = tip0 - float(board.positions(f)[0, -1, 1])
+    return f.shape, rms, restores, drop
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--device", default="cpu")
+    ap.add_argument("--seconds", type=float, default=3.0)
+    args = ap.parse_args(argv)
+    print(f"{'strip (m)':>14} {'grid':>7} {'solver':>28} | RMS stretch every 0.5 s (%) | restores | drop (m)")
+    for solver in SOLVERS:
+        for size, texture in STRIPS:
+            shape, rms, restores, drop = run(size, texture, args.seconds, args.device, **solver)
+            name = ", ".join(f"{k}={v}" for k, v in solver.items()) or "default (3 x 4)"
+            cells = " ".join(f"{100 * r:5.1f}" for r in rms)
+            print(f"{size[0]:>6.2f} x {size[1]:<5.3f} {shape[0]:>3}x{shape[1]:<3} {name:>28} | {cells} | "
+                  f"{restores:8d} | {drop:7.3f}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

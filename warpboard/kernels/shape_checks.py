@@ -1,0 +1,77 @@
+# Stage: the shape checks after the step, thread per flier slot, one launch per grid shape and
+# frame whatever the design: the shape restore (restore.py: tangled or crushed paper put back
+# into its shape) and then the buckle of paper come to rest turned over or crushed flat
+# (sleep.py). Each is compiled in only where the scene uses it (restore_strain > 0 without
+# wind; sleeping), so a scene with neither has no launch at all; with both, one launch instead
+# of two reads every slot's state word once a frame (a sleeping board's whole cost).
+import functools
+
+import warp as wp
+
+wp.set_module_options({"enable_backward": False})  # no gradients: half the code to compile
+
+from .restore import restore_stage
+from .sleep import buckle_stage
+from .types import vec_types
+
+
+@functools.cache
+def shape_check_kernel(scalar, restoring: bool, buckling: bool):
+    """``check_shapes`` for ``scalar`` precision with the restore and the buckle compiled in or
+    out (cached)."""
+    if not (restoring or buckling):
+        raise ValueError("a shape check kernel needs the restore, the buckle or both")
+    _, vec3, _ = vec_types(scalar)
+    check_restore = restore_stage(scalar)
+    buckle_flier = buckle_stage(scalar)
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def check_shapes(
+        # Model:
+        nx: int,
+        ny: int,
+        con_i: wp.array(dtype=int),
+        con_j: wp.array(dtype=int),
+        con_kind: wp.array(dtype=int),
+        rest: wp.array2d(dtype=scalar),
+        z_floor: wp.array(dtype=scalar),
+        bounds: vec3,
+        # Restore schedule (SimConfig.restore_schedule):
+        limit: scalar,
+        check_frames: int,
+        restore_frames: int,
+        beta: scalar,
+        still_move2: scalar,
+        # State in/out:
+        active: wp.array(dtype=int),
+        rest_frames: wp.array(dtype=int),
+        health: wp.array(dtype=int),
+        strained: wp.array(dtype=int),
+        inv_mass: wp.array2d(dtype=scalar),
+        pos: wp.array2d(dtype=vec3),
+        prev: wp.array2d(dtype=vec3),
+    ):
+        """The restore's check (or the restore's frame) of slot ``f``, then the buckle check of a
+        flier that came to rest in this frame (the glass at ``bounds[2]``)."""
+        f = wp.tid()
+        if wp.static(restoring):
+            check_restore(f, nx, ny, rest, z_floor, bounds, limit, check_frames, restore_frames, beta, still_move2,
+                          active, rest_frames, health, strained, inv_mass, pos, prev)
+        if wp.static(buckling):
+            buckle_flier(f, nx, ny, con_i, con_j, con_kind, rest, z_floor, bounds[2], active, rest_frames, inv_mass,
+                         pos, prev)
+
+    return check_shapes
+
+
+def launch_shape_checks(group, bounds, config, restoring: bool, buckling: bool, device) -> None:
+    """Launch :func:`shape_check_kernel` over ``group``'s slots; nothing when neither is used."""
+    if not (restoring or buckling):
+        return
+    check_frames, restore_frames, beta, still_move2 = config.restore_schedule
+    s = group.scalar
+    wp.launch(shape_check_kernel(s, restoring, buckling), dim=group.capacity, device=device,
+              inputs=[group.nx, group.ny, group.con_i, group.con_j, group.con_kind, group.rest, group.z_floor, bounds,
+                      s(config.restore_strain), check_frames, restore_frames, s(beta), s(still_move2)],
+              outputs=[group.active, group.rest_frames, group.health, group.strained, group.inv_mass, group.pos,
+                       group.prev])
