@@ -11,7 +11,7 @@ import warp as wp
 import warpboard as wb
 from conftest import A4, hanging_board, write_positions
 from warpboard.kernels import shape_checks
-from warpboard.kernels.sleep import AWAKE, RESTORING
+from warpboard.kernels.sleep import AWAKE, FIRST_STILL, RESTORING
 
 KERNELS = ["generic", "unrolled", "tiled", "split"]
 DATA = os.path.join(os.path.dirname(__file__), "data")
@@ -149,7 +149,7 @@ def test_the_shape_comes_back_around_a_pin_and_within_the_frame():
         getattr(group, name).assign(a)
     wp.launch(shape_checks.shape_check_kernel(wp.float32, True, False), dim=group.capacity, device="cpu",
               inputs=[group.nx, group.ny, group.con_i, group.con_j, group.con_kind, group.rest, group.z_floor,
-                      wp.vec3(low.size[0], low.size[1], cfg.depth), cfg.restore_strain, 6, 15, 0.5, 1e-8],
+                      wp.vec3(low.size[0], low.size[1], cfg.depth), cfg.restore_strain, 6, 15, 0.5],
               outputs=[group.active, group.rest_frames, group.health, group.strained, group.inv_mass, group.pos,
                        group.prev])
     p = low.positions(g)
@@ -158,6 +158,102 @@ def test_the_shape_comes_back_around_a_pin_and_within_the_frame():
     assert p[..., 1].min() == pytest.approx(0.0, abs=1e-6) and p[..., 1].max() > 1.0  # on the ledge, whole
     assert abs(p[..., 0].mean() - centre) < 0.5
     np.testing.assert_array_equal(low.velocities(g), 0.0)  # at rest
+
+
+def test_a_pinned_tangle_comes_back_through_its_pins():
+    """The fit weighs each pin a million times the flier, so the shape comes back through its
+    pins: in shape, pins included, the frame its restore ends. (Weighed as the flier, the shape
+    came back between the pins and where the tangle hung, and a 1.8 m sheet on one pin met it
+    10 cm off and was flung at 12 m/s.)"""
+    board = wb.Board(size=(3.0, 2.5), config=config(), device="cpu")
+    f = board.add_flier((1.09, 1.2), (253, 1012), center=(1.5, 1.25))
+    board.pin(f, (0, 1))
+    board.pin(f, (1, 1))
+    pins = board.positions(f)[-1, [0, -1]].copy()
+    rng = np.random.default_rng(1)
+
+    def scramble_the_free(xyz):  # every particle but the two top corners, shuffled among their places
+        flat = xyz.reshape(-1, 3)
+        free = np.setdiff1d(np.arange(len(flat)), [len(flat) - f.shape[1], len(flat) - 1])
+        flat[free] = flat[rng.permutation(free)]
+
+    write_positions(board, f, scramble_the_free)
+    f._group.prev.assign(f._group.pos)
+    states = []
+    while RESTORING not in states or states[-1] != AWAKE:  # the restore runs, then the step takes it again
+        board.step()
+        states.append(int(f._group.active.numpy()[f._slot]))
+        assert len(states) < 60
+    assert RESTORING in states
+    assert wb.flier_stretch(board, f)["rms"] < 1e-3
+    np.testing.assert_array_equal(board.positions(f)[-1, [0, -1]], pins)
+
+
+def jammed_sheet(restore_strain):
+    """A counterexample of the long stress run (seed 13): a 1.8 m x 2 m sheet (10 x 4) on one pin
+    at its side, which the violence left crumpled against the glass at 11-12 % RMS, turning
+    between two poses every other frame (the buckle check lifted it each time it came to rest)."""
+    d = np.load(os.path.join(DATA, "jammed_pinned_sheet.npz"))
+    cfg = config(dt=float(d["dt"]), substeps=int(d["substeps"]), iterations=int(d["iterations"]),
+                 damping=float(d["damping"]), sqrt=str(d["sqrt"]), restore_strain=restore_strain)
+    board = wb.Board(size=tuple(d["board_size"]), config=cfg, device="cpu")
+    f = board.add_flier(tuple(d["size"]), tuple(int(v) for v in d["texture"]),
+                        center=(board.size[0] / 2, board.size[1] / 2), angle=float(d["angle"]), pins=[tuple(d["pin"])])
+
+    def saved(xyz):
+        xyz[...] = d["pos"].reshape(xyz.shape)
+
+    write_positions(board, f, saved)
+    prev = f._group.prev.numpy()
+    prev[:, f._slot] = d["prev"]
+    f._group.prev.assign(prev)
+    return board, f
+
+
+def test_a_sheet_jammed_on_its_pin_comes_back_turned_about_it_into_the_frame():
+    """Its best fit overflows the frame (its pin is 0.64 m from the side it would reach 1.8 m
+    towards); a pinned flier is not shifted off its pin but turned about it until it fits."""
+    stuck, f = jammed_sheet(0.0)
+    stuck.step(round(2.0 / stuck.config.dt))
+    assert wb.flier_stretch(stuck, f)["rms"] > 0.05
+    board, g = jammed_sheet(0.05)
+    pinned = np.flatnonzero(g._group.inv_mass.numpy()[:, g._slot] == 0)
+    assert len(pinned) == 1
+    at = board.positions(g).reshape(-1, 3)[pinned].copy()
+    board.step(round(1.0 / board.config.dt))
+    assert wb.flier_stretch(board, g)["rms"] < 0.01
+    np.testing.assert_array_equal(board.positions(g).reshape(-1, 3)[pinned], at)
+    assert np.isfinite(board.velocities(g)).all()
+
+
+def test_the_buckle_leaves_a_flier_the_restore_takes_in_the_same_frame():
+    """A flier that comes to rest crushed flat in the frame in which its third check finds it
+    over the limit is the restore's: the buckle check of that frame does not lift it and make
+    it AWAKE (it did: a 1.8 m sheet jammed against the glass was then lifted every other frame
+    and never restored)."""
+    board = wb.Board(config=config(), device="cpu")
+    f = board.add_flier(A4, (512, 512), center=(1.0, 0.7))
+
+    def crush(xyz):
+        cx = xyz[..., 0].mean()
+        xyz[..., 0] = cx + 0.1 * (xyz[..., 0] - cx)
+
+    write_positions(board, f, crush)
+    group = f._group
+    group.prev.assign(group.pos)
+    before = board.positions(f).copy()
+    for name, value in (("active", RESTORING), ("health", -15), ("rest_frames", int(FIRST_STILL))):
+        a = getattr(group, name).numpy()
+        a[f._slot] = value
+        getattr(group, name).assign(a)
+    cfg = board.config
+    wp.launch(shape_checks.shape_check_kernel(wp.float32, True, True), dim=group.capacity, device="cpu",
+              inputs=[group.nx, group.ny, group.con_i, group.con_j, group.con_kind, group.rest, group.z_floor,
+                      wp.vec3(board.size[0], board.size[1], cfg.depth), cfg.restore_strain, 6, 15, 0.0],
+              outputs=[group.active, group.rest_frames, group.health, group.strained, group.inv_mass, group.pos,
+                       group.prev])
+    assert int(group.active.numpy()[f._slot]) == RESTORING
+    np.testing.assert_array_equal(board.positions(f), before)  # beta 0: the restore moved nothing, no lift
 
 
 def test_a_held_flier_is_never_restored_and_a_flier_strained_by_its_pins_is_tried_once():

@@ -193,15 +193,14 @@ class SimConfig:
         return self.dt / self.substeps
 
     @property
-    def restore_schedule(self) -> tuple[int, int, float, float]:
-        """Frames between two stretch checks, frames of a restore, the share of the way to its
-        shape a restored flier moves each frame, and the squared move in a frame, m^2, under which
-        a particle counts as still (kernels/restore.py)."""
+    def restore_schedule(self) -> tuple[int, int, float]:
+        """Frames between two stretch checks, frames of a restore, and the share of the way to
+        its shape a restored flier moves each frame (kernels/restore.py)."""
         from .kernels import restore
 
         check = max(1, math.ceil(restore.RESTORE_CHECK / self.dt - 1e-9))
         frames = max(1, math.ceil(restore.RESTORE_TIME / self.dt - 1e-9))
-        return check, frames, -math.expm1(-restore.RESTORE_RATE * self.dt), (restore.RESTORE_STILL_SPEED * self.dt) ** 2
+        return check, frames, -math.expm1(-restore.RESTORE_RATE * self.dt)
 
     @property
     def sleep_frames(self) -> int:

@@ -19,22 +19,28 @@
 # is then at rest in its shape, and the step takes it again. A pull inside the step would fight
 # the constraints, which drag the half-restored tangle back into its minimum (a crumpled 1 cm
 # flier stayed at 15 % under a pull of half the way a frame).
-# - Pins and other kinematic particles stay put and weigh as much as the whole flier in the fit,
-#   so the shape comes back around them.
+# - Pins and other kinematic particles stay put and weigh PIN_WEIGHT times the whole flier in
+#   the fit, so the shape comes back through them (the least-squares fit of pins that the
+#   paper's own stretch no longer matches).
 # - The shape is kept within the board's frame as a whole: a clamp per particle would crush it
-#   against the ledge again.
+#   against the ledge again. Not a pinned one: the pins hold it where they are.
 # - A pose that the tangle mirrored comes back face down (a turn about an axis in the board's
-#   plane), not mirrored.
+#   plane), not mirrored. A pinned flier is not shifted off its pins to fit the frame; where
+#   its fit overflows the frame it is turned instead, as far as its pins allow: on two pins to
+#   its other face (a sheet pinned at its top corners came back face down above them, off the
+#   board), on one pin about it too (a 1.8 m sheet on a pin at its side came back into the
+#   frame's side and the ledge, and was crushed there at 11 % RMS).
 # - Paper strained for a moment (let go of by a finger, a long strip toppling at a coarse
 #   substep) is under the limit again before the third check. A flier that its pins or its own
 #   weight strain again after a restore is not restored again until a check finds it under the
 #   limit, or a finger has held it: a restore is for states the constraints cannot leave, not
-#   for a load they carry. A pinned flier must also be still at that check (no particle faster
-#   than RESTORE_STILL_SPEED): a strip that the solver cannot hold (40 cm x 1.2 cm, clamped at
-#   one end by three pins: the cantilever swings down, at 3 x 4 sweeps) passes under the limit
-#   as it swings, and was restored every 1.4 s, for ever. A free flier falls from its restore
-#   and may land crushed (a 1 m x 2.6 cm strip at one substep of 1/16 s): its mark goes at the
-#   first check under the limit (benchmarks/RESULTS.md, section 4).
+#   for a load they carry. A pinned flier must also have been still since the check before (the
+#   sleep stage's count of still frames; with sleeping off only a finger clears it): a strip that
+#   the solver cannot hold (40 cm x 1.2 cm, clamped at one end by three pins: the cantilever
+#   swings down, at 3 x 4 sweeps) passes under the limit as it swings, and was restored every
+#   1.4 s, for ever; the ends of its swing are still for an instant. A free flier falls from its
+#   restore and may land crushed (a 1 m x 2.6 cm strip at one substep of 1/16 s): its mark goes
+#   at the first check under the limit (benchmarks/RESULTS.md, section 4).
 #
 # - Under wind the stage is left out, as sleeping is: gusts load paper past the limit wherever
 #   the solver is coarse for the grid (an 18x18 sheet on four pins in a gusty 1.5 m/s at 3 x 4
@@ -62,9 +68,11 @@ RESTORE_CHECK = 0.1
 RESTORE_CHECKS = 3
 #: seconds a restore lasts
 RESTORE_TIME = 0.25
-#: m/s: after a restore, a check under the limit clears the flier's mark only if no particle
-#: moves faster than this (paper passing through its shape as it swings is not back in it)
-RESTORE_STILL_SPEED = 0.05
+#: weight of a kinematic particle (a pin) in the fit, in units of the flier's free mass: the
+#: shape comes back through its pins (within a micrometre of a pin on a 2 m sheet). At 1 (the
+#: first version) it came back between its pins and where the paper hung: a 1.8 m sheet on one
+#: pin then met its pin 10 cm off, and its constraints flung it at 12 m/s
+PIN_WEIGHT = 1.0e6
 #: rate at which a restored flier closes the distance to its shape, 1/s: each frame moves it
 #: a share 1 - exp(-RESTORE_RATE dt) of the way (8 % at 1/240 s, 74 % at 1/15 s), so a quarter
 #: second closes all but exp(-5), under 1 %
@@ -73,7 +81,7 @@ RESTORE_RATE = 20.0
 
 @functools.cache
 def restore_funcs(scalar):
-    """``(rms_strain, pinned, still, restore_flier)`` for ``scalar`` precision."""
+    """``(rms_strain, pinned, restore_flier)`` for ``scalar`` precision."""
     vec2, vec3, _ = vec_types(scalar)
 
     @wp.func
@@ -105,7 +113,7 @@ def restore_funcs(scalar):
 
     @wp.func
     def fit_weight(w: scalar, mass: scalar):
-        """A particle's weight in the fit: its mass, or ``mass`` (the flier's) if kinematic."""
+        """A particle's weight in the fit: its mass, or ``mass`` if kinematic."""
         return wp.where(w > scalar(0.0), scalar(1.0) / wp.where(w > scalar(0.0), w, scalar(1.0)), mass)
 
     @wp.func
@@ -117,18 +125,33 @@ def restore_funcs(scalar):
         return False
 
     @wp.func
-    def still(f: int, n: int, move2: scalar, pos: wp.array2d(dtype=vec3), prev: wp.array2d(dtype=vec3)):
-        """Whether every particle of flier ``f`` moved less than ``sqrt(move2)`` in the last step."""
-        for p in range(n):
-            if wp.length_sq(pos[p, f] - prev[p, f]) >= move2:
-                return False
-        return True
-
-    @wp.func
     def rest_uv(p: int, nx: int, dx: scalar, dy: scalar):
         """Particle ``p``'s place in the flat rest shape, m (column and row times the cell)."""
         r = p / nx
         return vec2(scalar(p - r * nx) * dx, scalar(r) * dy)
+
+    @wp.func
+    def place(flip: scalar, angle: scalar, cx: vec3, cq: vec2, nx: int, ny: int, dx: scalar, dy: scalar,
+              bounds: vec3):
+        """The shape turned by ``angle`` (rad), ``flip`` = -1 mirrored (face down), with its
+        point ``cq`` at ``cx``: the shift ``(sx, sy)`` that would keep it within the board's
+        frame as a whole, and by how much it overflows the frame unshifted (m, summed over the
+        four sides)."""
+        cs = wp.cos(angle)
+        sn = wp.sin(angle)
+        lo = vec2(scalar(1.0e30), scalar(1.0e30))  # the shape's corners bound it
+        hi = vec2(scalar(-1.0e30), scalar(-1.0e30))
+        for corner in range(4):
+            u = scalar(corner % 2) * scalar(nx - 1) * dx - cq[0]
+            v = (scalar(corner / 2) * scalar(ny - 1) * dy - cq[1]) * flip
+            g = vec2(cx[0] + cs * u - sn * v, cx[1] + sn * u + cs * v)
+            lo = wp.min(lo, g)
+            hi = wp.max(hi, g)
+        sx = wp.where(lo[0] < scalar(0.0), -lo[0], wp.min(bounds[0] - hi[0], scalar(0.0)))
+        sy = wp.where(lo[1] < scalar(0.0), -lo[1], wp.min(bounds[1] - hi[1], scalar(0.0)))
+        over = (wp.max(-lo[0], scalar(0.0)) + wp.max(hi[0] - bounds[0], scalar(0.0)) + wp.max(-lo[1], scalar(0.0))
+                + wp.max(hi[1] - bounds[1], scalar(0.0)))
+        return sx, sy, over
 
     @wp.func
     def restore_flier(f: int, nx: int, ny: int, rest: wp.array2d(dtype=scalar), z_floor: wp.array(dtype=scalar),
@@ -140,16 +163,19 @@ def restore_funcs(scalar):
         n = nx * ny
         dx = rest[0, f]
         dy = rest[1, f]
-        mass = scalar(0.0)  # of the free particles: the weight of each kinematic one
+        mass = scalar(0.0)  # of the free particles
+        kinematic = int(0)
         for p in range(n):
             mass += fit_weight(inv_mass[p, f], scalar(0.0))
+            kinematic += wp.where(inv_mass[p, f] > scalar(0.0), 0, 1)
         if mass == scalar(0.0):
             return  # held everywhere: nothing to move
+        pin_weight = scalar(PIN_WEIGHT) * mass  # of each kinematic particle
         wsum = scalar(0.0)
         cx = vec3(scalar(0.0), scalar(0.0), scalar(0.0))  # weighted centres: current and rest
         cq = vec2(scalar(0.0), scalar(0.0))
         for p in range(n):
-            m = fit_weight(inv_mass[p, f], mass)
+            m = fit_weight(inv_mass[p, f], pin_weight)
             wsum += m
             cx += m * pos[p, f]
             cq += m * rest_uv(p, nx, dx, dy)
@@ -160,32 +186,41 @@ def restore_funcs(scalar):
         a10 = scalar(0.0)
         a11 = scalar(0.0)
         for p in range(n):
-            m = fit_weight(inv_mass[p, f], mass)
+            m = fit_weight(inv_mass[p, f], pin_weight)
             q = rest_uv(p, nx, dx, dy) - cq
             x = pos[p, f] - cx
             a00 += m * x[0] * q[0]
             a01 += m * x[0] * q[1]
             a10 += m * x[1] * q[0]
             a11 += m * x[1] * q[1]
-        flip = scalar(1.0)  # mirrored in the board's plane: the shape comes back face down
+        # mirrored in the board's plane, the shape comes back face down (a pose the tangle
+        # mirrored); the rotation that best fits is that of the 2x2 polar decomposition
+        flip = scalar(1.0)
         if a00 * a11 - a01 * a10 < scalar(0.0):
             flip = scalar(-1.0)
-            a01 = -a01
-            a11 = -a11
-        angle = wp.atan2(a10 - a01, a00 + a11)  # the rotation that best fits (a 2x2 polar decomposition)
+        angle = wp.atan2(a10 - flip * a01, a00 + flip * a11)
+        sx, sy, over = place(flip, angle, cx, cq, nx, ny, dx, dy, bounds)
+        if kinematic > 0:  # the pins hold it where they are: turned or turned over to fit, not shifted
+            sx = scalar(0.0)
+            sy = scalar(0.0)
+            # two pins allow the other face (a mirror about the line through them); one, any
+            # turn about it: the other face, then turns of 45 degrees either way, first that fits
+            tries = wp.where(kinematic == 1, 16, wp.where(kinematic == 2, 2, 1))
+            best = over
+            f0 = flip
+            for c in range(1, tries):
+                fc = wp.where(c % 2 == 0, f0, -f0)
+                k = c / 2
+                turn = scalar((k + 1) / 2) * wp.where(k % 2 == 1, scalar(1.0), scalar(-1.0)) * scalar(0.7853981633974483)
+                ac = wp.atan2(a10 - fc * a01, a00 + fc * a11) + turn
+                if best > scalar(0.0):
+                    tx, ty, oc = place(fc, ac, cx, cq, nx, ny, dx, dy, bounds)
+                    if oc < best:
+                        best = oc
+                        flip = fc
+                        angle = ac
         cs = wp.cos(angle)
         sn = wp.sin(angle)
-        # the shape within the board's frame as a whole: its corners bound it
-        lo = vec2(scalar(1.0e30), scalar(1.0e30))
-        hi = vec2(scalar(-1.0e30), scalar(-1.0e30))
-        for corner in range(4):
-            u = scalar(corner % 2) * scalar(nx - 1) * dx - cq[0]
-            v = (scalar(corner / 2) * scalar(ny - 1) * dy - cq[1]) * flip
-            g = vec2(cx[0] + cs * u - sn * v, cx[1] + sn * u + cs * v)
-            lo = wp.min(lo, g)
-            hi = wp.max(hi, g)
-        sx = wp.where(lo[0] < scalar(0.0), -lo[0], wp.min(bounds[0] - hi[0], scalar(0.0)))
-        sy = wp.where(lo[1] < scalar(0.0), -lo[1], wp.min(bounds[1] - hi[1], scalar(0.0)))
         gz = wp.clamp(cx[2], z_floor[f], bounds[2])
         for p in range(n):
             if inv_mass[p, f] > scalar(0.0):
@@ -198,17 +233,17 @@ def restore_funcs(scalar):
                 pos[p, f] = y
                 prev[p, f] = y
 
-    return rms_strain, pinned, still, restore_flier
+    return rms_strain, pinned, restore_flier
 
 
 @functools.cache
 def restore_stage(scalar):
     """``check_restore(f, nx, ny, rest, z_floor, bounds, limit, check_frames, restore_frames,
-    beta, still_move2, active, rest_frames, health, strained, inv_mass, pos, prev)`` for
+    beta, active, rest_frames, health, strained, inv_mass, pos, prev)`` for
     ``scalar`` precision: run after the step, in the shape checks' kernel
     (kernels/shape_checks.py)."""
     _, vec3, _ = vec_types(scalar)
-    rms_strain, pinned, still, restore_flier = restore_funcs(scalar)
+    rms_strain, pinned, restore_flier = restore_funcs(scalar)
 
     @wp.func
     def check_restore(
@@ -222,7 +257,6 @@ def restore_stage(scalar):
         check_frames: int,
         restore_frames: int,
         beta: scalar,
-        still_move2: scalar,
         active: wp.array(dtype=int),
         rest_frames: wp.array(dtype=int),
         health: wp.array(dtype=int),
@@ -237,10 +271,10 @@ def restore_stage(scalar):
         ``beta`` of the way to its shape each frame, and the whole way in the last. ``health``
         counts the frames since the last check, or up to 0 from ``-restore_frames`` during a
         restore; ``strained`` counts the checks in a row over the limit, and is -1 after a
-        restore until a check finds the flier under it, and a pinned one still too, every
-        particle's move in the frame under ``sqrt(still_move2)`` m (a flier that a pin or its
-        own weight strains again is restored once, not again and again, until a finger has held
-        it). A
+        restore until a check finds the flier under it, and a pinned one still too, for the
+        ``check_frames`` before it (``rest_frames``, the sleep stage's count: a flier that a pin
+        or its own weight strains again is restored once, not again and again, until a finger
+        has held it). A
         finger that takes a RESTORING flier (HELD) ends its restore."""
         state = active[f]
         h = health[f]
@@ -265,8 +299,9 @@ def restore_stage(scalar):
         count = strained[f]
         if rms_strain(f, nx, ny, rest, pos) <= limit:
             # a free flier's mark goes now (it falls from its restore and may land crushed); a
-            # pinned one's once it is still (swinging through its shape is not being back in it)
-            if count >= 0 or not pinned(f, nx * ny, inv_mass) or still(f, nx * ny, still_move2, pos, prev):
+            # pinned one's once it has been still since the last check (swinging through its
+            # shape, or turning at the end of a swing, is not being back in it)
+            if count >= 0 or not pinned(f, nx * ny, inv_mass) or rest_frames[f] >= check_frames:
                 strained[f] = 0
         elif count >= 0:  # over the limit again (not since its last restore)
             count += 1

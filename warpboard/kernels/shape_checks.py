@@ -41,7 +41,6 @@ def shape_check_kernel(scalar, restoring: bool, buckling: bool):
         check_frames: int,
         restore_frames: int,
         beta: scalar,
-        still_move2: scalar,
         # State in/out:
         active: wp.array(dtype=int),
         rest_frames: wp.array(dtype=int),
@@ -55,8 +54,8 @@ def shape_check_kernel(scalar, restoring: bool, buckling: bool):
         flier that came to rest in this frame (the glass at ``bounds[2]``)."""
         f = wp.tid()
         if wp.static(restoring):
-            check_restore(f, nx, ny, rest, z_floor, bounds, limit, check_frames, restore_frames, beta, still_move2,
-                          active, rest_frames, health, strained, inv_mass, pos, prev)
+            check_restore(f, nx, ny, rest, z_floor, bounds, limit, check_frames, restore_frames, beta, active,
+                          rest_frames, health, strained, inv_mass, pos, prev)
         if wp.static(buckling):
             buckle_flier(f, nx, ny, con_i, con_j, con_kind, rest, z_floor, bounds[2], active, rest_frames, inv_mass,
                          pos, prev)
@@ -68,10 +67,10 @@ def launch_shape_checks(group, bounds, config, restoring: bool, buckling: bool, 
     """Launch :func:`shape_check_kernel` over ``group``'s slots; nothing when neither is used."""
     if not (restoring or buckling):
         return
-    check_frames, restore_frames, beta, still_move2 = config.restore_schedule
+    check_frames, restore_frames, beta = config.restore_schedule
     s = group.scalar
     wp.launch(shape_check_kernel(s, restoring, buckling), dim=group.capacity, device=device,
               inputs=[group.nx, group.ny, group.con_i, group.con_j, group.con_kind, group.rest, group.z_floor, bounds,
-                      s(config.restore_strain), check_frames, restore_frames, s(beta), s(still_move2)],
+                      s(config.restore_strain), check_frames, restore_frames, s(beta)],
               outputs=[group.active, group.rest_frames, group.health, group.strained, group.inv_mass, group.pos,
                        group.prev])
