@@ -41,11 +41,19 @@ def spinning_sheet(restore_strain, kernel="generic"):
     """The counterexample of the long stress run (benchmarks/RESULTS.md, section 4): a 1.09 m x
     1.2 m sheet (10 x 5) that a finger dragged through itself, between the board and the glass,
     turning in the board's plane with its corners at the speed cap (30 m/s), 8 % RMS."""
-    d = np.load(os.path.join(DATA, "tangled_spinning_sheet.npz"))
+    return saved_board("tangled_spinning_sheet.npz", restore_strain, kernel, center=(1.5, 1.5))
+
+
+def saved_board(name, restore_strain, kernel="generic", center=None):
+    """The board of one flier saved in ``tests/data/name``: its solver settings, the flier (its
+    size, texture, angle and pin, centred on the board or at ``center``) and its state."""
+    d = np.load(os.path.join(DATA, name))
     cfg = config(kernel, dt=float(d["dt"]), substeps=int(d["substeps"]), iterations=int(d["iterations"]),
                  damping=float(d["damping"]), sqrt=str(d["sqrt"]), restore_strain=restore_strain)
     board = wb.Board(size=tuple(d["board_size"]), config=cfg, device="cpu")
-    f = board.add_flier(tuple(d["size"]), tuple(int(v) for v in d["texture"]), center=(1.5, 1.5), angle=float(d["angle"]))
+    pins = [tuple(d["pin"])] if "pin" in d.files else []
+    f = board.add_flier(tuple(d["size"]), tuple(int(v) for v in d["texture"]),
+                        center=center or (board.size[0] / 2, board.size[1] / 2), angle=float(d["angle"]), pins=pins)
 
     def saved(xyz):
         xyz[...] = d["pos"].reshape(xyz.shape)
@@ -193,21 +201,7 @@ def jammed_sheet(restore_strain):
     """A counterexample of the long stress run (seed 13): a 1.8 m x 2 m sheet (10 x 4) on one pin
     at its side, which the violence left crumpled against the glass at 11-12 % RMS, turning
     between two poses every other frame (the buckle check lifted it each time it came to rest)."""
-    d = np.load(os.path.join(DATA, "jammed_pinned_sheet.npz"))
-    cfg = config(dt=float(d["dt"]), substeps=int(d["substeps"]), iterations=int(d["iterations"]),
-                 damping=float(d["damping"]), sqrt=str(d["sqrt"]), restore_strain=restore_strain)
-    board = wb.Board(size=tuple(d["board_size"]), config=cfg, device="cpu")
-    f = board.add_flier(tuple(d["size"]), tuple(int(v) for v in d["texture"]),
-                        center=(board.size[0] / 2, board.size[1] / 2), angle=float(d["angle"]), pins=[tuple(d["pin"])])
-
-    def saved(xyz):
-        xyz[...] = d["pos"].reshape(xyz.shape)
-
-    write_positions(board, f, saved)
-    prev = f._group.prev.numpy()
-    prev[:, f._slot] = d["prev"]
-    f._group.prev.assign(prev)
-    return board, f
+    return saved_board("jammed_pinned_sheet.npz", restore_strain)
 
 
 def test_a_sheet_jammed_on_its_pin_comes_back_turned_about_it_into_the_frame():
