@@ -46,12 +46,12 @@ def spinning_sheet(restore_strain, kernel="generic"):
 
 def saved_board(name, restore_strain, kernel="generic", center=None):
     """The board of one flier saved in ``tests/data/name``: its solver settings, the flier (its
-    size, texture, angle and pin, centred on the board or at ``center``) and its state."""
+    size, texture, angle and pins, centred on the board or at ``center``) and its state."""
     d = np.load(os.path.join(DATA, name))
     cfg = config(kernel, dt=float(d["dt"]), substeps=int(d["substeps"]), iterations=int(d["iterations"]),
                  damping=float(d["damping"]), sqrt=str(d["sqrt"]), restore_strain=restore_strain)
     board = wb.Board(size=tuple(d["board_size"]), config=cfg, device="cpu")
-    pins = [tuple(d["pin"])] if "pin" in d.files else []
+    pins = [tuple(p) for p in d["pins"]] if "pins" in d.files else [tuple(d["pin"])] if "pin" in d.files else []
     f = board.add_flier(tuple(d["size"]), tuple(int(v) for v in d["texture"]),
                         center=center or (board.size[0] / 2, board.size[1] / 2), angle=float(d["angle"]), pins=pins)
 
@@ -220,11 +220,31 @@ def test_a_sheet_jammed_on_its_pin_comes_back_turned_about_it_into_the_frame():
     assert np.isfinite(board.velocities(g)).all()
 
 
-def test_the_buckle_leaves_a_flier_the_restore_takes_in_the_same_frame():
-    """A flier that comes to rest crushed flat in the frame in which its third check finds it
-    over the limit is the restore's: the buckle check of that frame does not lift it and make
-    it AWAKE (it did: a 1.8 m sheet jammed against the glass was then lifted every other frame
-    and never restored)."""
+def test_a_strip_the_buckle_lifts_every_frame_is_restored():
+    """A counterexample of the long stress run (seed 14): a 20 cm x 1 cm strip (4 x 24) on three
+    pinned particles, a cell turned over by its pins. Each frame the sweeps relax it to 4.95 % RMS
+    and the buckle check, finding it come to rest turned over and squeezed, lifts it to 5.9 %.
+    The restore's check used to come first and see 4.95 %, so the strip was lifted every frame
+    for ever, never restored and never asleep. The check now measures the frame as it ends."""
+    stuck, f = saved_board("buckling_pinned_strip.npz", 0.0)
+    stuck.step(round(3.0 / stuck.config.dt))
+    assert wb.flier_stretch(stuck, f)["rms"] > 0.05 and not stuck.is_asleep(f)
+    board, g = saved_board("buckling_pinned_strip.npz", 0.05)
+    runs, last = 0, None
+    for _ in range(round(3.0 / board.config.dt)):
+        board.step()
+        state = int(g._group.active.numpy()[g._slot])
+        runs += state == RESTORING and last != RESTORING
+        last = state
+    assert runs == 1
+    assert wb.flier_stretch(board, g)["rms"] < 0.05
+
+
+def test_the_buckle_leaves_a_restoring_flier_alone():
+    """A flier the restore has taken is the restore's: the buckle check does not lift it and make
+    it AWAKE, even with a rest mark on it (when the check ran before the buckle, the frame that
+    made a 1.8 m sheet jammed against the glass RESTORING also found it come to rest; it was
+    lifted, woken, lifted every other frame and never restored)."""
     board = wb.Board(config=config(), device="cpu")
     f = board.add_flier(A4, (512, 512), center=(1.0, 0.7))
 

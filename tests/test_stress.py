@@ -348,7 +348,8 @@ def test_stretch_settles_within_a_second_after_violence(scene, data):
     (the largest the undisturbed twin shows in that second), or to what the paper keeps from
     then on (the largest it shows from 1.5 s to 3 s after the violence: the pose it ends in, and
     the swing a gust left, which the twin does not have: a 2.6 m strip on a pin blown at 13 m/s
-    still swings at 3 m/s two seconds later, at 0.5-1.1 % RMS, with damping at 0.5/s), and three
+    still swings at 3 m/s two seconds later, at 0.5-1.1 % RMS, with damping at 0.5/s; that swing
+    larger by the damping's decay over the half second before), and three
     seconds after the violence the paper is paper-like. Asserted where the solver holds the
     paper at rest: where the undisturbed twin itself goes over the paper-like line in the same
     second and a half (a 1 cm flier on the ledge keeps 7 % RMS under its own weight at one
@@ -377,7 +378,13 @@ def test_stretch_settles_within_a_second_after_violence(scene, data):
     assume(twin_keeps <= PAPER_LIKE_RMS)
     settled = wb.stretch(board)
     assert settled["rms"] <= PAPER_LIKE_RMS, (settled, twin_keeps)
-    assert after["rms"] <= max(1.5 * normal + 0.002, RESTING_RMS, 1.25 * keeps + 0.002), (after, keeps, normal)
+    # a swing's stretch is centripetal, as v^2, which the damping takes down by exp(-2 d t): by
+    # exp(-d) over the half second from 1 s to 1.5 s (a 1.9 m x 5 cm strip on a pin, blown at
+    # 13 m/s: 1.19 % at 1 s, 0.78 % from 1.5 s, d = 0.5/s; a 2.8 m strip on a pin knocking on
+    # the glass: 1.12 % and 0.30 %, d = 1.5/s); at most e^2 (d = 2/s), so that a flier strained
+    # at 1 s by anything but a swing cannot hide behind heavy damping
+    swing = math.exp(min(board.config.damping, 2.0))
+    assert after["rms"] <= max(1.5 * normal + 0.002, RESTING_RMS, swing * keeps + 0.002), (after, keeps, normal)
 
 
 @pytest.mark.xfail(strict=False, reason="open: the violence can leave paper strained in a pose it keeps: twisted "

@@ -1,9 +1,12 @@
 # Stage: the shape checks after the step, thread per flier slot, one launch per grid shape and
-# frame whatever the design: the shape restore (restore.py: tangled or crushed paper put back
-# into its shape) and then the buckle of paper come to rest turned over or crushed flat
-# (sleep.py). Each is compiled in only where the scene uses it (restore_strain > 0 without
-# wind; sleeping), so a scene with neither has no launch at all; with both, one launch instead
-# of two reads every slot's state word once a frame (a sleeping board's whole cost).
+# frame whatever the design: the buckle of paper come to rest turned over or crushed flat
+# (sleep.py), then the shape restore (restore.py: tangled or crushed paper put back into its
+# shape), whose check so measures the frame as it ends. (In the other order a strip that its
+# pins held turned over was relaxed by the sweeps to 4.95 % RMS, checked under the 5 % limit,
+# then lifted by the buckle to 5.9 %, every frame, for ever: benchmarks/RESULTS.md, section 4.)
+# Each is compiled in only where the scene uses it (restore_strain > 0 without wind;
+# sleeping), so a scene with neither has no launch at all; with both, one launch instead of two
+# reads every slot's state word once a frame (a sleeping board's whole cost).
 import functools
 
 import warp as wp
@@ -50,15 +53,15 @@ def shape_check_kernel(scalar, restoring: bool, buckling: bool):
         pos: wp.array2d(dtype=vec3),
         prev: wp.array2d(dtype=vec3),
     ):
-        """The restore's check (or the restore's frame) of slot ``f``, then the buckle check of a
-        flier that came to rest in this frame (the glass at ``bounds[2]``)."""
+        """The buckle check of slot ``f`` if it came to rest in this frame (the glass at
+        ``bounds[2]``), then the restore's check (or the restore's frame)."""
         f = wp.tid()
-        if wp.static(restoring):
-            check_restore(f, nx, ny, rest, z_floor, bounds, limit, check_frames, restore_frames, beta, active,
-                          rest_frames, health, strained, inv_mass, pos, prev)
         if wp.static(buckling):
             buckle_flier(f, nx, ny, con_i, con_j, con_kind, rest, z_floor, bounds[2], active, rest_frames, inv_mass,
                          pos, prev)
+        if wp.static(restoring):
+            check_restore(f, nx, ny, rest, z_floor, bounds, limit, check_frames, restore_frames, beta, active,
+                          rest_frames, health, strained, inv_mass, pos, prev)
 
     return check_shapes
 

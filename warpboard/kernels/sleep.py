@@ -131,7 +131,7 @@ def buckle_stage(scalar):
         mark = rest_frames[f]
         if mark >= 0:
             return
-        if active[f] == RESTORING:  # the restore took it in this frame: its shape comes back whole
+        if active[f] == RESTORING:  # the restore's: its shape comes back whole
             rest_frames[f] = 0
             return
         rest_frames[f] = wp.where(mark == FIRST_STILL, 1, 0)  # the count the mark stands for
