@@ -211,10 +211,11 @@ def restore_funcs(scalar):
             for c in range(1, tries):
                 fc = wp.where(c % 2 == 0, f0, -f0)
                 k = c / 2
-                turn = scalar((k + 1) / 2) * wp.where(k % 2 == 1, scalar(1.0), scalar(-1.0)) * scalar(0.7853981633974483)
+                side = wp.where(k % 2 == 1, scalar(1.0), scalar(-1.0))
+                turn = scalar((k + 1) / 2) * side * scalar(0.7853981633974483)  # 0, +-45, +-90, +-135, 180 degrees
                 ac = wp.atan2(a10 - fc * a01, a00 + fc * a11) + turn
                 if best > scalar(0.0):
-                    tx, ty, oc = place(fc, ac, cx, cq, nx, ny, dx, dy, bounds)
+                    _sx, _sy, oc = place(fc, ac, cx, cq, nx, ny, dx, dy, bounds)  # pinned: no shift
                     if oc < best:
                         best = oc
                         flip = fc
@@ -274,8 +275,7 @@ def restore_stage(scalar):
         restore until a check finds the flier under it, and a pinned one still too, for the
         ``check_frames`` before it (``rest_frames``, the sleep stage's count: a flier that a pin
         or its own weight strains again is restored once, not again and again, until a finger
-        has held it). A
-        finger that takes a RESTORING flier (HELD) ends its restore."""
+        has held it). A finger that takes a RESTORING flier (HELD) ends its restore."""
         state = active[f]
         h = health[f]
         if state == RESTORING:

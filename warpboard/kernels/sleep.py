@@ -7,9 +7,9 @@
 #
 # When a flier comes to rest (its first still frame, and when it falls asleep), it is checked
 # for paper turned over on itself or crushed, and squeezed flat (buckle_flier, in the shape
-# checks' kernel after the step kernel of every design): grid cells lying on the board that face both ways or have
-# lost most of their area, and a structural or shear constraint shorter than its rest length by
-# more than BUCKLE_STRAIN between two particles on the board. Paper in that state is in an
+# checks' kernel after the step kernel of every design): grid cells lying on the board that
+# face both ways or have lost most of their area, and a structural or shear constraint shorter
+# than its rest length by more than BUCKLE_STRAIN between two particles on the board. Paper in that state is in an
 # equilibrium only by symmetry about the board's plane (a strip turned over between its pins
 # lies flat with its width 8 % short at the turn; a small flier squashed into a line on the
 # ledge, as landings left one before the frame's impacts stopped fliers whole, board_contact.py):
