@@ -1074,8 +1074,8 @@ class Board:
                         sleep_frames],
                 outputs=[group.active, group.rest_frames, group.inv_mass, group.pos, group.prev, group.delta, group.lam],
             )
-        # tangled or crushed fliers go back into their shape; fliers that came to rest squeezed
-        # flat on the board buckle out and stay awake: one launch per grid shape for both
+        # fliers that came to rest squeezed flat on the board buckle out and stay awake; tangled
+        # or crushed ones go back into their shape: one launch per grid shape for both
         restoring = cfg.restore_strain > 0.0 and cfg.wind is None
         for group in self._groups.values():
             if group.count:

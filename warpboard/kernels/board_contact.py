@@ -98,3 +98,23 @@ def frame_impact_funcs(scalar):
         return wp.min(wp.max(shift, wp.min(z, back)), wp.max(z, back))
 
     return frame_reach, frame_impact_shift, frame_impact_move
+
+
+@functools.cache
+def frame_impact_stage(scalar):
+    """``stop_flier(f, n, shift, inv_mass, pos, prev)`` for ``scalar`` precision: a flier in
+    memory whose ``frame_impact_shift`` is ``shift`` stopped on the frame, each free particle
+    moved by its part of it (``frame_impact_move``); nothing where ``shift`` is zero."""
+    _, vec3, _ = vec_types(scalar)
+    _, _, frame_impact_move = frame_impact_funcs(scalar)
+
+    @wp.func
+    def stop_flier(f: int, n: int, shift: vec3, inv_mass: wp.array2d(dtype=scalar), pos: wp.array2d(dtype=vec3),
+                   prev: wp.array2d(dtype=vec3)):
+        if shift[0] != scalar(0.0) or shift[1] != scalar(0.0):  # the flier hit the frame as a whole
+            for p in range(n):
+                if inv_mass[p, f] > scalar(0.0):
+                    x = pos[p, f]
+                    pos[p, f] = x + frame_impact_move(shift, x, prev[p, f])
+
+    return stop_flier

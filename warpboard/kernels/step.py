@@ -24,7 +24,7 @@ import warp as wp
 
 wp.set_module_options({"enable_backward": False})  # no gradients: half the code to compile
 
-from .board_contact import IMPACT_DEPTH, board_contact_func, frame_impact_funcs
+from .board_contact import IMPACT_DEPTH, board_contact_func, frame_impact_funcs, frame_impact_stage
 from .constraints import constraint_projector, distance_moves
 from .integrate import verlet_integrator
 from .sleep import AWAKE, HELD, sleep_stage
@@ -94,7 +94,8 @@ def step_kernel(flags: StepFlags):
     moves = exact if flags.exact_sqrt else approx
     verlet_particle = verlet_integrator(scalar)
     board_contact = board_contact_func(scalar)
-    frame_reach, frame_impact_shift, frame_impact_move = frame_impact_funcs(scalar)
+    frame_reach, frame_impact_shift, _ = frame_impact_funcs(scalar)
+    stop_flier = frame_impact_stage(scalar)
     apply_wind = wind_stage(scalar)
     attach_particles = attacher(scalar)
     settle_flier = sleep_stage(scalar)
@@ -157,12 +158,7 @@ def step_kernel(flags: StepFlags):
             for p in range(n):
                 wp.static(verlet_particle)(p, f, damp, accel_h2, max_move, inv_mass, pos, prev)
                 reach = wp.static(frame_reach)(pos[p, f], inv_mass[p, f], bounds, reach)
-            shift = wp.static(frame_impact_shift)(reach, allow)
-            if shift[0] != scalar(0.0) or shift[1] != scalar(0.0):  # the flier hit the frame as a whole
-                for p in range(n):
-                    if inv_mass[p, f] > scalar(0.0):
-                        x = pos[p, f]
-                        pos[p, f] = x + wp.static(frame_impact_move)(shift, x, prev[p, f])
+            wp.static(stop_flier)(f, n, wp.static(frame_impact_shift)(reach, allow), inv_mass, pos, prev)
             if wp.static(flags.xpbd):
                 for c in range(n_con):
                     lam[c, f] = scalar(0.0)

@@ -17,13 +17,14 @@ import warp as wp
 
 wp.set_module_options({"enable_backward": False})  # no gradients: half the code to compile
 
-from .board_contact import IMPACT_DEPTH, board_contact_func, frame_impact_funcs
+from .board_contact import IMPACT_DEPTH, board_contact_func, frame_impact_funcs, frame_impact_stage
 from .constraints import constraint_projector
 from .integrate import verlet_integrator
 from .sleep import AWAKE, HELD, sleep_stage
 
 _contact = board_contact_func(wp.float32)
-_reach, _impact_shift, _impact_move = frame_impact_funcs(wp.float32)
+_reach, _impact_shift, _ = frame_impact_funcs(wp.float32)
+_stop_flier = frame_impact_stage(wp.float32)
 _verlet = verlet_integrator(wp.float32)
 
 
@@ -67,11 +68,7 @@ def frame_impacts(
         for p in range(n):
             reach = _reach(pos[p, f], inv_mass[p, f], bounds, reach)
         shift = _impact_shift(reach, float(IMPACT_DEPTH) * wp.min(rest[0, f], rest[1, f]))
-        if shift[0] != 0.0 or shift[1] != 0.0:
-            for p in range(n):
-                if inv_mass[p, f] > 0.0:
-                    x = pos[p, f]
-                    pos[p, f] = x + _impact_move(shift, x, prev[p, f])
+        _stop_flier(f, n, shift, inv_mass, pos, prev)
 
 
 @wp.kernel(enable_backward=False)
