@@ -357,9 +357,11 @@ def test_stretch_settles_within_a_second_after_violence(scene, data):
     600 sweeps a second keep 9 %; a 40 cm x 1.2 cm strip clamped at one end by three pins swings
     down from them, a cantilever the sweeps cannot hold), there is no figure to come back to.
 
-    The violence can leave paper in a pose that real paper keeps too, strained in a sheet of
-    distance constraints: twisted half a turn about a pin, standing on its edge as an arch from
-    one pin (1.08 % RMS at 30 x 5 sweeps) or jammed against the glass (3.4 % RMS). Poses held only
+    The violence can leave paper in a pose that a sheet of distance constraints keeps strained,
+    where real paper would not: twisted half a turn about a pin, standing on its edge as an arch
+    from one pin (1.08 % RMS at 30 x 5 sweeps), folded over its pins (3.4 % RMS: its bending
+    constraints are as stiff as its stretch ones and the sweeps converge slowly along its 29
+    rows). Poses held only
     by symmetry (paper turned over flat on the board) buckle out when they come to rest
     (kernels/sleep.py); paper tangled through itself or crushed is put back into its shape
     (kernels/restore.py). benchmarks/RESULTS.md, section 4, has the counterexamples;
@@ -388,8 +390,9 @@ def test_stretch_settles_within_a_second_after_violence(scene, data):
 
 
 @pytest.mark.xfail(strict=False, reason="open: the violence can leave paper strained in a pose it keeps: twisted "
-                   "about a pin, standing on its edge as an arch (1.08 %), leaning on the glass from its pins (1.3 to "
-                   "3.4 %), under the shape restore's limit; benchmarks/RESULTS.md, section 4")
+                   "about a pin, standing on its edge as an arch (1.08 %), folded over its pins (1.3 to 3.4 %), "
+                   "under the shape restore's limit: stiff bending constraints and slow convergence along long "
+                   "rows; benchmarks/RESULTS.md, section 4")
 @settings(phases=[Phase.explicit, Phase.reuse, Phase.generate])  # a known failure: no minutes of shrinking it
 @given(recovering_scenes(), st.data())
 def test_stretch_recovers_the_undisturbed_figure_within_a_second_after_violence(scene, data):
