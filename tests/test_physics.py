@@ -373,6 +373,62 @@ def test_default_solver_stretches_less_than_the_seeds_at_rest():
     assert wb.flier_stretch(default, f)["rms"] < 0.85 * wb.flier_stretch(seed, g)["rms"]
 
 
+def elastic_strain(x0, ci, cj, alpha, masses, pinned, gravity):
+    """Strain of each constraint at the static equilibrium of the sheet as a plane truss of bars of
+    stiffness 1/alpha (N/m) under ``gravity``, linearised about its rest layout ``x0`` (m): the
+    solution that XPBD's sweeps converge to (Macklin et al. 2016)."""
+    n = x0.shape[0]
+    rest = np.linalg.norm(x0[cj] - x0[ci], axis=1)
+    e = (x0[cj, :2] - x0[ci, :2]) / rest[:, None]
+    b = np.zeros((ci.size, 2 * n))  # bar extensions from particle displacements
+    rows = np.arange(ci.size)
+    for k in range(2):
+        b[rows, 2 * ci + k] = -e[:, k]
+        b[rows, 2 * cj + k] = e[:, k]
+    stiffness = b.T @ (b / alpha[:, None])
+    force = np.zeros((n, 2))
+    force[:] = masses[:, None] * np.asarray(gravity[:2])
+    free = np.repeat(~pinned, 2)
+    u = np.zeros(2 * n)
+    u[free] = np.linalg.solve(stiffness[np.ix_(free, free)], force.ravel()[free])
+    return (b @ u) / rest
+
+
+def test_xpbd_compliance_converges_to_the_elastic_equilibrium_of_the_sheet():
+    """With compliance on its constraints (0.02 m/N on stretch and shear, 0.1 m/N on bending) a
+    sheet hanging from its top row stretches as a truss of springs of stiffness 1/compliance under
+    its weight: with 40 sweeps a substep every constraint's strain matches the linear elastic
+    solution within 3 % of the largest, and the sweeps are what converge to it (10 sweeps miss by
+    over four times as much). Rigid constraints hold the same sheet within 10^-5."""
+    from warpboard import grid
+
+    def hang(**solver):
+        cfg = wb.SimConfig(sleep_speed=0.0, damping=5.0, **solver)
+        board = wb.Board(config=cfg, device="cpu")
+        f = board.add_flier((0.2, 0.3), (256, 384), center=(1.0, 1.0), pins=[(u, 1.0) for u in (0, 0.25, 0.5, 0.75, 1)])
+        x0 = board.positions(f).reshape(-1, 3).astype(np.float64)
+        board.step(240)
+        ny, nx = board.masses(f).shape
+        ci, cj, kind = grid.build_constraints(nx, ny)
+        x = board.positions(f).reshape(-1, 3).astype(np.float64)
+        strain = np.linalg.norm(x[cj] - x[ci], axis=1) / np.linalg.norm(x0[cj] - x0[ci], axis=1) - 1.0
+        pinned = np.zeros(nx * ny, dtype=bool)
+        pinned[[r * nx + c for r, c in (p.particle for p in board.pins)]] = True
+        return board, x0, ci, cj, kind, strain, pinned
+
+    board, x0, ci, cj, kind, strain, pinned = hang(compliance=0.02, bending_compliance=0.1, iterations=40)
+    assert pinned.sum() == 5 and kind.size > 100  # the whole top row of a 5 x 6 grid
+    alpha = np.where(np.isin(kind, grid.BENDING_KINDS), 0.1, 0.02)
+    ref = elastic_strain(x0, ci, cj, alpha, board.masses(board.fliers[0]).ravel(), pinned, board.config.gravity)
+    assert ref.max() > 5e-4  # the springs do stretch: the bars next to the pins by 0.1 %
+    err = np.abs(strain - ref).max()
+    assert err < 0.03 * np.abs(ref).max(), (err, np.abs(ref).max())
+    *_, strain10, _ = hang(compliance=0.02, bending_compliance=0.1, iterations=10)
+    assert np.abs(strain10 - ref).max() > 4 * err
+    *_, rigid, _ = hang(iterations=40)
+    assert np.abs(rigid).max() < 1e-5
+
+
 @pytest.mark.parametrize("kernel", ["generic", "unrolled", "tiled"])
 def test_wind_on_a_flat_flier_gives_the_plate_drag_impulse(kernel):
     """A loose flat flier at rest, no gravity or push, in a steady wind: along its normal, one
