@@ -141,6 +141,9 @@ def main(argv=None):
     ap.add_argument("--restore-strain", type=float, default=None,
                     help="SimConfig.restore_strain of the designs and calm parts (0: the shape restore left "
                          "out; it is out under wind anyway)")
+    ap.add_argument("--bending-compliance", type=float, default=None,
+                    help="SimConfig.bending_compliance of the designs part (XPBD: the generic and unrolled "
+                         "kernels run it; the tiled and split ones fall back to the generic one)")
     ap.add_argument("--out", default=os.environ.get("OUT", os.path.join(os.path.dirname(__file__), "results")))
     args = ap.parse_args(argv)
     wp.config.quiet = True
@@ -222,6 +225,9 @@ def main(argv=None):
                     if args.restore_strain is not None:
                         kw["restore_strain"] = args.restore_strain
                         qname = f"{qname.split(' ')[0]} (restore {args.restore_strain:g})"
+                    if args.bending_compliance is not None:
+                        kw["bending_compliance"] = args.bending_compliance
+                        qname = f"{qname.split(' ')[0]} (bend {args.bending_compliance:g})"
                     which = args.design_kernels.split(",")
                     if n <= 100000 and "generic" in which:  # (1M fliers in memory take 60-70 ms a frame: measured before)
                         record(tex, n, wb.SimConfig(kernel="generic", **kw), f"{qname}: generic", graphs=(True,))

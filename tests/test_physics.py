@@ -257,12 +257,17 @@ def test_captured_frame_replays_the_same_bits():
     assert clock_plain == clock_graph == pytest.approx(40 / 60, rel=1e-6)
 
 
-@pytest.mark.parametrize("tex, wind, sqrt", [((0, 0), True, "approx"), ((512, 512), False, "exact")])
-def test_unrolled_kernel_matches_generic_kernel(tex, wind, sqrt):
-    """The register-resident kernel generated per grid shape against the generic fused kernel."""
+@pytest.mark.parametrize("tex, wind, sqrt, compliance", [((0, 0), True, "approx", (0.0, 0.0)),
+                                                        ((512, 512), False, "exact", (0.0, 0.0)),
+                                                        ((512, 512), True, "approx", (0.0, 0.1)),
+                                                        ((256, 256), False, "approx", (0.02, 0.1))])
+def test_unrolled_kernel_matches_generic_kernel(tex, wind, sqrt, compliance):
+    """The register-resident kernel generated per grid shape against the generic fused kernel,
+    XPBD compliance (soft bending; soft stretch and bending) included."""
 
     def run(kernel):
         cfg = wb.SimConfig(kernel=kernel, sqrt=sqrt, substeps=3, iterations=5,  # 3: h * 3 rounds
+                           compliance=compliance[0], bending_compliance=compliance[1],
                            wind=wb.Wind(velocity=(2.0, 0.0, 0.6), seed=2) if wind else None)
         board = wb.Board(config=cfg, device="cpu")
         f = board.add_flier(A4, tex, center=(0.6, 0.7), angle=0.2, pins=[(0.0, 1.0)])
@@ -339,8 +344,8 @@ def test_tiled_kernel_with_a_thread_per_slot_matches_generic_kernel(cpu_blocks):
 
 def test_auto_kernel_picks_the_fastest_design_for_the_solver_and_board(monkeypatch):
     """kernel="auto" on CUDA: the tiled kernel for colour-ordered boards of few fliers (and for
-    any number where the unrolled kernel does not apply), the unrolled one above and for grid
-    order; on the CPU the generic kernel. The pick follows the group's flier count."""
+    any number where the unrolled kernel does not apply), the unrolled one above, for grid
+    order and for XPBD compliance; on the CPU the generic kernel. The pick follows the group's flier count."""
     from warpboard import scene
 
     def pick(nx, cuda, **kw):
@@ -351,6 +356,8 @@ def test_auto_kernel_picks_the_fastest_design_for_the_solver_and_board(monkeypat
     assert pick(11, True, solver="colored") == (False, True, True)  # 121 particles: tiled at any count
     assert pick(11, True) == (False, False, False)  # generic
     assert pick(7, True, solver="colored", long_range=True) == (False, False, False)
+    assert pick(7, True, bending_compliance=0.1) == (True, False, False)  # XPBD: unrolled, not tiled
+    assert pick(7, True, solver="colored", compliance=0.01) == (True, False, False)
     assert pick(7, False, solver="colored") == (False, False, False)  # CPU: generic
     assert pick(7, False, solver="colored", kernel="tiled") == (False, True, True)
     assert pick(7, True, solver="colored", kernel="unrolled") == (True, False, False)

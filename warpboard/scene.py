@@ -1055,12 +1055,12 @@ class Board:
             if group.unrolled:
                 wp.launch(
                     step_unrolled.unrolled_step_kernel(group.nx, group.ny, group.order, flags.has_wind, flags.exact_sqrt,
-                                                       flags.sleeping),
+                                                       flags.sleeping, (cfg.compliance > 0.0, cfg.bending_compliance > 0.0)),
                     dim=group.capacity,
                     block_dim=step_unrolled.BLOCK_DIM,
                     device=self.device,
                     inputs=[group.rest, group.z_floor, bounds, cfg.substeps, cfg.iterations, h, damp, accel_h2, max_move, friction,
-                            self._clock, v0, amp, coef, modes, sleep_move2, sleep_frames],
+                            self._clock, v0, amp, coef, modes, compliance_h2, sleep_move2, sleep_frames],
                     outputs=[group.active, group.rest_frames, group.inv_mass, group.pos, group.prev],
                 )
                 continue

@@ -14,7 +14,8 @@
 # Same physics and operation order as step.py's Gauss-Seidel path (wind, Verlet, the frame's
 # impact, sweeps in the group's constraint order, board contact after each sweep); used for
 # float32 Gauss-Seidel scenes without long-range attachments on grids of at most MAX_PARTICLES
-# particles, the rest falls back to step.py. The generated source is written to a module file (atomically) so that Warp can
+# particles (with XPBD compliance too: a compliant constraint's multiplier is one more register),
+# the rest falls back to step.py. The generated source is written to a module file (atomically) so that Warp can
 # read it like any other kernel.
 import functools
 import hashlib
@@ -46,8 +47,13 @@ wp.set_module_options({"enable_backward": False})
 '''
 
 
-def _source(nx: int, ny: int, order: tuple[int, ...], has_wind: bool, exact_sqrt: bool, sleeping: bool) -> str:
+def _source(nx: int, ny: int, order: tuple[int, ...], has_wind: bool, exact_sqrt: bool, sleeping: bool,
+            compliant: tuple[bool, bool] = (False, False)) -> str:
+    """The kernel's source. ``compliant``: whether the stretch and shear constraints, and the
+    bending ones, have XPBD compliance; with either, every constraint takes step.py's XPBD
+    projection (exact square root), and a compliant one keeps its multiplier in a register."""
     n = nx * ny
+    xpbd = any(compliant)
     ci, cj, ck = grid.build_constraints(nx, ny)
     ci, cj, ck = ci[list(order)], cj[list(order)], ck[list(order)]
     moves = "F.pair_moves_exact" if exact_sqrt else "F.pair_moves_approx"
@@ -57,7 +63,7 @@ def _source(nx: int, ny: int, order: tuple[int, ...], has_wind: bool, exact_sqrt
         "    substeps: int, iterations: int, h: float, damp: float, accel_h2: wp.vec3, max_move: float, friction: float,",
         "    clock: wp.array(dtype=float), wind_v0: wp.vec3, wind_amp: float, wind_coef: float,",
         "    wind_modes: wp.array(dtype=wp.vec4),",
-        "    sleep_move2: float, sleep_frames: int,",
+        "    compliance_h2: wp.vec2, sleep_move2: float, sleep_frames: int,",
         "    active: wp.array(dtype=int), rest_frames: wp.array(dtype=int), inv_mass: wp.array2d(dtype=float),",
         "    pos: wp.array2d(dtype=wp.vec3), prev: wp.array2d(dtype=wp.vec3),",
         "):",
@@ -71,6 +77,9 @@ def _source(nx: int, ny: int, order: tuple[int, ...], has_wind: bool, exact_sqrt
     for k in range(grid.KIND_COUNT):
         L.append(f"    r{k} = rest[{k}, f]")
     L.append(f"    allow = float({IMPACT_DEPTH!r}) * wp.min(r0, r1)")
+    if xpbd:
+        L.append("    a0 = compliance_h2[0]")
+        L.append("    a1 = compliance_h2[1]")
     for p in range(n):
         L.append(f"    x{p} = pos[{p}, f]")
         L.append(f"    q{p} = prev[{p}, f]")
@@ -100,12 +109,22 @@ def _source(nx: int, ny: int, order: tuple[int, ...], has_wind: bool, exact_sqrt
     for p in range(n):
         L.append(f"        x{p}, q{p} = F.verlet(x{p}, q{p}, w{p}, damp, accel_h2, max_move)")
         L.append(f"        x{p} = wp.where(hit and w{p} > 0.0, x{p} + F.frame_impact_move(shift, x{p}, q{p}), x{p})")
+    bending = [k in grid.BENDING_KINDS for k in ck.tolist()]
+    if xpbd:  # the multipliers start from zero each substep
+        for c, b in enumerate(bending):
+            if compliant[b]:
+                L.append(f"        l{c} = float(0.0)")
     L.append("        for it in range(iterations):")
-    for i, j, k in zip(ci.tolist(), cj.tolist(), ck.tolist()):
-        L.append(f"            d = x{j} - x{i}")
-        L.append(f"            mi, mj = {moves}(d, r{k}, w{i}, w{j})")
-        L.append(f"            x{i} = x{i} + mi * d")
-        L.append(f"            x{j} = x{j} - mj * d")
+    for c, (i, j, k) in enumerate(zip(ci.tolist(), cj.tolist(), ck.tolist())):
+        if xpbd and compliant[bending[c]]:
+            L.append(f"            x{i}, x{j}, l{c} = F.xpbd_pair(x{i}, x{j}, w{i}, w{j}, r{k}, a{int(bending[c])}, l{c})")
+        elif xpbd:  # no compliance: the multiplier is never read (alpha * lam = 0), so none is kept
+            L.append(f"            x{i}, x{j}, _ = F.xpbd_pair(x{i}, x{j}, w{i}, w{j}, r{k}, 0.0, 0.0)")
+        else:
+            L.append(f"            d = x{j} - x{i}")
+            L.append(f"            mi, mj = {moves}(d, r{k}, w{i}, w{j})")
+            L.append(f"            x{i} = x{i} + mi * d")
+            L.append(f"            x{j} = x{j} - mj * d")
     for p in range(n):
         L.append(f"            x{p} = F.board_contact(x{p}, q{p}, zf, bounds, friction)")
     if sleeping:
@@ -133,13 +152,16 @@ def _cache_dir() -> str:
 
 @functools.cache
 def unrolled_step_kernel(nx: int, ny: int, order: tuple[int, ...], has_wind: bool, exact_sqrt: bool,
-                         sleeping: bool = False):
-    """The register-resident step kernel of an ``nx * ny`` grid (generated, cached)."""
+                         sleeping: bool = False, compliant: tuple[bool, bool] = (False, False)):
+    """The register-resident step kernel of an ``nx * ny`` grid (generated, cached);
+    ``compliant`` as in ``_source``."""
     if nx * ny > MAX_PARTICLES:
         raise ValueError(f"unrolled kernels are for grids of at most {MAX_PARTICLES} particles, got {nx}x{ny}")
-    src = _source(nx, ny, order, has_wind, exact_sqrt, sleeping)
+    src = _source(nx, ny, order, has_wind, exact_sqrt, sleeping, compliant)
     digest = hashlib.sha1(src.encode()).hexdigest()[:12]
-    name = f"warpboard_step_{nx}x{ny}_{'w' if has_wind else 'n'}{'e' if exact_sqrt else 'a'}{'s' if sleeping else ''}_{digest}"
+    tag = ("w" if has_wind else "n") + ("e" if exact_sqrt else "a") + ("s" if sleeping else "")
+    tag += "".join(c for c, on in zip("cb", compliant) if on)
+    name = f"warpboard_step_{nx}x{ny}_{tag}_{digest}"
     path = os.path.join(_cache_dir(), name + ".py")
     if not os.path.exists(path):
         fd, tmp = tempfile.mkstemp(dir=os.path.dirname(path), suffix=".tmp")
@@ -156,4 +178,4 @@ def unrolled_step_kernel(nx: int, ny: int, order: tuple[int, ...], has_wind: boo
 def supports(nx: int, ny: int, config) -> bool:
     """Whether a group of ``nx * ny`` fliers under ``config`` can use the unrolled kernel."""
     return (nx * ny <= MAX_PARTICLES and config.precision == "float32" and config.solver in ("gauss-seidel", "colored")
-            and not config.xpbd and not config.long_range)
+            and not config.long_range)

@@ -26,3 +26,17 @@ def verlet(x: wp.vec3, q: wp.vec3, w: float, damp: float, accel_h2: wp.vec3, max
     ones (w = 0) stay put (selects)."""
     moving = w > 0.0
     return wp.where(moving, x + _move(x, q, damp, accel_h2, max_move), x), wp.where(moving, x, q)
+
+
+@wp.func
+def xpbd_pair(xi: wp.vec3, xj: wp.vec3, wi: float, wj: float, rest: float, alpha: float, lam: float):
+    """One XPBD projection of a distance constraint of compliance ``alpha`` (m/N over h^2) and
+    multiplier ``lam``: returns the two positions and the new multiplier. step.py's XPBD path,
+    its guards (no mass, coincident particles) as selects."""
+    d = xj - xi
+    length = wp.length(d)
+    w_sum = wi + wj
+    ok = w_sum > 0.0 and length > 1.0e-10
+    nrm = d / wp.where(ok, length, 1.0)
+    dl = (length - rest - alpha * lam) / wp.where(ok, w_sum + alpha, 1.0)
+    return wp.where(ok, xi + (wi * dl) * nrm, xi), wp.where(ok, xj - (wj * dl) * nrm, xj), wp.where(ok, lam + dl, lam)
