@@ -113,6 +113,9 @@ def test_released_grab_and_unpinned_pin_are_stale_handles(scene):
         ({"kernel": "tiled"}, "solver='gauss-seidel'"),
         ({"kernel": "split", "solver": "jacobi"}, "solver='jacobi'"),
         ({"kernel": "fastest"}, "fastest"),
+        ({"compliance": -1e-3}, "compliance"),
+        ({"bending_compliance": 1e36}, "1e+36"),
+        ({"compliance": 1.0, "dt": 1e-20}, "overflows"),
     ],
 )
 def test_bad_config_is_refused(kwargs, text):

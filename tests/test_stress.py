@@ -104,8 +104,31 @@ def check_sane(board):
         assert (p[..., 2] >= 0).all() and (p[..., 2] <= depth).all(), "a particle went behind the board or past the glass"
 
 
+@st.composite
+def soft_scenes(draw):
+    """``scenes()`` with XPBD compliance on the stretch and shear constraints and on the bending
+    ones, each 0 or 10^-6 to 10 m/N (log-uniform): from nearly rigid to paper that sags like cloth.
+    Run by the generic kernel (the register kernel gives its bits on the CPU:
+    test_physics.py::test_unrolled_kernel_matches_generic_kernel)."""
+    cfg, fliers, wind = draw(scenes())
+    soft = st.one_of(st.just(0.0), st.floats(-6.0, 1.0).map(lambda e: 10.0 ** e))
+    return dataclasses.replace(cfg, compliance=draw(soft), bending_compliance=draw(soft)), fliers, wind
+
+
 @given(scenes(), st.data())
 def test_violent_gestures_never_break_the_board(scene, data):
+    assert_violence_never_breaks(scene, data)
+
+
+@given(soft_scenes(), st.data())
+def test_violent_gestures_never_break_soft_paper(scene, data):
+    assert_violence_never_breaks(scene, data)
+
+
+def assert_violence_never_breaks(scene, data):
+    """A second of violent gestures (grabs jumping up to 2 m a frame or off the board, pins added
+    and removed every frame, gusts), then a second of calm: nothing goes non-finite, behind the
+    board, past the glass or off it, and no flier is lost."""
     cfg, fliers, wind = scene
     cfg = affordable(cfg, fliers)
     board = build(cfg, fliers)

@@ -94,8 +94,8 @@ class SimConfig:
     sqrt: str = "approx"  #: "approx" (Jakobsen 2001's first-order projection) or "exact"
     solver: str = "gauss-seidel"  #: "gauss-seidel" (grid order), "colored" (by colour groups) or "jacobi"
     relaxation: float = 1.0  #: Jacobi over-relaxation factor omega (1 = plain averaging)
-    compliance: float = 0.0  #: XPBD compliance of structural and shear constraints, m/N (0: rigid)
-    bending_compliance: float = 0.0  #: XPBD compliance of bending constraints, m/N
+    compliance: float = 0.0  #: XPBD compliance of structural and shear constraints, m/N (0: rigid; at most 1000)
+    bending_compliance: float = 0.0  #: XPBD compliance of bending constraints, m/N (at most 1000)
     long_range: bool = False  #: long-range attachments to pins and grabs (Kim et al. 2012)
     precision: str = "float32"  #: "float32", or "float64" for reference runs with many small substeps
     #: "auto": on CUDA the fastest kernel that applies: with solver="colored", the tiled one for
@@ -156,8 +156,14 @@ class SimConfig:
             raise ValueError(f"kernel={self.kernel!r} projects colour groups in parallel and needs solver='colored', "
                              f"got solver={self.solver!r}")
         object.__setattr__(self, "relaxation", check_real("relaxation", self.relaxation, low=0.0, low_open=True, high=2.0))
-        object.__setattr__(self, "compliance", check_real("compliance", self.compliance, low=0.0))
-        object.__setattr__(self, "bending_compliance", check_real("bending_compliance", self.bending_compliance, low=0.0))
+        # over 1000 m/N a constraint holds nothing at any substep (paper of springs of 1 mN/m)
+        object.__setattr__(self, "compliance", check_real("compliance", self.compliance, low=0.0, high=1e3))
+        object.__setattr__(self, "bending_compliance",
+                           check_real("bending_compliance", self.bending_compliance, low=0.0, high=1e3))
+        for name in ("compliance", "bending_compliance"):  # the kernels take compliance / h^2 in float32
+            if getattr(self, name) / (self.dt / self.substeps) ** 2 > 1e30:
+                raise ValueError(f"{name}={getattr(self, name)!r} over the substep's h^2 (dt={self.dt!r}, "
+                                 f"substeps={self.substeps}) overflows float32")
         if not isinstance(self.long_range, bool):
             raise TypeError(f"long_range must be a bool, got {self.long_range!r}")
         if self.solver == "jacobi" and (self.compliance or self.bending_compliance):
