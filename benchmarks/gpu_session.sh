@@ -19,8 +19,8 @@
 #   nothing pays), at CALM_SIZES fliers.
 #   accuracy (SECTIONS=accuracy): benchmarks/accuracy.py's scenes on the card at the seed's settings
 #   (errors there against the CPU's: the fast-math functions are approximate only on CUDA).
-#   soft (SECTIONS=soft,quality-default DEF_KERNELS=unrolled): the generic and register kernels with
-#   SimConfig(bending_compliance=SOFT_BEND) at the default quality, against the rigid register kernel.
+#   soft (SECTIONS=soft,quality-default): the generic, register and tiled kernels with
+#   SimConfig(bending_compliance=SOFT_BEND) at the default quality, against the rigid ones.
 #   profile (SECTIONS=profile): each kernel's GPU time in a frame of the unrolled and tiled designs
 #   at 1k and 10k fliers (benchmarks/frame_profile.py).
 set -u
@@ -118,9 +118,9 @@ if [[ $SECTIONS == *accuracy* ]]; then
     echo "accuracy rc $?"
     tail -8 "$OUT/accuracy.log"
 fi
-if [[ $SECTIONS == *soft* ]]; then  # compliant bending (XPBD) in the generic and register kernels; rigid: quality-default
+if [[ $SECTIONS == *soft* ]]; then  # compliant bending (XPBD) in the generic, register and tiled kernels; rigid: quality-default
     timeout ${SOFT_LIMIT:-300} python3 benchmarks/gpu_scale.py --device cuda:0 --frames 100 --sections designs \
-        --design-quality default --default-sizes ${SOFT_SIZES:-1000,1000000} --design-kernels generic,unrolled \
+        --design-quality default --default-sizes ${SOFT_SIZES:-1000,1000000} --design-kernels ${SOFT_KERNELS:-generic,unrolled,tiled} \
         --bending-compliance ${SOFT_BEND:-0.1} --out "$OUT/soft" > "$OUT/soft.log" 2>&1
     echo "soft rc $?"
     tail -6 "$OUT/soft.log"

@@ -285,10 +285,11 @@ def test_unrolled_kernel_matches_generic_kernel(tex, wind, sqrt, compliance):
     assert unrolled.tobytes() == generic.tobytes()  # same operations in the same order, on the CPU
 
 
-def _colour_order_scene(kernel, sqrt, device, settle=200):
+def _colour_order_scene(kernel, sqrt, device, settle=200, compliance=(0.0, 0.0)):
     """Three fliers (7x7 and 11x11, pinned and loose) in colour order: a grab, a gust, then
     ``settle`` calm frames; the positions of the first and last flier and the sleeping count."""
-    cfg = wb.SimConfig(kernel=kernel, solver="colored", sqrt=sqrt, substeps=3, iterations=5)
+    cfg = wb.SimConfig(kernel=kernel, solver="colored", sqrt=sqrt, substeps=3, iterations=5,
+                       compliance=compliance[0], bending_compliance=compliance[1])
     board = wb.Board(config=cfg, device=device)
     f = board.add_flier(A4, (512, 512), center=(0.6, 0.7), angle=0.2, pins=[(0.0, 1.0)])
     board.add_flier(A4, (1024, 1024), center=(1.3, 0.7), pins=[(0.0, 1.0), (1.0, 1.0)])
@@ -342,10 +343,22 @@ def test_tiled_kernel_with_a_thread_per_slot_matches_generic_kernel(cpu_blocks):
     assert asleep_t == asleep_g
 
 
+@pytest.mark.parametrize("compliance", [(0.0, 0.1), (0.02, 0.1)])
+def test_tiled_kernel_runs_xpbd_as_the_generic_kernel(cpu_blocks, compliance):
+    """With XPBD compliance (soft bending; soft stretch and bending) the tiled kernel keeps each
+    slot's multiplier in shared memory and gives the generic kernel's colour order bit for bit,
+    a lane per slot as CUDA runs it."""
+    (generic, asleep_g), (tiled, asleep_t) = (_colour_order_scene(k, "approx", "cpu", settle=40, compliance=compliance)
+                                              for k in ("generic", "tiled"))
+    assert tiled.tobytes() == generic.tobytes()
+    assert asleep_t == asleep_g
+
+
 def test_auto_kernel_picks_the_fastest_design_for_the_solver_and_board(monkeypatch):
     """kernel="auto" on CUDA: the tiled kernel for colour-ordered boards of few fliers (and for
-    any number where the unrolled kernel does not apply), the unrolled one above, for grid
-    order and for XPBD compliance; on the CPU the generic kernel. The pick follows the group's flier count."""
+    any number where the unrolled kernel does not apply, XPBD compliance included where its
+    multipliers fit in shared memory), the unrolled one above and for grid order; on the CPU the
+    generic kernel. The pick follows the group's flier count."""
     from warpboard import scene
 
     def pick(nx, cuda, **kw):
@@ -356,8 +369,10 @@ def test_auto_kernel_picks_the_fastest_design_for_the_solver_and_board(monkeypat
     assert pick(11, True, solver="colored") == (False, True, True)  # 121 particles: tiled at any count
     assert pick(11, True) == (False, False, False)  # generic
     assert pick(7, True, solver="colored", long_range=True) == (False, False, False)
-    assert pick(7, True, bending_compliance=0.1) == (True, False, False)  # XPBD: unrolled, not tiled
-    assert pick(7, True, solver="colored", compliance=0.01) == (True, False, False)
+    assert pick(7, True, bending_compliance=0.1) == (True, False, False)  # XPBD: unrolled in grid order
+    assert pick(7, True, solver="colored", compliance=0.01) == (True, True, False)  # and in colour order
+    assert pick(18, True, solver="colored", compliance=0.01) == (False, True, True)  # 324 particles: tiled
+    assert pick(32, True, solver="colored", compliance=0.01) == (False, False, False)  # over 48 KB: generic
     assert pick(7, False, solver="colored") == (False, False, False)  # CPU: generic
     assert pick(7, False, solver="colored", kernel="tiled") == (False, True, True)
     assert pick(7, True, solver="colored", kernel="unrolled") == (True, False, False)

@@ -1039,12 +1039,13 @@ class Board:
                     self._launch_wind(group, h)
                 n_pad = max(32, 1 << (group.n - 1).bit_length())
                 wp.launch_tiled(
-                    step_tiled.tiled_step_kernel(n_pad, flags.exact_sqrt, flags.sleeping),
+                    step_tiled.tiled_step_kernel(n_pad, flags.exact_sqrt, flags.sleeping,
+                                                 step_tiled.lam_capacity(group.nx, group.ny) if flags.xpbd else 0),
                     dim=[group.capacity],
                     block_dim=group.lanes,
                     device=self.device,
                     inputs=[group.slot_rows, group.rest, group.z_floor, bounds, cfg.substeps, cfg.iterations, damp,
-                            accel_h2, max_move, friction, sleep_move2, sleep_frames],
+                            accel_h2, max_move, friction, compliance_h2, sleep_move2, sleep_frames],
                     outputs=[group.active, group.rest_frames, group.inv_mass, group.pos, group.prev],
                 )
                 continue

@@ -10,6 +10,10 @@
 #   (computed as (|d|^2 - r^2) / ((|d|^2 + r^2) (w_i + w_j)), one reciprocal)
 # Every design computes the two moves w_i k and w_j k with the functions below, one formula for
 # all (on the CPU they agree bit for bit; on a card nvcc may fuse differently in each kernel).
+# XPBD (Macklin et al. 2016), with compliance: the multiplier lam of each constraint, zero at each
+# substep's start, and alpha = compliance / h^2:
+#     dl = (|d| - r - alpha lam) / (w_i + w_j + alpha);  lam += dl;  x_i += w_i dl d/|d|; x_j -= ...
+# (always with the exact square root).
 import functools
 
 import warp as wp
@@ -89,3 +93,24 @@ def constraint_projector(exact_sqrt: bool, scalar=wp.float32):
             pos[j, f] = xj - mj * d
 
     return project_constraint
+
+
+@functools.cache
+def xpbd_projector(scalar=wp.float32):
+    """``xpbd_pair(x_i, x_j, w_i, w_j, rest, alpha, lam) -> (x_i, x_j, lam)``: one XPBD projection
+    of a distance constraint of compliance ``alpha`` (m/N over h^2, 0: rigid) and multiplier ``lam``,
+    its guards (no mass, coincident particles) as selects, for ``scalar`` precision."""
+    _, vec3, _ = vec_types(scalar)
+
+    @wp.func
+    def xpbd_pair(xi: vec3, xj: vec3, wi: scalar, wj: scalar, rest: scalar, alpha: scalar, lam: scalar):
+        d = xj - xi
+        length = wp.length(d)
+        w_sum = wi + wj
+        ok = w_sum > scalar(0.0) and length > scalar(1.0e-10)
+        nrm = d / wp.where(ok, length, scalar(1.0))
+        dl = (length - rest - alpha * lam) / wp.where(ok, w_sum + alpha, scalar(1.0))
+        return (wp.where(ok, xi + (wi * dl) * nrm, xi), wp.where(ok, xj - (wj * dl) * nrm, xj),
+                wp.where(ok, lam + dl, lam))
+
+    return xpbd_pair

@@ -8,7 +8,8 @@
 #
 # It is the design for boards of few fliers: a 7x7 flier gives the card 32 threads instead of
 # one, so 1,000 fliers fill more of it. It covers float32 Gauss-Seidel by colour without
-# long-range attachments; the frame's wind impulse is a thread-per-particle launch before it
+# long-range attachments (XPBD compliance too: a slot's multiplier in a shared tile, where it fits
+# in a block's 48 KB); the frame's wind impulse is a thread-per-particle launch before it
 # (wind.wind_particles, the fused kernels' own wind functions). A scene asks for it with
 # ``SimConfig(kernel="tiled", solver="colored")``.
 # On the CPU a block runs as one lane (Warp's CPU tile semantics), which loops over every slot;
@@ -23,7 +24,7 @@ wp.set_module_options({"enable_backward": False})  # no gradients: half the code
 
 from .. import grid
 from .board_contact import IMPACT_DEPTH, board_contact_func, frame_impact_funcs
-from .constraints import distance_moves
+from .constraints import distance_moves, xpbd_projector
 from .integrate import verlet_move
 from .sleep import ASLEEP, AWAKE, HELD, settle
 
@@ -34,6 +35,7 @@ _contact = board_contact_func(wp.float32)
 _reach, _impact_shift, _impact_move = frame_impact_funcs(wp.float32)
 _move = verlet_move(wp.float32)
 _exact, _approx = distance_moves(wp.float32)
+_xpbd = xpbd_projector(wp.float32)
 
 
 # A thread's store into a shared tile without the barrier that Warp's tile_scatter_masked ends
@@ -82,8 +84,22 @@ def slot_table(nx: int, ny: int, lanes: int) -> np.ndarray:
 
 
 @functools.cache
-def tiled_step_kernel(n_pad: int, exact_sqrt: bool, sleeping: bool):
-    """The block-per-flier step kernel for grids of at most ``n_pad`` particles (cached)."""
+def lam_capacity(nx: int, ny: int) -> int:
+    """Slots of the XPBD multipliers' shared tile: one per slot of the slot table (a slot keeps
+    its multiplier, only its own thread reads and writes it), padded to a power of two."""
+    rows = slot_table(nx, ny, lanes_for(nx, ny)).shape[0]
+    return max(32, 1 << (rows * lanes_for(nx, ny) - 1).bit_length())
+
+
+#: static shared memory a block may take on CUDA without opting in to more
+SHARED_BYTES = 48 * 1024
+
+
+@functools.cache
+def tiled_step_kernel(n_pad: int, exact_sqrt: bool, sleeping: bool, lam_pad: int = 0):
+    """The block-per-flier step kernel for grids of at most ``n_pad`` particles (cached); with
+    ``lam_pad`` > 0, XPBD with a shared tile of that many multipliers (``lam_capacity``)."""
+    xpbd = lam_pad > 0
     moves = _exact if exact_sqrt else _approx
     mask = (1 << INDEX_BITS) - 1
 
@@ -99,6 +115,7 @@ def tiled_step_kernel(n_pad: int, exact_sqrt: bool, sleeping: bool):
         accel_h2: wp.vec3,
         max_move: float,
         friction: float,
+        compliance_h2: wp.vec2,
         sleep_move2: float,
         sleep_frames: int,
         active: wp.array(dtype=int),
@@ -119,6 +136,8 @@ def tiled_step_kernel(n_pad: int, exact_sqrt: bool, sleeping: bool):
         tq = wp.tile_zeros(shape=n_pad, dtype=wp.vec3, storage="shared")
         tw = wp.tile_zeros(shape=n_pad, dtype=float, storage="shared")
         tr = wp.tile_zeros(shape=wp.static(grid.KIND_COUNT), dtype=float, storage="shared")
+        if wp.static(xpbd):
+            tl = wp.tile_zeros(shape=wp.static(max(lam_pad, 1)), dtype=float, storage="shared")
         for r in range(0, wp.static(grid.KIND_COUNT), bd):  # rest lengths (the load's barrier covers them)
             k = r + lane
             ok = k < wp.static(grid.KIND_COUNT)
@@ -174,6 +193,10 @@ def tiled_step_kernel(n_pad: int, exact_sqrt: bool, sleeping: bool):
                             x = x + _impact_move(shift, x, tq[p])
                     _store_vec3(tx, p, x, ok)
                 wp.tile_scatter_masked(tx, 0, wp.vec3(0.0), False)  # the barrier
+            if wp.static(xpbd):  # the multipliers start from zero each substep (a thread its own slots')
+                for row in range(n_rows):
+                    for l in range(lane, lanes, bd):
+                        _store_float(tl, row * lanes + l, 0.0, True)
             for it in range(iterations):
                 for row in range(n_rows):  # a row's constraints share no particle: one per thread
                     for l in range(lane, lanes, bd):
@@ -190,10 +213,18 @@ def tiled_step_kernel(n_pad: int, exact_sqrt: bool, sleeping: bool):
                             wj = tw[j]
                             xi = tx[i]
                             xj = tx[j]
-                            d = xj - xi  # a kinematic pair's moves are exactly 0 (constraints.py)
-                            mi, mj = moves(d, tr[c >> wp.static(2 * INDEX_BITS)], wi, wj)
-                            xi = xi + mi * d
-                            xj = xj - mj * d
+                            kind = c >> wp.static(2 * INDEX_BITS)
+                            if wp.static(xpbd):
+                                alpha = compliance_h2[0]
+                                if kind >= 3:
+                                    alpha = compliance_h2[1]
+                                xi, xj, lc = _xpbd(xi, xj, wi, wj, tr[kind], alpha, tl[row * lanes + l])
+                                _store_float(tl, row * lanes + l, lc, True)
+                            else:
+                                d = xj - xi  # a kinematic pair's moves are exactly 0 (constraints.py)
+                                mi, mj = moves(d, tr[kind], wi, wj)
+                                xi = xi + mi * d
+                                xj = xj - mj * d
                         _store_vec3(tx, i, xi, ok)
                         _store_vec3(tx, j, xj, ok)
                     wp.tile_scatter_masked(tx, 0, wp.vec3(0.0), False)  # the barrier: the next row reads
@@ -235,5 +266,10 @@ def tiled_step_kernel(n_pad: int, exact_sqrt: bool, sleeping: bool):
 def supports(nx: int, ny: int, config) -> bool:
     """Whether a group of ``nx * ny`` fliers under ``config`` can use the tiled kernel (the wind's
     impulse, when there is wind, is a thread-per-particle launch before it: wind.wind_particles)."""
-    return (nx * ny <= MAX_PARTICLES and config.precision == "float32" and config.solver == "colored"
-            and not config.xpbd and not config.long_range)
+    if not (nx * ny <= MAX_PARTICLES and config.precision == "float32" and config.solver == "colored"
+            and not config.long_range):
+        return False
+    if config.xpbd:  # the multipliers' tile beside the flier's (positions, previous ones, masses)
+        n_pad = max(32, 1 << (nx * ny - 1).bit_length())
+        return n_pad * 28 + 4 * lam_capacity(nx, ny) + 64 <= SHARED_BYTES
+    return True

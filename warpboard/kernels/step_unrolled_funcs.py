@@ -3,7 +3,7 @@
 import warp as wp
 
 from .board_contact import board_contact_func, frame_impact_funcs
-from .constraints import distance_moves
+from .constraints import distance_moves, xpbd_projector
 from .integrate import verlet_move
 from .sleep import ASLEEP, AWAKE, HELD, settle  # noqa: F401 (used by generated code)
 from .wind import gust_field, tri_cross_func, vertex_drag_func
@@ -18,6 +18,7 @@ frame_reach, frame_impact_shift, frame_impact_move = frame_impact_funcs(wp.float
 _move = verlet_move(wp.float32)
 step_move = _move  # the Verlet move alone: the impact takes its reach before the step (step_unrolled.py)
 pair_moves_exact, pair_moves_approx = distance_moves(wp.float32)  # guards inside, as selects
+xpbd_pair = xpbd_projector(wp.float32)
 
 
 @wp.func
@@ -27,16 +28,3 @@ def verlet(x: wp.vec3, q: wp.vec3, w: float, damp: float, accel_h2: wp.vec3, max
     moving = w > 0.0
     return wp.where(moving, x + _move(x, q, damp, accel_h2, max_move), x), wp.where(moving, x, q)
 
-
-@wp.func
-def xpbd_pair(xi: wp.vec3, xj: wp.vec3, wi: float, wj: float, rest: float, alpha: float, lam: float):
-    """One XPBD projection of a distance constraint of compliance ``alpha`` (m/N over h^2) and
-    multiplier ``lam``: returns the two positions and the new multiplier. step.py's XPBD path,
-    its guards (no mass, coincident particles) as selects."""
-    d = xj - xi
-    length = wp.length(d)
-    w_sum = wi + wj
-    ok = w_sum > 0.0 and length > 1.0e-10
-    nrm = d / wp.where(ok, length, 1.0)
-    dl = (length - rest - alpha * lam) / wp.where(ok, w_sum + alpha, 1.0)
-    return wp.where(ok, xi + (wi * dl) * nrm, xi), wp.where(ok, xj - (wj * dl) * nrm, xj), wp.where(ok, lam + dl, lam)
