@@ -30,6 +30,7 @@ VARIANTS = {
     "exact sqrt (1 x 15)": dict(substeps=1, iterations=15, sqrt="exact"),
     "Jacobi omega 1.5 (1 x 15)": dict(substeps=1, iterations=15, solver="jacobi", relaxation=1.5),
     "long-range (3 x 4)": dict(long_range=True),
+    "soft bending (3 x 4, 0.1 m/N)": dict(bending_compliance=0.1),
 }
 DTS = [1 / 240, 1 / 120, 1 / 60, 1 / 30, 1 / 15]
 WINDS = [0.0, 5.0, 10.0, 20.0, 30.0]
