@@ -57,6 +57,7 @@ VARIANTS = {
     "2 substeps x 7 it": dict(iterations=7, substeps=2, sqrt="approx"),
     "3 substeps x 3 it": dict(iterations=3, substeps=3, sqrt="approx"),
     "4 substeps x 2 it": dict(iterations=2, substeps=4, sqrt="approx"),
+    "3 x 4, soft bending (0.1 m/N)": dict(iterations=4, substeps=3, sqrt="approx", bending_compliance=0.1),
 }
 ERRORS = ["stretch_max", "stretch_rms", "period_error", "energy_lost", "gust_rms_m", "drag_rms_m", "fold_time_s"]
 
