@@ -142,8 +142,8 @@ def main(argv=None):
                     help="SimConfig.restore_strain of the designs and calm parts (0: the shape restore left "
                          "out; it is out under wind anyway)")
     ap.add_argument("--bending-compliance", type=float, default=None,
-                    help="SimConfig.bending_compliance of the designs part (XPBD: the generic, unrolled and "
-                         "tiled kernels run it; the split one falls back to the generic one)")
+                    help="SimConfig.bending_compliance of the designs part (XPBD, which every design runs; "
+                         "the tiled one for grids of up to 24x24)")
     ap.add_argument("--out", default=os.environ.get("OUT", os.path.join(os.path.dirname(__file__), "results")))
     args = ap.parse_args(argv)
     wp.config.quiet = True

@@ -343,13 +343,15 @@ def test_tiled_kernel_with_a_thread_per_slot_matches_generic_kernel(cpu_blocks):
     assert asleep_t == asleep_g
 
 
+@pytest.mark.parametrize("design", ["tiled", "split"])
 @pytest.mark.parametrize("compliance", [(0.0, 0.1), (0.02, 0.1)])
-def test_tiled_kernel_runs_xpbd_as_the_generic_kernel(cpu_blocks, compliance):
-    """With XPBD compliance (soft bending; soft stretch and bending) the tiled kernel keeps each
-    slot's multiplier in shared memory and gives the generic kernel's colour order bit for bit,
-    a lane per slot as CUDA runs it."""
+def test_colour_order_designs_run_xpbd_as_the_generic_kernel(cpu_blocks, compliance, design):
+    """With XPBD compliance (soft bending; soft stretch and bending) the tiled kernel (each slot's
+    multiplier in shared memory, a lane per slot as CUDA runs it) and the split one (the
+    multipliers in memory, a launch per colour) give the generic kernel's colour order bit for
+    bit."""
     (generic, asleep_g), (tiled, asleep_t) = (_colour_order_scene(k, "approx", "cpu", settle=40, compliance=compliance)
-                                              for k in ("generic", "tiled"))
+                                              for k in ("generic", design))
     assert tiled.tobytes() == generic.tobytes()
     assert asleep_t == asleep_g
 

@@ -1098,13 +1098,21 @@ class Board:
         if flags.has_wind:
             self._launch_wind(group, h)
         project = step_split.project_colour_kernel(flags.exact_sqrt)
+        compliance_h2 = wp.vec2(cfg.compliance / (h * h), cfg.bending_compliance / (h * h))
         for _ in range(cfg.substeps):
             wp.launch(step_split.verlet_particles, dim=(group.n, cap), device=d, inputs=[damp, accel_h2, max_move],
                       outputs=state)
             wp.launch(step_split.frame_impacts, dim=cap, device=d, inputs=[bounds, group.rest],
                       outputs=[group.active, group.inv_mass, group.pos, group.prev])
+            if flags.xpbd:
+                group.lam.zero_()
             for _ in range(cfg.iterations):
                 for start, count in group.colour_groups:
+                    if flags.xpbd:
+                        wp.launch(step_split.project_colour_xpbd, dim=(count, cap), device=d,
+                                  inputs=[start, group.con_i, group.con_j, group.con_kind, group.rest, compliance_h2],
+                                  outputs=[group.active, group.inv_mass, group.pos, group.lam])
+                        continue
                     wp.launch(project, dim=(count, cap), device=d,
                               inputs=[start, group.con_i, group.con_j, group.con_kind, group.rest],
                               outputs=[group.active, group.inv_mass, group.pos])

@@ -9,7 +9,7 @@
 # It is the third design of issue 5, kept for the benchmark's comparison: every launch reads and
 # writes its particles in memory, so a frame moves the flier through DRAM once per colour group
 # of every sweep. Same operations in the same order as the generic kernel in colour order (bit
-# for bit on the CPU); float32 Gauss-Seidel by colour without long-range attachments; a scene
+# for bit on the CPU); float32 Gauss-Seidel by colour (XPBD too) without long-range attachments; a scene
 # asks for it with ``SimConfig(kernel="split", solver="colored")``.
 import functools
 
@@ -18,7 +18,7 @@ import warp as wp
 wp.set_module_options({"enable_backward": False})  # no gradients: half the code to compile
 
 from .board_contact import IMPACT_DEPTH, board_contact_func, frame_impact_funcs, frame_impact_stage
-from .constraints import constraint_projector
+from .constraints import constraint_projector, xpbd_projector
 from .integrate import verlet_integrator
 from .sleep import AWAKE, HELD, sleep_stage
 
@@ -26,6 +26,7 @@ _contact = board_contact_func(wp.float32)
 _reach, _impact_shift, _ = frame_impact_funcs(wp.float32)
 _stop_flier = frame_impact_stage(wp.float32)
 _verlet = verlet_integrator(wp.float32)
+_xpbd = xpbd_projector(wp.float32)
 
 
 @wp.func
@@ -110,6 +111,36 @@ def project_colour_kernel(exact_sqrt: bool):
     return project_colour
 
 
+@wp.kernel(enable_backward=False)
+def project_colour_xpbd(
+    start: int,
+    con_i: wp.array(dtype=int),
+    con_j: wp.array(dtype=int),
+    con_kind: wp.array(dtype=int),
+    rest: wp.array2d(dtype=float),
+    compliance_h2: wp.vec2,
+    active: wp.array(dtype=int),
+    inv_mass: wp.array2d(dtype=float),
+    pos: wp.array2d(dtype=wp.vec3),
+    lam: wp.array2d(dtype=float),
+):
+    """The XPBD projection of one colour group of every flier, thread per constraint; ``lam``
+    (the multipliers, constraint by flier) is zeroed at each substep's start."""
+    k, f = wp.tid()
+    if stepped(active[f]):
+        c = start + k
+        i = con_i[c]
+        j = con_j[c]
+        kind = con_kind[c]
+        alpha = compliance_h2[0]
+        if kind >= 3:
+            alpha = compliance_h2[1]
+        xi, xj, lc = _xpbd(pos[i, f], pos[j, f], inv_mass[i, f], inv_mass[j, f], rest[kind, f], alpha, lam[c, f])
+        pos[i, f] = xi
+        pos[j, f] = xj
+        lam[c, f] = lc
+
+
 _settle = sleep_stage(wp.float32)
 
 
@@ -131,5 +162,4 @@ def settle_fliers(
 
 def supports(nx: int, ny: int, config) -> bool:
     """Whether a group of ``nx * ny`` fliers under ``config`` can use the split design."""
-    return (config.precision == "float32" and config.solver == "colored" and not config.xpbd
-            and not config.long_range)
+    return config.precision == "float32" and config.solver == "colored" and not config.long_range
