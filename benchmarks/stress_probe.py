@@ -12,7 +12,8 @@ flier looked like: its stretch, the share of its particles on the board, its gri
 the viewer, away or crushed (as kernels/sleep.py counts them), its height and its fastest
 particle. A replay rebuilds that board (same settings, fliers and pins), writes the saved state
 back and steps it, printing each flier's stretch and kinetic energy every 0.5 s; ``--set`` changes
-solver settings for the replay (``depth=2.0``, ``iterations=40``) to tell causes apart.
+solver settings for the replay (``depth=2.0``, ``iterations=40``) to tell causes apart, and
+for a probe sets them over every drawn scene (``--set bending_compliance=0.1``).
 """
 
 from __future__ import annotations
@@ -73,6 +74,19 @@ def describe(board) -> list[dict]:
     return rows
 
 
+def with_settings(cfg: wb.SimConfig, items: list[str]) -> wb.SimConfig:
+    """``cfg`` with each ``KEY=VALUE`` of ``items`` set (parsed as the field's current type)."""
+    for item in items:
+        key, value = item.split("=", 1)
+        current = getattr(cfg, key)
+        if isinstance(current, bool):
+            parsed = value.strip().lower() in ("1", "true", "yes", "on")
+        else:
+            parsed = type(current)(value)
+        cfg = dataclasses.replace(cfg, **{key: parsed})
+    return cfg
+
+
 def probe(args) -> int:
     import conftest  # noqa: F401  (the suite's Hypothesis settings: no local constants)
     import test_stress as T
@@ -99,6 +113,7 @@ def probe(args) -> int:
     @given(T.recovering_scenes(), st.data())
     def run(scene, data):
         built.clear()
+        scene = (with_settings(scene[0], args.set),) + tuple(scene[1:])
         try:
             inner(scene, data)
             passed[0] += 1
@@ -130,15 +145,7 @@ def replay(args) -> int:
     import test_stress as T
 
     data = np.load(args.replay)
-    cfg = config_from_json(str(data["config"]))
-    for item in args.set:
-        key, value = item.split("=", 1)
-        current = getattr(cfg, key)
-        if isinstance(current, bool):
-            parsed = value.strip().lower() in ("1", "true", "yes", "on")
-        else:
-            parsed = type(current)(value)
-        cfg = dataclasses.replace(cfg, **{key: parsed})
+    cfg = with_settings(config_from_json(str(data["config"])), args.set)
     fliers = [(tuple(s), tuple(t), [tuple(p) for p in pins], a) for s, t, pins, a in json.loads(str(data["fliers"]))]
     board = T.build(cfg, fliers)
     for i, f in enumerate(board.fliers):
@@ -170,7 +177,8 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default="stress_probe")
     ap.add_argument("--replay", default=None, help="a saved fail_*.npz to step again")
     ap.add_argument("--seconds", type=float, default=4.0)
-    ap.add_argument("--set", action="append", default=[], help="KEY=VALUE solver setting for the replay")
+    ap.add_argument("--set", action="append", default=[],
+                    help="KEY=VALUE solver setting for the replay, or over every drawn scene of a probe")
     args = ap.parse_args(argv)
     return replay(args) if args.replay else probe(args)
 
