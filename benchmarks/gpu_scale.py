@@ -143,7 +143,7 @@ def main(argv=None):
                          "out; it is out under wind anyway)")
     ap.add_argument("--bending-compliance", type=float, default=None,
                     help="SimConfig.bending_compliance of the designs part (XPBD, which every design runs; "
-                         "the tiled one for grids of up to 24x24)")
+                         "the tiled one for grids of up to 22x22)")
     ap.add_argument("--out", default=os.environ.get("OUT", os.path.join(os.path.dirname(__file__), "results")))
     args = ap.parse_args(argv)
     wp.config.quiet = True

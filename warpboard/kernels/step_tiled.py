@@ -270,6 +270,6 @@ def supports(nx: int, ny: int, config) -> bool:
             and not config.long_range):
         return False
     if config.xpbd:  # the multipliers' tile beside the flier's (positions, previous ones, masses)
-        n_pad = max(32, 1 << (nx * ny - 1).bit_length())
-        return n_pad * 28 + 4 * lam_capacity(nx, ny) + 64 <= SHARED_BYTES
+        n_pad = max(32, 1 << (nx * ny - 1).bit_length())  # and the block's two reductions, a lane each
+        return n_pad * 28 + 4 * lam_capacity(nx, ny) + 20 * lanes_for(nx, ny) + 64 <= SHARED_BYTES
     return True
