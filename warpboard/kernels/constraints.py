@@ -114,3 +114,39 @@ def xpbd_projector(scalar=wp.float32):
                 wp.where(ok, lam + dl, lam))
 
     return xpbd_pair
+
+
+@functools.cache
+def xpbd_constraint_projector(scalar=wp.float32):
+    """The XPBD projection of constraint ``c`` of flier ``f`` in place, its positions and its
+    multiplier in memory (the generic kernel's sweep, the split design's thread): the
+    compliance of its kind (stretch and shear, or bending) from ``compliance_h2``."""
+    vec2, vec3, _ = vec_types(scalar)
+    pair = xpbd_projector(scalar)
+
+    @wp.func
+    def project_xpbd(
+        c: int,
+        f: int,
+        con_i: wp.array(dtype=int),
+        con_j: wp.array(dtype=int),
+        con_kind: wp.array(dtype=int),
+        rest: wp.array2d(dtype=scalar),
+        compliance_h2: vec2,
+        inv_mass: wp.array2d(dtype=scalar),
+        pos: wp.array2d(dtype=vec3),
+        lam: wp.array2d(dtype=scalar),
+    ):
+        i = con_i[c]
+        j = con_j[c]
+        kind = con_kind[c]
+        alpha = compliance_h2[0]
+        if kind >= 3:
+            alpha = compliance_h2[1]
+        xi, xj, lc = wp.static(pair)(pos[i, f], pos[j, f], inv_mass[i, f], inv_mass[j, f], rest[kind, f], alpha,
+                                     lam[c, f])
+        pos[i, f] = xi
+        pos[j, f] = xj
+        lam[c, f] = lc
+
+    return project_xpbd

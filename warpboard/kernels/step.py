@@ -25,7 +25,7 @@ import warp as wp
 wp.set_module_options({"enable_backward": False})  # no gradients: half the code to compile
 
 from .board_contact import IMPACT_DEPTH, board_contact_func, frame_impact_funcs, frame_impact_stage
-from .constraints import constraint_projector, distance_moves, xpbd_projector
+from .constraints import constraint_projector, distance_moves, xpbd_constraint_projector
 from .integrate import verlet_integrator
 from .sleep import AWAKE, HELD, sleep_stage
 from .types import vec_types
@@ -90,7 +90,7 @@ def step_kernel(flags: StepFlags):
     scalar = {"float32": wp.float32, "float64": wp.float64}[flags.precision]
     vec2, vec3, vec4 = vec_types(scalar)
     project_constraint = constraint_projector(flags.exact_sqrt, scalar)
-    xpbd_pair = xpbd_projector(scalar)
+    project_xpbd = xpbd_constraint_projector(scalar)
     exact, approx = distance_moves(scalar)
     moves = exact if flags.exact_sqrt else approx
     verlet_particle = verlet_integrator(scalar)
@@ -181,17 +181,7 @@ def step_kernel(flags: StepFlags):
                         pos[p, f] = pos[p, f] + (omega / degree[p]) * delta[p, f]
                 elif wp.static(flags.xpbd):
                     for c in range(n_con):
-                        i = con_i[c]
-                        j = con_j[c]
-                        kind = con_kind[c]
-                        alpha = compliance_h2[0]
-                        if kind >= 3:
-                            alpha = compliance_h2[1]
-                        xi, xj, lc = wp.static(xpbd_pair)(pos[i, f], pos[j, f], inv_mass[i, f], inv_mass[j, f],
-                                                          rest[kind, f], alpha, lam[c, f])
-                        pos[i, f] = xi
-                        pos[j, f] = xj
-                        lam[c, f] = lc
+                        wp.static(project_xpbd)(c, f, con_i, con_j, con_kind, rest, compliance_h2, inv_mass, pos, lam)
                 else:
                     for c in range(n_con):
                         wp.static(project_constraint)(con_i[c], con_j[c], f, rest[con_kind[c], f], inv_mass, pos)

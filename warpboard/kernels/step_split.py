@@ -18,7 +18,7 @@ import warp as wp
 wp.set_module_options({"enable_backward": False})  # no gradients: half the code to compile
 
 from .board_contact import IMPACT_DEPTH, board_contact_func, frame_impact_funcs, frame_impact_stage
-from .constraints import constraint_projector, xpbd_projector
+from .constraints import constraint_projector, xpbd_constraint_projector
 from .integrate import verlet_integrator
 from .sleep import AWAKE, HELD, sleep_stage
 
@@ -26,7 +26,7 @@ _contact = board_contact_func(wp.float32)
 _reach, _impact_shift, _ = frame_impact_funcs(wp.float32)
 _stop_flier = frame_impact_stage(wp.float32)
 _verlet = verlet_integrator(wp.float32)
-_xpbd = xpbd_projector(wp.float32)
+_project_xpbd = xpbd_constraint_projector(wp.float32)
 
 
 @wp.func
@@ -128,17 +128,7 @@ def project_colour_xpbd(
     (the multipliers, constraint by flier) is zeroed at each substep's start."""
     k, f = wp.tid()
     if stepped(active[f]):
-        c = start + k
-        i = con_i[c]
-        j = con_j[c]
-        kind = con_kind[c]
-        alpha = compliance_h2[0]
-        if kind >= 3:
-            alpha = compliance_h2[1]
-        xi, xj, lc = _xpbd(pos[i, f], pos[j, f], inv_mass[i, f], inv_mass[j, f], rest[kind, f], alpha, lam[c, f])
-        pos[i, f] = xi
-        pos[j, f] = xj
-        lam[c, f] = lc
+        _project_xpbd(start + k, f, con_i, con_j, con_kind, rest, compliance_h2, inv_mass, pos, lam)
 
 
 _settle = sleep_stage(wp.float32)
