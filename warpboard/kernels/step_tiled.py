@@ -91,7 +91,10 @@ def lam_capacity(nx: int, ny: int) -> int:
     return max(32, 1 << (rows * lanes_for(nx, ny) - 1).bit_length())
 
 
-#: static shared memory a block may take on CUDA without opting in to more
+#: shared memory the XPBD variant may take a block. Warp opts a tile kernel in to more dynamic
+#: shared memory than CUDA's default 48 KB where it needs it (it sets the kernel's
+#: CU_FUNC_ATTRIBUTE_MAX_DYNAMIC_SHARED_SIZE_BYTES, up to 227 KB on an H100), but a block that
+#: large leaves a few on an SM; kept at the default until a card has timed bigger ones
 SHARED_BYTES = 48 * 1024
 
 
