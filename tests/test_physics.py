@@ -453,6 +453,45 @@ def test_xpbd_compliance_converges_to_the_elastic_equilibrium_of_the_sheet():
     assert np.abs(rigid).max() < 1e-5
 
 
+def folded_sheet_stretch(bending_compliance, seconds=3.0):
+    """The RMS stretch, ``seconds`` on, of the sheet of ``tests/data/folded_pinned_sheet.npz``
+    (a board kept by benchmarks/stress_probe.py: its solver settings, three fliers and their
+    state), with ``bending_compliance`` on its bending constraints."""
+    import json
+    import os
+
+    from test_stress import build, frames_for
+
+    d = np.load(os.path.join(os.path.dirname(__file__), "data", "folded_pinned_sheet.npz"))
+    saved = {k: tuple(v) if isinstance(v, list) else v for k, v in json.loads(str(d["config"])).items()}
+    cfg = wb.SimConfig(**{**saved, "bending_compliance": bending_compliance})
+    fliers = [(tuple(s), tuple(t), [tuple(p) for p in pins], a) for s, t, pins, a in json.loads(str(d["fliers"]))]
+    board = build(cfg, fliers)
+    for i, f in enumerate(board.fliers):
+        g = f._group
+        pos, prev = g.pos.numpy(), g.prev.numpy()
+        pos[:, f._slot], prev[:, f._slot] = d[f"pos_{i}"], d[f"prev_{i}"]
+        g.pos.assign(pos)
+        g.prev.assign(prev)
+    board.wake()
+    sheet = board.fliers[2]
+    assert sheet.shape == (29, 4) and sum(1 for p in board.pins if p.flier is sheet) == 2
+    board.step(frames_for(board, seconds))
+    assert np.isfinite(board.positions(sheet)).all()
+    return wb.flier_stretch(board, sheet)["rms"]
+
+
+def test_compliant_bending_lets_a_folded_sheet_keep_its_length():
+    """A 1.2 m x 18 cm sheet folded over its two pins, its lower 90 cm hanging twisted in front
+    of the board (the strict recovery property's worst board at seed 4): with rigid bending
+    constraints its fold fights the structural ones and it keeps 3.4 % RMS stretch, at 8 x 25
+    sweeps of 1/15 s; with XPBD compliance of 1 m/N on the bending constraints it bends instead
+    and keeps under 1 % (benchmarks/RESULTS.md, section 4)."""
+    rigid, soft = folded_sheet_stretch(0.0), folded_sheet_stretch(1.0)
+    assert rigid > 0.03, rigid
+    assert soft < 0.01, soft
+
+
 @pytest.mark.parametrize("kernel", ["generic", "unrolled", "tiled"])
 def test_wind_on_a_flat_flier_gives_the_plate_drag_impulse(kernel):
     """A loose flat flier at rest, no gravity or push, in a steady wind: along its normal, one
