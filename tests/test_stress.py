@@ -384,11 +384,10 @@ def test_stretch_settles_within_a_second_after_violence(scene, data):
     where real paper would not: twisted half a turn about a pin, standing on its edge as an arch
     from one pin (1.08 % RMS at 30 x 5 sweeps), folded over its pins (3.4 % RMS: its bending
     constraints are as stiff as its stretch ones and the sweeps converge slowly along its 29
-    rows). Poses held only
-    by symmetry (paper turned over flat on the board) buckle out when they come to rest
-    (kernels/sleep.py); paper tangled through itself or crushed is put back into its shape
-    (kernels/restore.py). benchmarks/RESULTS.md, section 4, has the counterexamples;
-    benchmarks/stress_probe.py finds and replays them."""
+    rows). Poses held only by symmetry (paper turned over flat on the board) buckle out when
+    they come to rest (kernels/sleep.py); paper tangled through itself or crushed is put back
+    into its shape (kernels/restore.py). benchmarks/RESULTS.md, section 4, has the
+    counterexamples; benchmarks/stress_probe.py finds and replays them."""
     board, calm = violent_scene(scene, data)
     n = frames_for(board, 1.0)
     board.step(n)
