@@ -42,13 +42,6 @@ def config_to_json(cfg: wb.SimConfig) -> str:
     return json.dumps(dataclasses.asdict(cfg))
 
 
-def config_from_json(text: str) -> wb.SimConfig:
-    d = json.loads(text)
-    if d.get("wind") is not None:
-        d["wind"] = wb.Wind(**{k: tuple(v) if isinstance(v, list) else v for k, v in d["wind"].items()})
-    return wb.SimConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
-
-
 def describe(board) -> list[dict]:
     """What each flier of ``board`` looks like (see the module docstring)."""
     rows = []
@@ -74,17 +67,17 @@ def describe(board) -> list[dict]:
     return rows
 
 
-def with_settings(cfg: wb.SimConfig, items: list[str]) -> wb.SimConfig:
-    """``cfg`` with each ``KEY=VALUE`` of ``items`` set (parsed as the field's current type)."""
+def parse_settings(items: list[str]) -> dict:
+    """Each ``KEY=VALUE`` of ``items`` as a SimConfig field, parsed as that field's type."""
+    fields = {}
     for item in items:
         key, value = item.split("=", 1)
-        current = getattr(cfg, key)
+        current = getattr(wb.SimConfig(), key)
         if isinstance(current, bool):
-            parsed = value.strip().lower() in ("1", "true", "yes", "on")
+            fields[key] = value.strip().lower() in ("1", "true", "yes", "on")
         else:
-            parsed = type(current)(value)
-        cfg = dataclasses.replace(cfg, **{key: parsed})
-    return cfg
+            fields[key] = type(current)(value)
+    return fields
 
 
 def probe(args) -> int:
@@ -113,7 +106,7 @@ def probe(args) -> int:
     @given(T.recovering_scenes(), st.data())
     def run(scene, data):
         built.clear()
-        scene = (with_settings(scene[0], args.set),) + tuple(scene[1:])
+        scene = (dataclasses.replace(scene[0], **parse_settings(args.set)),) + tuple(scene[1:])
         try:
             inner(scene, data)
             passed[0] += 1
@@ -144,17 +137,8 @@ def probe(args) -> int:
 def replay(args) -> int:
     import test_stress as T
 
-    data = np.load(args.replay)
-    cfg = with_settings(config_from_json(str(data["config"])), args.set)
-    fliers = [(tuple(s), tuple(t), [tuple(p) for p in pins], a) for s, t, pins, a in json.loads(str(data["fliers"]))]
-    board = T.build(cfg, fliers)
-    for i, f in enumerate(board.fliers):
-        g = f._group
-        pos, prev = g.pos.numpy(), g.prev.numpy()
-        pos[:, f._slot], prev[:, f._slot] = data[f"pos_{i}"], data[f"prev_{i}"]
-        g.pos.assign(pos)
-        g.prev.assign(prev)
-    board.wake()
+    board = T.kept_board(args.replay, **parse_settings(args.set))
+    cfg = board.config
     print(f"dt {cfg.dt:.4f} s, {cfg.substeps} x {cfg.iterations} sweeps, damping {cfg.damping}/s, depth {cfg.depth} m")
     for row in describe(board):
         print("   ", row)

@@ -457,23 +457,12 @@ def folded_sheet_stretch(bending_compliance, seconds=3.0):
     """The RMS stretch, ``seconds`` on, of the sheet of ``tests/data/folded_pinned_sheet.npz``
     (a board kept by benchmarks/stress_probe.py: its solver settings, three fliers and their
     state), with ``bending_compliance`` on its bending constraints."""
-    import json
     import os
 
-    from test_stress import build, frames_for
+    from test_stress import frames_for, kept_board
 
-    d = np.load(os.path.join(os.path.dirname(__file__), "data", "folded_pinned_sheet.npz"))
-    saved = {k: tuple(v) if isinstance(v, list) else v for k, v in json.loads(str(d["config"])).items()}
-    cfg = wb.SimConfig(**{**saved, "bending_compliance": bending_compliance})
-    fliers = [(tuple(s), tuple(t), [tuple(p) for p in pins], a) for s, t, pins, a in json.loads(str(d["fliers"]))]
-    board = build(cfg, fliers)
-    for i, f in enumerate(board.fliers):
-        g = f._group
-        pos, prev = g.pos.numpy(), g.prev.numpy()
-        pos[:, f._slot], prev[:, f._slot] = d[f"pos_{i}"], d[f"prev_{i}"]
-        g.pos.assign(pos)
-        g.prev.assign(prev)
-    board.wake()
+    board = kept_board(os.path.join(os.path.dirname(__file__), "data", "folded_pinned_sheet.npz"),
+                       bending_compliance=bending_compliance)
     sheet = board.fliers[2]
     assert sheet.shape == (29, 4) and sum(1 for p in board.pins if p.flier is sheet) == 2
     board.step(frames_for(board, seconds))

@@ -12,6 +12,7 @@ recovery is asserted in a scripted scene, the states that used to freeze (paper 
 crushed flat) in tests/test_sleep.py, and tangles put back into shape in tests/test_restore.py."""
 
 import dataclasses
+import json
 import math
 
 import numpy as np
@@ -71,6 +72,27 @@ def build(cfg, fliers):
     for size, tex, pins, angle in fliers:
         # a rotated flier needs room for its diagonal
         board.add_flier(size, tex, center=(board.size[0] / 2, board.size[1] / 2), angle=angle, pins=pins)
+    return board
+
+
+def kept_board(path, **settings):
+    """The board that benchmarks/stress_probe.py kept in ``path`` (an .npz of its solver settings
+    as JSON, its fliers' specs and every flier's positions and previous positions), rebuilt by
+    ``build`` with ``settings`` over the kept ones, its state written back and awake."""
+    d = np.load(path)
+    kept = json.loads(str(d["config"]))
+    if kept.get("wind") is not None:
+        kept["wind"] = wb.Wind(**{k: tuple(v) if isinstance(v, list) else v for k, v in kept["wind"].items()})
+    cfg = wb.SimConfig(**{**{k: tuple(v) if isinstance(v, list) else v for k, v in kept.items()}, **settings})
+    fliers = [(tuple(s), tuple(t), [tuple(p) for p in pins], a) for s, t, pins, a in json.loads(str(d["fliers"]))]
+    board = build(cfg, fliers)
+    for i, f in enumerate(board.fliers):
+        g = f._group
+        pos, prev = g.pos.numpy(), g.prev.numpy()
+        pos[:, f._slot], prev[:, f._slot] = d[f"pos_{i}"], d[f"prev_{i}"]
+        g.pos.assign(pos)
+        g.prev.assign(prev)
+    board.wake()
     return board
 
 
