@@ -116,12 +116,28 @@ def test_released_grab_and_unpinned_pin_are_stale_handles(scene):
         ({"compliance": -1e-3}, "compliance"),
         ({"bending_compliance": 1e36}, "1e+36"),
         ({"compliance": 1.0, "dt": 1e-20}, "overflows"),
+        ({"slender_aspect": -1.0}, "slender_aspect"),
+        ({"slender_aspect": 0.5}, "0.5"),
+        ({"slender_aspect": NAN}, "nan"),
+        ({"bending_compliance": 1.0, "dt": 1e-14}, "48 substeps"),
     ],
 )
 def test_bad_config_is_refused(kwargs, text):
     with pytest.raises((ValueError, TypeError)) as info:
         wb.SimConfig(**kwargs)
     assert text.lower() in str(info.value).lower()
+
+
+def test_slender_fliers_take_substeps_in_proportion_to_their_aspect():
+    cfg = wb.SimConfig()
+    assert cfg.substeps_for(0.21, 0.297) == 3  # A4
+    assert cfg.substeps_for(0.4, 0.1) == 3  # 4:1 is not slender
+    assert cfg.substeps_for(0.1, 0.41) == 6
+    assert cfg.substeps_for(0.40, 0.0123) == 27  # aspect 32.5: 9 x
+    assert cfg.substeps_for(3.0, 0.01) == 3 * wb.config.MAX_SLENDER_FACTOR
+    assert wb.SimConfig(slender_aspect=0.0).substeps_for(3.0, 0.01) == 3
+    assert wb.SimConfig(slender_aspect=10.0).substeps_for(0.40, 0.0123) == 12
+    assert wb.SimConfig(substeps=100).substeps_for(3.0, 0.01) == 1000
 
 
 @pytest.mark.parametrize(
@@ -191,7 +207,7 @@ def test_groups_grow_past_their_capacity():
                           pins=[[(0.0, 1.0)]] * 20)
     more = [board.add_flier((0.1, 0.1), (0, 0), center=(0.3 + 0.15 * k, 1.0), pins=[(0, 1)]) for k in range(5)]
     board.step(10)
-    assert board._groups[(4, 4)].capacity >= 25
+    assert board._groups[(4, 4, 3)].capacity >= 25  # (ny, nx, substeps)
     # pinned corners have not moved through the reallocation
     for f in fs + more:
         p = board.positions(f)

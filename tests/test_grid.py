@@ -64,7 +64,7 @@ def test_fliers_of_different_sizes_share_a_board():
     board = wb.Board(device="cpu")
     fs = [board.add_flier((0.2, 0.2), (px, px), center=(0.2 + 0.3 * k, 0.6)) for k, px in enumerate((0, 512, 1024, 512))]
     assert [f.shape for f in fs] == [(4, 4), (7, 7), (11, 11), (7, 7)]
-    assert len(board._groups) == 3  # one group (and one launch per frame) per grid shape
+    assert len(board._groups) == 3  # one group (and one launch per frame) per grid shape (and substep count)
     board.step(5)
     for f in fs:
         assert np.isfinite(board.positions(f)).all()

@@ -481,6 +481,50 @@ def test_compliant_bending_lets_a_folded_sheet_keep_its_length():
     assert soft < 0.01, soft
 
 
+def clamped_strip_drop(**config):
+    """How far the far end of a 40 cm x 1.2 cm strip, held level at its left end by three pins
+    (benchmarks/clamped_strip.py), drops in 3 s, m, and its RMS stretch then."""
+    board = wb.Board(size=(3.0, 2.0), config=wb.SimConfig(**config), device="cpu")
+    f = board.add_flier((0.40, 0.0123), (58, 1), center=(1.5, 1.2), pins=[(0, 1), (0, 0), (0.15, 1)])
+    tip = float(board.positions(f)[0, -1, 1])
+    board.step(180)
+    return tip - float(board.positions(f)[0, -1, 1]), wb.flier_stretch(board, f)["rms"]
+
+
+def test_a_slender_strip_takes_the_substeps_that_hold_it_level():
+    """The sweeps leave a strip's bending in its own plane an error that grows as (aspect /
+    substeps)^2: at the default 3 x 4 a 40 cm x 1.2 cm strip clamped at one end swings down 31 cm
+    (13.6 % RMS, and the shape restore runs). Its aspect of 33 gives it 3 x 9 substeps, which hold
+    it within 1 cm (0.7 cm measured, 0.1 % RMS); real paper holds it within a millimetre."""
+    assert wb.SimConfig().substeps_for(0.40, 0.0123) == 27
+    drop, rms = clamped_strip_drop()
+    assert drop < 0.015, drop
+    assert rms < 0.003, rms
+    drop_off, rms_off = clamped_strip_drop(slender_aspect=0.0)
+    assert drop_off > 0.2, drop_off
+    assert rms_off > 0.05, rms_off
+
+
+def test_a_slender_flier_steps_in_a_group_of_its_own():
+    """A strip's substeps are its own: a strip of the same grid shape but a lower aspect takes
+    fewer, in a launch of its own, and the first strip moves to the same bits whatever shares
+    the board."""
+    def strip_board(with_other):
+        board = wb.Board(size=(3.0, 2.0), device="cpu")
+        strip = board.add_flier((0.40, 0.0123), (58, 1), center=(1.5, 1.2), pins=[(0, 1)])
+        other = board.add_flier((0.40, 0.0132), (58, 1), center=(1.5, 0.6), pins=[(0, 1)]) if with_other else None
+        board.step(30)
+        return board, strip, other
+
+    board, strip, other = strip_board(True)
+    assert other.shape == strip.shape == (2, 12)
+    assert sorted(g.substeps for g in board._groups.values()) == [24, 27]
+    alone, alone_strip, _ = strip_board(False)
+    assert board.positions(strip).tobytes() == alone.positions(alone_strip).tobytes()
+    assert board.velocities(strip).tobytes() == alone.velocities(alone_strip).tobytes()
+    assert np.abs(board.velocities(strip)).max() > 0.01  # it swung: the bits compared a motion
+
+
 @pytest.mark.parametrize("kernel", ["generic", "unrolled", "tiled"])
 def test_wind_on_a_flat_flier_gives_the_plate_drag_impulse(kernel):
     """A loose flat flier at rest, no gravity or push, in a steady wind: along its normal, one

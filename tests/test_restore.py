@@ -48,8 +48,11 @@ def saved_board(name, restore_strain, kernel="generic", center=None):
     """The board of one flier saved in ``tests/data/name``: its solver settings, the flier (its
     size, texture, angle and pins, centred on the board or at ``center``) and its state."""
     d = np.load(os.path.join(DATA, name))
+    # kept before slender fliers took more substeps: their state replays as it was recorded
+    slender = float(d["slender_aspect"]) if "slender_aspect" in d.files else 0.0
     cfg = config(kernel, dt=float(d["dt"]), substeps=int(d["substeps"]), iterations=int(d["iterations"]),
-                 damping=float(d["damping"]), sqrt=str(d["sqrt"]), restore_strain=restore_strain)
+                 damping=float(d["damping"]), sqrt=str(d["sqrt"]), restore_strain=restore_strain,
+                 slender_aspect=slender)
     board = wb.Board(size=tuple(d["board_size"]), config=cfg, device="cpu")
     pins = [tuple(p) for p in d["pins"]] if "pins" in d.files else [tuple(d["pin"])] if "pin" in d.files else []
     f = board.add_flier(tuple(d["size"]), tuple(int(v) for v in d["texture"]),
@@ -310,10 +313,11 @@ def test_a_held_flier_is_never_restored_and_a_flier_strained_by_its_pins_is_trie
 
 def test_a_strip_swinging_through_its_shape_is_restored_once():
     """A 40 cm x 1.2 cm strip (2 x 12) clamped at one end by three pins is a cantilever in the
-    board's plane that the default sweeps cannot hold: it swings down, strained past the limit,
-    and is restored; on its way down again it passes under the limit, moving. That does not count
-    as back in its shape (it was restored every 1.4 s, for ever): one restore in six seconds."""
-    board = wb.Board(size=(3.0, 2.0), config=wb.SimConfig(), device="cpu")
+    board's plane that the default 3 x 4 sweeps cannot hold without the slender flier's extra
+    substeps (``slender_aspect=0``): it swings down, strained past the limit, and is restored; on
+    its way down again it passes under the limit, moving. That does not count as back in its
+    shape (it was restored every 1.4 s, for ever): one restore in six seconds."""
+    board = wb.Board(size=(3.0, 2.0), config=wb.SimConfig(slender_aspect=0.0), device="cpu")
     f = board.add_flier((0.40, 0.0123), (58, 1), center=(1.5, 1.2), pins=[(0, 1), (0, 0), (0.15, 1)])
     assert f.shape == (2, 12)
     runs, last, worst = 0, None, 0.0

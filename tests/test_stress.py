@@ -81,6 +81,7 @@ def kept_board(path, **settings):
     ``build`` with ``settings`` over the kept ones, its state written back and awake."""
     d = np.load(path)
     kept = json.loads(str(d["config"]))
+    kept.setdefault("slender_aspect", 0.0)  # kept before slender fliers took more substeps: as recorded
     if kept.get("wind") is not None:
         kept["wind"] = wb.Wind(**{k: tuple(v) if isinstance(v, list) else v for k, v in kept["wind"].items()})
     cfg = wb.SimConfig(**{**{k: tuple(v) if isinstance(v, list) else v for k, v in kept.items()}, **settings})
@@ -99,10 +100,16 @@ def kept_board(path, **settings):
 def affordable(cfg, fliers):
     """``cfg`` with its sweeps, then its substeps, reduced until a simulated second fits the budget
     (the drawn values are kept whenever they fit: most examples keep them)."""
-    work = sum(sum(grid.constraint_counts(*reversed(grid.grid_shape(tex, size))).values()) for size, tex, _, _ in fliers)
+    counts = [(sum(grid.constraint_counts(*reversed(grid.grid_shape(tex, size))).values()), size)
+              for size, tex, _, _ in fliers]
     frames = math.ceil(1.0 / cfg.dt)
+
+    def work(it, sub):  # a slender flier takes more substeps than the board's (SimConfig.substeps_for)
+        c = dataclasses.replace(cfg, substeps=sub)
+        return frames * it * sum(n * c.substeps_for(*size) for n, size in counts)
+
     it, sub = cfg.iterations, cfg.substeps
-    while work * frames * it * sub > WORK_BUDGET and (it > 1 or sub > 1):
+    while work(it, sub) > WORK_BUDGET and (it > 1 or sub > 1):
         if it >= sub:
             it = max(1, it // 2)
         else:

@@ -10,6 +10,7 @@ SQRT_MODES = ("approx", "exact")
 SOLVERS = ("gauss-seidel", "colored", "jacobi")
 PRECISIONS = ("float32", "float64")
 KERNELS = ("auto", "generic", "unrolled", "tiled", "split")
+MAX_SLENDER_FACTOR = 16  #: the most a slender flier's substeps are multiplied by (SimConfig.slender_aspect)
 
 
 def check_real(name: str, value, *, low=None, high=None, low_open=False, integer=False):
@@ -91,6 +92,12 @@ class SimConfig:
     #: more cost it halves the stretch and the swing's period error (benchmarks/RESULTS.md).
     substeps: int = 3
     iterations: int = 4  #: constraint-relaxation sweeps per substep (the seed: 15 with 1 substep)
+    #: a flier longer than this many times its width takes ``substeps x ceil(aspect / slender_aspect)``
+    #: substeps (at most MAX_SLENDER_FACTOR times, and 1000): the sweeps leave a strip's bending in
+    #: its own plane an error that grows as (aspect / substeps)^2 (a 40 cm x 1.2 cm strip clamped
+    #: at one end droops 31 cm at 3 substeps, 0.9 cm at 24; benchmarks/clamped_strip.py). Only
+    #: slender fliers pay for it: each factor is a launch of its own. 0: off.
+    slender_aspect: float = 4.0
     sqrt: str = "approx"  #: "approx" (Jakobsen 2001's first-order projection) or "exact"
     solver: str = "gauss-seidel"  #: "gauss-seidel" (grid order), "colored" (by colour groups) or "jacobi"
     relaxation: float = 1.0  #: Jacobi over-relaxation factor omega (1 = plain averaging)
@@ -160,10 +167,14 @@ class SimConfig:
         object.__setattr__(self, "compliance", check_real("compliance", self.compliance, low=0.0, high=1e3))
         object.__setattr__(self, "bending_compliance",
                            check_real("bending_compliance", self.bending_compliance, low=0.0, high=1e3))
+        object.__setattr__(self, "slender_aspect", check_real("slender_aspect", self.slender_aspect, low=0.0))
+        if 0.0 < self.slender_aspect < 1.0:
+            raise ValueError(f"slender_aspect must be 0 (off) or at least 1, got {self.slender_aspect!r}")
+        most = self.substeps_for(1.0, 0.0)  # the most substeps any flier takes
         for name in ("compliance", "bending_compliance"):  # the kernels take compliance / h^2 in float32
-            if getattr(self, name) / (self.dt / self.substeps) ** 2 > 1e30:
+            if getattr(self, name) / (self.dt / most) ** 2 > 1e30:
                 raise ValueError(f"{name}={getattr(self, name)!r} over the substep's h^2 (dt={self.dt!r}, "
-                                 f"substeps={self.substeps}) overflows float32")
+                                 f"{most} substeps) overflows float32")
         if not isinstance(self.long_range, bool):
             raise TypeError(f"long_range must be a bool, got {self.long_range!r}")
         if self.solver == "jacobi" and (self.compliance or self.bending_compliance):
@@ -195,8 +206,17 @@ class SimConfig:
 
     @property
     def substep_dt(self) -> float:
-        """Time of one substep, s."""
+        """Time of one substep of a flier that is not slender, s."""
         return self.dt / self.substeps
+
+    def substeps_for(self, width: float, height: float) -> int:
+        """Substeps per frame of a flier of ``width`` x ``height`` (m): ``substeps``, times
+        ``ceil(aspect / slender_aspect)`` for a slender one (see ``slender_aspect``)."""
+        long, short = max(width, height), min(width, height)
+        if self.slender_aspect <= 0.0 or long <= self.slender_aspect * short:
+            return self.substeps
+        factor = MAX_SLENDER_FACTOR if short <= 0.0 else min(MAX_SLENDER_FACTOR, math.ceil(long / (self.slender_aspect * short) - 1e-9))
+        return min(1000, self.substeps * factor)
 
     @property
     def restore_schedule(self) -> tuple[int, int, float]:

@@ -63,9 +63,9 @@ def energy(board) -> dict[str, float]:
     """
     cfg = board.config
     g = np.array([cfg.gravity[0], cfg.gravity[1], cfg.gravity[2] - cfg.push])
-    h = cfg.substep_dt
     kin = pot = con = 0.0
     for group, slots, pos, prev in board._group_arrays():
+        h = group.h
         free = group.hold_count[:, slots] == 0
         w = np.where(free, group.base_inv_mass[:, slots].astype(np.float64), 0.0)
         m = np.where(free, 1.0 / group.base_inv_mass[:, slots].astype(np.float64), 0.0)

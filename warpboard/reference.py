@@ -25,9 +25,12 @@ class NumpyFliers:
         inv_mass: inverse masses, shape (P, count), 1/kg (0 for pinned particles).
         rest: rest length per constraint kind, shape (KIND_COUNT, count), m.
         nx, ny: grid shape; ``z_floor`` (count,) resting heights, m; ``bounds`` (W, H, depth), m.
+        substeps: Verlet steps per frame (None: ``config.substeps``; a board's slender fliers take
+            more, ``SimConfig.substeps_for``).
     """
 
-    def __init__(self, positions, inv_mass, rest, nx, ny, z_floor, bounds, config: SimConfig, dtype=np.float64):
+    def __init__(self, positions, inv_mass, rest, nx, ny, z_floor, bounds, config: SimConfig, dtype=np.float64,
+                 substeps: int | None = None):
         self.pos = np.array(positions, dtype=dtype)
         self.prev = self.pos.copy()
         self.inv_mass = np.array(inv_mass, dtype=dtype)
@@ -38,6 +41,7 @@ class NumpyFliers:
         self.z_floor = np.asarray(z_floor, dtype=dtype)
         self.bounds = np.asarray(bounds, dtype=dtype)
         self.config = config
+        self.substeps = config.substeps if substeps is None else substeps
         self.dtype = dtype
 
     @classmethod
@@ -51,11 +55,12 @@ class NumpyFliers:
         g = groups[0]
         slots = g.active_slots()
         return cls(g.pos.numpy()[:, slots], g.inv_mass.numpy()[:, slots], g.rest_np[:, slots], g.nx, g.ny,
-                   g.z_floor_np[slots], (board.size[0], board.size[1], board.config.depth), board.config, dtype)
+                   g.z_floor_np[slots], (board.size[0], board.size[1], board.config.depth), board.config, dtype,
+                   g.substeps)
 
     def step(self, frames: int = 1) -> None:
         cfg = self.config
-        h = cfg.substep_dt
+        h = cfg.dt / self.substeps
         g = np.array([cfg.gravity[0], cfg.gravity[1], cfg.gravity[2] - cfg.push], dtype=self.dtype) * h * h
         damp = math.exp(-cfg.damping * h)
         max_move = cfg.max_speed * h
@@ -64,7 +69,7 @@ class NumpyFliers:
         pos, inv = self.pos, self.inv_mass
         lo = np.stack([np.zeros_like(self.z_floor), np.zeros_like(self.z_floor), self.z_floor], axis=-1)
         hi = np.broadcast_to(self.bounds, lo.shape)
-        for _ in range(frames * cfg.substeps):
+        for _ in range(frames * self.substeps):
             move = damp * (pos - self.prev) + g
             n = np.linalg.norm(move, axis=-1, keepdims=True)
             move = np.where(n > max_move, move * (max_move / np.maximum(n, 1e-30)), move)

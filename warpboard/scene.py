@@ -147,8 +147,12 @@ class Hit:
 class _FlierGroup:
     """Device arrays of all fliers of one grid shape (nx, ny): the model and state of a group."""
 
-    def __init__(self, nx: int, ny: int, device, config: SimConfig, capacity: int = 8):
+    def __init__(self, nx: int, ny: int, device, config: SimConfig, substeps: int | None = None, capacity: int = 8):
+        substeps = config.substeps if substeps is None else substeps
         self.nx, self.ny = nx, ny
+        self.key = (ny, nx, substeps)
+        self.substeps = substeps  #: Verlet steps per frame (more than config.substeps for slender fliers)
+        self.h = config.dt / substeps  #: time of one substep, s
         self.n = nx * ny
         self.device = device
         ci, cj, ck = grid.build_constraints(nx, ny)
@@ -410,12 +414,12 @@ class Board:
         self.device = wp.get_device(device)
         self.time = 0.0  #: simulated time, s
         self.frame = 0  #: frames stepped
-        self._groups: dict[tuple[int, int], _FlierGroup] = {}
+        self._groups: dict[tuple[int, int, int], _FlierGroup] = {}  # (ny, nx, substeps) -> group
         self._fliers: dict[int, Flier] = {}
         self._next_id = 0
         self._pins: list[Pin] = []
         self._grabs: list[Grab] = []
-        self._held: dict[tuple[int, int], tuple] = {}  # group key -> (slots, particles, targets) on device
+        self._held: dict[tuple[int, int, int], tuple] = {}  # group key -> (slots, particles, targets) on device
         self._layers = _LayerMap(*self.size)
         self._wind_arrays = None
         self._set_wind_arrays(config.wind)
@@ -549,12 +553,13 @@ class Board:
         cfg = self._config
         layers = self._layers.place_many(lo, hi)
         z0_all = np.minimum(layers * cfg.thickness, 0.5 * (cfg.depth - cfg.lift))
-        shapes = grid.grid_shapes(tex, size)  # (k, 2) rows (ny, nx)
+        substeps = np.array([cfg.substeps_for(w, h) for w, h in size.tolist()], dtype=np.int64)
+        shapes = np.column_stack([grid.grid_shapes(tex, size), substeps])  # (k, 3) rows (ny, nx, substeps)
         keys, first, which = np.unique(shapes, axis=0, return_index=True, return_inverse=True)
         new: list[Flier | None] = [None] * k
         for g in np.argsort(first):  # one upload per grid shape, in order of first use
             idx = np.nonzero(which.ravel() == g)[0]
-            key = (int(keys[g, 0]), int(keys[g, 1]))
+            key = (int(keys[g, 0]), int(keys[g, 1]), int(keys[g, 2]))
             group, slots = self._commit_group(key, tex, size[idx], center[idx], angle[idx], z0_all[idx], layers[idx],
                                               [image_list[i] for i in idx], idx)
             for i, slot in zip(idx, slots):
@@ -567,12 +572,13 @@ class Board:
         return new
 
     def _commit_group(self, key, tex, size, center, angle, z0, layers, images, order):
-        """Write validated fliers of grid ``key`` = (ny, nx) into its group; ``order[i]`` is their
-        index in the caller's batch (their id offset). Returns ``(group, slots)``."""
-        ny, nx = key
+        """Write validated fliers of grid and substep count ``key`` = (ny, nx, substeps) into its
+        group; ``order[i]`` is their index in the caller's batch (their id offset). Returns
+        ``(group, slots)``."""
+        ny, nx, substeps = key
         group = self._groups.get(key)
         if group is None:
-            group = self._groups[key] = _FlierGroup(nx, ny, self.device, self._config)
+            group = self._groups[key] = _FlierGroup(nx, ny, self.device, self._config, substeps)
         k = len(size)
         slots = np.asarray(group.take_slots(k), dtype=np.int32)
         cfg = self._config
@@ -600,7 +606,7 @@ class Board:
         sizes, centers, angles = size.tolist(), center.tolist(), angle.tolist()
         layer_list, slot_list = layers.tolist(), slots.tolist()
         for i in range(k):  # plain Python values: numpy scalars would cost more than the flier
-            f = Flier(self, ids[i], key, tuple(sizes[i]), tex, tuple(centers[i]), angles[i], images[i], layer_list[i],
+            f = Flier(self, ids[i], (ny, nx), tuple(sizes[i]), tex, tuple(centers[i]), angles[i], images[i], layer_list[i],
                       group, slot_list[i])
             group.slots[f._slot] = f
             self._fliers[f.id] = f
@@ -823,7 +829,7 @@ class Board:
     def _update_held(self, group: _FlierGroup) -> None:
         """Rebuild the device list of grabbed particles and their targets for ``group``."""
         self._invalidate()
-        key = (group.ny, group.nx)
+        key = group.key
         grabs = [g for g in self._grabs if g.flier._group is group]
         if not grabs:
             self._held.pop(key, None)
@@ -1006,7 +1012,6 @@ class Board:
     def _launch_frame(self) -> None:
         """Launch one frame of every group (device work only, so that it can be captured)."""
         cfg = self._config
-        h = cfg.substep_dt
         flags = StepFlags(
             has_wind=cfg.wind is not None,
             exact_sqrt=cfg.sqrt == "exact",
@@ -1018,19 +1023,20 @@ class Board:
         )
         kernel = step_kernel(flags)
         vec2, vec3, _ = vec_types(scalar_type(cfg.precision))
-        compliance_h2 = vec2(cfg.compliance / (h * h), cfg.bending_compliance / (h * h))
         g = cfg.gravity
-        accel_h2 = vec3(g[0] * h * h, g[1] * h * h, (g[2] - cfg.push) * h * h)
-        damp = math.exp(-cfg.damping * h)
-        max_move = cfg.max_speed * h
         friction = cfg.friction
-        sleep_move2 = (cfg.sleep_speed * h) ** 2
         sleep_frames = cfg.sleep_frames
         bounds = vec3(self.size[0], self.size[1], cfg.depth)
         v0, amp, coef, modes = self._wind_arrays
         for key, group in self._groups.items():
             if group.count == 0:
                 continue
+            h, substeps = group.h, group.substeps  # a slender flier's group takes more substeps
+            compliance_h2 = vec2(cfg.compliance / (h * h), cfg.bending_compliance / (h * h))
+            accel_h2 = vec3(g[0] * h * h, g[1] * h * h, (g[2] - cfg.push) * h * h)
+            damp = math.exp(-cfg.damping * h)
+            max_move = cfg.max_speed * h
+            sleep_move2 = (cfg.sleep_speed * h) ** 2
             held = self._held.get(key)
             if held is not None:
                 grab_kernels.launch_hold(*held, group.pos, group.prev)
@@ -1044,7 +1050,7 @@ class Board:
                     dim=[group.capacity],
                     block_dim=group.lanes,
                     device=self.device,
-                    inputs=[group.slot_rows, group.rest, group.z_floor, bounds, cfg.substeps, cfg.iterations, damp,
+                    inputs=[group.slot_rows, group.rest, group.z_floor, bounds, substeps, cfg.iterations, damp,
                             accel_h2, max_move, friction, compliance_h2, sleep_move2, sleep_frames],
                     outputs=[group.active, group.rest_frames, group.inv_mass, group.pos, group.prev],
                 )
@@ -1060,7 +1066,7 @@ class Board:
                     dim=group.capacity,
                     block_dim=step_unrolled.BLOCK_DIM,
                     device=self.device,
-                    inputs=[group.rest, group.z_floor, bounds, cfg.substeps, cfg.iterations, h, damp, accel_h2, max_move, friction,
+                    inputs=[group.rest, group.z_floor, bounds, substeps, cfg.iterations, h, damp, accel_h2, max_move, friction,
                             self._clock, v0, amp, coef, modes, compliance_h2, sleep_move2, sleep_frames],
                     outputs=[group.active, group.rest_frames, group.inv_mass, group.pos, group.prev],
                 )
@@ -1070,7 +1076,7 @@ class Board:
                 dim=group.capacity,
                 device=self.device,
                 inputs=[group.nx, group.ny, group.con_i, group.con_j, group.con_kind, group.degree, group.rest,
-                        group.z_floor, bounds, cfg.substeps, cfg.iterations, h, damp, accel_h2, max_move, friction,
+                        group.z_floor, bounds, substeps, cfg.iterations, h, damp, accel_h2, max_move, friction,
                         cfg.relaxation, compliance_h2, self._clock, v0, amp, coef, modes, group.attach, sleep_move2,
                         sleep_frames],
                 outputs=[group.active, group.rest_frames, group.inv_mass, group.pos, group.prev, group.delta, group.lam],
@@ -1087,7 +1093,7 @@ class Board:
         """The frame's wind impulse as a launch of its own, for the designs without a wind stage."""
         v0, amp, coef, modes = self._wind_arrays
         wp.launch(wind_particles, dim=(group.n, group.capacity), device=self.device,
-                  inputs=[group.nx, group.ny, self._clock, h, self._config.substeps, v0, amp, coef, modes],
+                  inputs=[group.nx, group.ny, self._clock, h, group.substeps, v0, amp, coef, modes],
                   outputs=[group.active, group.inv_mass, group.pos, group.prev])
 
     def _launch_split(self, group, flags, h, damp, accel_h2, max_move, friction, bounds, sleep_move2,
@@ -1099,7 +1105,7 @@ class Board:
             self._launch_wind(group, h)
         project = step_split.project_colour_kernel(flags.exact_sqrt)
         compliance_h2 = wp.vec2(cfg.compliance / (h * h), cfg.bending_compliance / (h * h))
-        for _ in range(cfg.substeps):
+        for _ in range(group.substeps):
             wp.launch(step_split.verlet_particles, dim=(group.n, cap), device=d, inputs=[damp, accel_h2, max_move],
                       outputs=state)
             wp.launch(step_split.frame_impacts, dim=cap, device=d, inputs=[bounds, group.rest],
@@ -1141,7 +1147,7 @@ class Board:
         group = flier._group
         pos = group.pos.numpy()[:, flier._slot]
         prev = group.prev.numpy()[:, flier._slot]
-        return ((pos - prev) / self._config.substep_dt).reshape(group.ny, group.nx, 3)
+        return ((pos - prev) / group.h).reshape(group.ny, group.nx, 3)
 
     def masses(self, flier: Flier) -> np.ndarray:
         """Particle masses of ``flier`` (ignoring pins and grabs), shape ``(ny, nx)``, kg."""

@@ -40,14 +40,14 @@ def stack_drag(config: SimConfig, device="cpu"):
 
 
 def crumple(config: SimConfig, device="cpu"):
-    """A 0.6 m paper strip pulled down by its top onto the ledge in 0.4 s, wagging: it folds onto
+    """A 0.6 m paper strip pulled down by its top onto the ledge in 0.3 s, wagging: it folds onto
     itself."""
     board = Board(config=config, device=device)
     board.add_flier((0.1, 0.6), (128, 1024), center=(1.0, 0.31))
     import math
 
     pts = [(1.0, 0.6)] + [(1.0 + 0.05 * math.sin(k / 3), 0.6 - 0.55 * k / 20) for k in range(1, 21)]
-    return board, gestures.drag(pts, seconds=0.4, hold=0.8)
+    return board, gestures.drag(pts, seconds=0.3, hold=0.8)
 
 
 def fold_over(config: SimConfig, device="cpu"):
