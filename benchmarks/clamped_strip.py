@@ -8,7 +8,9 @@ many times the shape restore ran (kernels/restore.py), and how far its far end d
 straight and level it would not drop. Real paper is stiff enough in its plane to hold all of
 them within a millimetre (a 40 cm x 1.2 cm strip of 80 g/m^2 paper, E about 4 GPa: 0.5 mm at the
 tip); a sheet of distance constraints relaxed by a few Gauss-Seidel sweeps converges slowly
-along long rows of long cells.
+along long rows of long cells, with an error that grows as (aspect / substeps)^2. So slender
+fliers take more substeps (SimConfig.slender_aspect; the rows marked "slender" are the default):
+the first rows are without them, then with them, then the substeps each strip takes.
 """
 
 from __future__ import annotations
@@ -25,8 +27,9 @@ from warpboard.kernels.sleep import RESTORING  # noqa: E402
 
 PINS = [(0, 1), (0, 0), (0.15, 1)]
 STRIPS = [((0.20, 0.0123), (58, 1)), ((0.40, 0.0123), (58, 1)), ((0.40, 0.05), (200, 25)), ((1.0, 0.1), (1024, 100))]
-SOLVERS = [dict(), dict(substeps=10, iterations=4), dict(substeps=1, iterations=15), dict(sqrt="exact"),
-           dict(long_range=True)]
+OFF = dict(slender_aspect=0.0)
+SOLVERS = [OFF, dict(substeps=10, iterations=4, **OFF), dict(substeps=1, iterations=15, **OFF), dict(sqrt="exact", **OFF),
+           dict(long_range=True, **OFF), dict(), dict(substeps=1, iterations=15)]
 
 
 def run(size, texture, seconds, device, **solver):
@@ -47,18 +50,23 @@ def run(size, texture, seconds, device, **solver):
     return f.shape, rms, restores, drop
 
 
+def cfg_substeps(size, solver):
+    return wb.SimConfig(**solver).substeps_for(*size)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--seconds", type=float, default=3.0)
     args = ap.parse_args(argv)
-    print(f"{'strip (m)':>14} {'grid':>7} {'solver':>28} | RMS stretch every 0.5 s (%) | restores | drop (m)")
+    print(f"{'strip (m)':>14} {'grid':>7} {'solver':>40} | RMS stretch every 0.5 s (%) | restores | drop (m)")
     for solver in SOLVERS:
         for size, texture in STRIPS:
             shape, rms, restores, drop = run(size, texture, args.seconds, args.device, **solver)
-            name = ", ".join(f"{k}={v}" for k, v in solver.items()) or "default (3 x 4)"
+            name = ", ".join(f"{k}={v}" for k, v in solver.items() if k != "slender_aspect") or "3 x 4"
+            name += "" if solver.get("slender_aspect") == 0.0 else f", slender ({cfg_substeps(size, solver)})"
             cells = " ".join(f"{100 * r:5.1f}" for r in rms)
-            print(f"{size[0]:>6.2f} x {size[1]:<5.3f} {shape[0]:>3}x{shape[1]:<3} {name:>28} | {cells} | "
+            print(f"{size[0]:>6.2f} x {size[1]:<5.3f} {shape[0]:>3}x{shape[1]:<3} {name:>40} | {cells} | "
                   f"{restores:8d} | {drop:7.3f}")
     return 0
 

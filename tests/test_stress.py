@@ -406,14 +406,12 @@ def test_stretch_settles_within_a_second_after_violence(scene, data):
     paper at rest: where the undisturbed twin itself goes over the paper-like line in the same
     second and a half (a 1 cm flier on the ledge keeps 7 % RMS under its own weight at one
     substep of 1/75 s and 8 sweeps, as gravity moves it half a cell a substep; large sheets at
-    600 sweeps a second keep 9 %; a 40 cm x 1.2 cm strip clamped at one end by three pins swings
-    down from them, a cantilever the sweeps cannot hold), there is no figure to come back to.
+    600 sweeps a second keep 9 %), there is no figure to come back to.
 
     The violence can leave paper in a pose that a sheet of distance constraints keeps strained,
-    where real paper would not: twisted half a turn about a pin, standing on its edge as an arch
-    from one pin (1.08 % RMS at 30 x 5 sweeps), folded over its pins (3.4 % RMS: its bending
-    constraints are as stiff as its stretch ones and the sweeps converge slowly along its 29
-    rows). Poses held only by symmetry (paper turned over flat on the board) buckle out when
+    where real paper would not: folded over its pins (1.06 % RMS with the slender substeps, 3.4 %
+    without: its bending constraints are as stiff as its stretch ones), in rows of 60 cells
+    that the sweeps converge slowly along. Poses held only by symmetry (paper turned over flat on the board) buckle out when
     they come to rest (kernels/sleep.py); paper tangled through itself or crushed is put back
     into its shape (kernels/restore.py). benchmarks/RESULTS.md, section 4, has the
     counterexamples; benchmarks/stress_probe.py finds and replays them."""
@@ -440,10 +438,10 @@ def test_stretch_settles_within_a_second_after_violence(scene, data):
     assert after["rms"] <= max(1.5 * normal + 0.002, RESTING_RMS, swing * keeps + 0.002), (after, keeps, normal)
 
 
-@pytest.mark.xfail(strict=False, reason="open: the violence can leave paper strained in a pose it keeps: twisted "
-                   "about a pin, standing on its edge as an arch (1.08 %), folded over its pins (1.3 to 3.4 %), "
-                   "under the shape restore's limit: stiff bending constraints and slow convergence along long "
-                   "rows; benchmarks/RESULTS.md, section 4")
+@pytest.mark.xfail(strict=False, reason="open: 392 of 400 probe examples pass; the violence can leave paper "
+                   "folded (1.06 %: the bending constraints are as stiff as the stretch ones), in rows of 25 to 60 "
+                   "cells the sweeps converge slowly along (1.05 %), or flying without air after the wind drops; "
+                   "benchmarks/RESULTS.md, section 4")
 @settings(phases=[Phase.explicit, Phase.reuse, Phase.generate])  # a known failure: no minutes of shrinking it
 @given(recovering_scenes(), st.data())
 def test_stretch_recovers_the_undisturbed_figure_within_a_second_after_violence(scene, data):
