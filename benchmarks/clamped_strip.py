@@ -54,10 +54,31 @@ def cfg_substeps(size, solver):
     return wb.SimConfig(**solver).substeps_for(*size)
 
 
+def frame_cost(count, size, texture, frames, device, **solver):
+    """ms per frame of a board of ``count`` fliers of ``size`` on pins at one end (3 warm-up frames)."""
+    import time
+
+    cfg = wb.SimConfig(sleep_speed=0.0, **solver)  # timing boards never sleep
+    cols = int(np.ceil(np.sqrt(count)))
+    w, h = size
+    board = wb.Board(size=(cols * (w + 0.05) + 0.1, cols * (h + 0.05) + 0.1), config=cfg, device=device)
+    centers = [(0.05 + (k % cols + 0.5) * (w + 0.05), 0.05 + (k // cols + 0.5) * (h + 0.05)) for k in range(count)]
+    board.add_fliers([size] * count, texture, centers, pins=[PINS] * count)
+    board.step(3)
+    wp.synchronize_device(device)
+    t0 = time.perf_counter()
+    board.step(frames)
+    wp.synchronize_device(device)
+    return 1e3 * (time.perf_counter() - t0) / frames
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--seconds", type=float, default=3.0)
+    ap.add_argument("--cost", type=int, default=0, metavar="N",
+                    help="also time boards of N strips and N A4 fliers, with and without the slender substeps")
+    ap.add_argument("--frames", type=int, default=20, help="frames timed per board with --cost")
     args = ap.parse_args(argv)
     print(f"{'strip (m)':>14} {'grid':>7} {'solver':>40} | RMS stretch every 0.5 s (%) | restores | drop (m)")
     for solver in SOLVERS:
@@ -68,6 +89,12 @@ def main(argv=None) -> int:
             cells = " ".join(f"{100 * r:5.1f}" for r in rms)
             print(f"{size[0]:>6.2f} x {size[1]:<5.3f} {shape[0]:>3}x{shape[1]:<3} {name:>40} | {cells} | "
                   f"{restores:8d} | {drop:7.3f}")
+    if args.cost:
+        print(f"\nms per frame of {args.cost} fliers, on three pins each ({args.device}, {args.frames} frames):")
+        for label, size, texture in (("40 cm x 1.2 cm strips", STRIPS[1][0], STRIPS[1][1]),
+                                     ("A4 fliers (7x7)", (0.21, 0.297), (512, 512))):
+            times = [frame_cost(args.cost, size, texture, args.frames, args.device, **s) for s in (OFF, dict(), OFF)]
+            print(f"  {label:>22}: slender off {times[0]:8.2f}, on {times[1]:8.2f}, off again {times[2]:8.2f}")
     return 0
 
 
