@@ -53,6 +53,7 @@ VARIANTS = {
     "6 substeps x 2 it": dict(iterations=2, substeps=6, sqrt="approx"),
     "4 substeps x 3 it": dict(iterations=3, substeps=4, sqrt="approx"),
     "3 substeps x 4 it": dict(iterations=4, substeps=3, sqrt="approx"),
+    "3 x 4, no fine substeps": dict(iterations=4, substeps=3, sqrt="approx", fine_cells=0),
     "3 x 4, colour groups": dict(iterations=4, substeps=3, sqrt="approx", solver="colored"),
     "2 substeps x 7 it": dict(iterations=7, substeps=2, sqrt="approx"),
     "3 substeps x 3 it": dict(iterations=3, substeps=3, sqrt="approx"),

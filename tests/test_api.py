@@ -119,6 +119,8 @@ def test_released_grab_and_unpinned_pin_are_stale_handles(scene):
         ({"slender_aspect": -1.0}, "slender_aspect"),
         ({"slender_aspect": 0.5}, "0.5"),
         ({"slender_aspect": NAN}, "nan"),
+        ({"fine_cells": -1}, "fine_cells"),
+        ({"fine_cells": 2.5}, "2.5"),
         ({"bending_compliance": 1.0, "dt": 1e-14}, "48 substeps"),
     ],
 )
@@ -138,6 +140,12 @@ def test_slender_fliers_take_substeps_in_proportion_to_their_aspect():
     assert wb.SimConfig(slender_aspect=0.0).substeps_for(3.0, 0.01) == 3
     assert wb.SimConfig(slender_aspect=10.0).substeps_for(0.40, 0.0123) == 12
     assert wb.SimConfig(substeps=100).substeps_for(3.0, 0.01) == 1000
+    assert cfg.substeps_for(0.2, 0.2, 6) == 3  # 512 px: 7 x 7 particles, 6 cells a side
+    assert cfg.substeps_for(0.2, 0.2, 10) == 6  # 1024 px
+    assert cfg.substeps_for(0.2, 0.2, 17) == 9  # 2048 px
+    assert cfg.substeps_for(0.40, 0.0123, 11) == 27  # slender asks more than fine
+    assert cfg.substeps_for(0.2, 0.2, 1000) == 3 * wb.config.MAX_SLENDER_FACTOR
+    assert wb.SimConfig(fine_cells=0).substeps_for(0.2, 0.2, 17) == 3
 
 
 @pytest.mark.parametrize(

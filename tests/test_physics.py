@@ -500,9 +500,33 @@ def test_a_slender_strip_takes_the_substeps_that_hold_it_level():
     drop, rms = clamped_strip_drop()
     assert drop < 0.015, drop
     assert rms < 0.003, rms
-    drop_off, rms_off = clamped_strip_drop(slender_aspect=0.0)
+    drop_off, rms_off = clamped_strip_drop(slender_aspect=0.0, fine_cells=0)
     assert drop_off > 0.2, drop_off
     assert rms_off > 0.05, rms_off
+
+
+def fine_flier_stretch(**config):
+    """The largest stretch over 2 s of an 18x18 flier (2048 px) on four pins in the demo's breeze."""
+    cfg = wb.SimConfig(wind=wb.Wind(velocity=(1.5, 0.0, 0.3), gust=0.8, seed=1), **config)
+    board = wb.Board(config=cfg, device="cpu")
+    f = board.add_flier((0.2, 0.2), (2048, 2048), center=(1.0, 0.7), pins=[(0, 0), (0, 1), (1, 0), (1, 1)])
+    assert f.shape == (18, 18)
+    worst = 0.0
+    for _ in range(120):
+        board.step()
+        worst = max(worst, wb.flier_stretch(board, f)["max"])
+    return worst, f._group.substeps
+
+
+def test_a_fine_flier_takes_the_substeps_that_keep_it_paper():
+    """The sweeps carry a correction along a row of n cells in about n^2 of them: at the board's
+    3 substeps an 18x18 flier on four pins in a breeze stretches by up to 125 % (its corners, at
+    the pins). Its 17 cells give it 3 x 3 substeps: 27 % at most."""
+    coarse, coarse_substeps = fine_flier_stretch(fine_cells=0)
+    fine, fine_substeps = fine_flier_stretch()
+    assert (coarse_substeps, fine_substeps) == (3, 9)
+    assert coarse > 0.8, coarse
+    assert fine < 0.4, fine
 
 
 def test_a_slender_flier_steps_in_a_group_of_its_own():

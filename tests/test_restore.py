@@ -48,11 +48,10 @@ def saved_board(name, restore_strain, kernel="generic", center=None):
     """The board of one flier saved in ``tests/data/name``: its solver settings, the flier (its
     size, texture, angle and pins, centred on the board or at ``center``) and its state."""
     d = np.load(os.path.join(DATA, name))
-    # kept before slender fliers took more substeps: their state replays as it was recorded
-    slender = float(d["slender_aspect"]) if "slender_aspect" in d.files else 0.0
+    # kept before slender and fine fliers took more substeps: their state replays as it was recorded
     cfg = config(kernel, dt=float(d["dt"]), substeps=int(d["substeps"]), iterations=int(d["iterations"]),
                  damping=float(d["damping"]), sqrt=str(d["sqrt"]), restore_strain=restore_strain,
-                 slender_aspect=slender)
+                 **{k: d[k].item() if k in d.files else 0 for k in ("slender_aspect", "fine_cells")})
     board = wb.Board(size=tuple(d["board_size"]), config=cfg, device="cpu")
     pins = [tuple(p) for p in d["pins"]] if "pins" in d.files else [tuple(d["pin"])] if "pin" in d.files else []
     f = board.add_flier(tuple(d["size"]), tuple(int(v) for v in d["texture"]),
@@ -101,8 +100,9 @@ def test_a_tangled_spinning_sheet_is_put_back_into_its_shape_and_stops(kernel):
 
 def scrambled_sheet(kernel="generic", restore_strain=0.05):
     """A 10 x 5 sheet whose particles were shuffled among their own places (a seed that leaves
-    a tangle that the solver cannot undo: 9.8 % RMS at rest)."""
-    board = wb.Board(size=(3.0, 2.5), config=config(kernel, restore_strain=restore_strain), device="cpu")
+    a tangle that the solver cannot undo at 3 substeps: 9.8 % RMS at rest; the fine flier's 6
+    substeps undo this one, so ``fine_cells=0``)."""
+    board = wb.Board(size=(3.0, 2.5), config=config(kernel, restore_strain=restore_strain, fine_cells=0), device="cpu")
     f = board.add_flier((1.09, 1.2), (253, 1012), center=(1.5, 1.25))
     rng = np.random.default_rng(1)
 
@@ -314,10 +314,10 @@ def test_a_held_flier_is_never_restored_and_a_flier_strained_by_its_pins_is_trie
 def test_a_strip_swinging_through_its_shape_is_restored_once():
     """A 40 cm x 1.2 cm strip (2 x 12) clamped at one end by three pins is a cantilever in the
     board's plane that the default 3 x 4 sweeps cannot hold without the slender flier's extra
-    substeps (``slender_aspect=0``): it swings down, strained past the limit, and is restored; on
-    its way down again it passes under the limit, moving. That does not count as back in its
-    shape (it was restored every 1.4 s, for ever): one restore in six seconds."""
-    board = wb.Board(size=(3.0, 2.0), config=wb.SimConfig(slender_aspect=0.0), device="cpu")
+    substeps (``slender_aspect=0, fine_cells=0``): it swings down, strained past the limit, and is
+    restored; on its way down again it passes under the limit, moving. That does not count as back
+    in its shape (it was restored every 1.4 s, for ever): one restore in six seconds."""
+    board = wb.Board(size=(3.0, 2.0), config=wb.SimConfig(slender_aspect=0.0, fine_cells=0), device="cpu")
     f = board.add_flier((0.40, 0.0123), (58, 1), center=(1.5, 1.2), pins=[(0, 1), (0, 0), (0.15, 1)])
     assert f.shape == (2, 12)
     runs, last, worst = 0, None, 0.0

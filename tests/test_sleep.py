@@ -141,9 +141,10 @@ def test_paper_crushed_flat_on_the_ledge_opens_out_instead_of_sleeping(dt, itera
 
 
 def test_paper_pinned_flat_and_squeezed_by_its_weight_still_sleeps_flat():
-    """Paper on four pins sags between them, squeezed by 2 % over its lower pins, but faces one
-    way: lifting it would make an arch that the push loads (worse: 4 %), so it sleeps flat."""
-    board = wb.Board(config=wb.SimConfig(), device="cpu")
+    """Paper on four pins sags between them, squeezed by 2 % over its lower pins at 3 substeps
+    (``fine_cells=0``: its 10 cells would take 6, and sag less), but faces one way: lifting it
+    would make an arch that the push loads (worse: 4 %), so it sleeps flat."""
+    board = wb.Board(config=wb.SimConfig(fine_cells=0), device="cpu")
     f = board.add_flier((0.4, 0.3), (1024, 768), center=(1.0, 0.4), pins=[(0, 1), (1, 1), (0, 0), (1, 0)])
     board.step(60)
     assert board.is_asleep(f)

@@ -98,6 +98,12 @@ class SimConfig:
     #: at one end droops 31 cm at 3 substeps, 0.9 cm at 24; benchmarks/clamped_strip.py). Only
     #: slender fliers pay for it: each factor is a launch of its own. 0: off.
     slender_aspect: float = 4.0
+    #: a flier with more than this many cells along a side takes ``substeps x ceil(cells /
+    #: fine_cells)`` substeps (at most MAX_SLENDER_FACTOR times with ``slender_aspect``, whichever
+    #: asks more): the sweeps carry a correction along a row of n cells in about n^2 of them, so a
+    #: fine grid stretches more at the same substeps (an 18x18 flier on four pins in a breeze:
+    #: 125 % at most at 3 substeps, 48 % at 6). 0: off.
+    fine_cells: int = 6
     sqrt: str = "approx"  #: "approx" (Jakobsen 2001's first-order projection) or "exact"
     solver: str = "gauss-seidel"  #: "gauss-seidel" (grid order), "colored" (by colour groups) or "jacobi"
     relaxation: float = 1.0  #: Jacobi over-relaxation factor omega (1 = plain averaging)
@@ -168,9 +174,10 @@ class SimConfig:
         object.__setattr__(self, "bending_compliance",
                            check_real("bending_compliance", self.bending_compliance, low=0.0, high=1e3))
         object.__setattr__(self, "slender_aspect", check_real("slender_aspect", self.slender_aspect, low=0.0))
+        object.__setattr__(self, "fine_cells", check_real("fine_cells", self.fine_cells, low=0, high=10000, integer=True))
         if 0.0 < self.slender_aspect < 1.0:
             raise ValueError(f"slender_aspect must be 0 (off) or at least 1, got {self.slender_aspect!r}")
-        most = self.substeps_for(1.0, 0.0)  # the most substeps any flier takes
+        most = min(1000, self.substeps * MAX_SLENDER_FACTOR)  # the most substeps any flier takes
         for name in ("compliance", "bending_compliance"):  # the kernels take compliance / h^2 in float32
             if getattr(self, name) / (self.dt / most) ** 2 > 1e30:
                 raise ValueError(f"{name}={getattr(self, name)!r} over the substep's h^2 (dt={self.dt!r}, "
@@ -209,14 +216,17 @@ class SimConfig:
         """Time of one substep of a flier that is not slender, s."""
         return self.dt / self.substeps
 
-    def substeps_for(self, width: float, height: float) -> int:
-        """Substeps per frame of a flier of ``width`` x ``height`` (m): ``substeps``, times
-        ``ceil(aspect / slender_aspect)`` for a slender one (see ``slender_aspect``)."""
+    def substeps_for(self, width: float, height: float, cells: int = 1) -> int:
+        """Substeps per frame of a flier of ``width`` x ``height`` (m) with at most ``cells`` cells
+        along a side: ``substeps``, times ``ceil(aspect / slender_aspect)`` for a slender one and
+        ``ceil(cells / fine_cells)`` for a fine one, whichever is more (see both)."""
         long, short = max(width, height), min(width, height)
-        if self.slender_aspect <= 0.0 or long <= self.slender_aspect * short:
-            return self.substeps
-        factor = MAX_SLENDER_FACTOR if short <= 0.0 else min(MAX_SLENDER_FACTOR, math.ceil(long / (self.slender_aspect * short) - 1e-9))
-        return min(1000, self.substeps * factor)
+        factor = 1
+        if self.slender_aspect > 0.0 and long > self.slender_aspect * short:
+            factor = MAX_SLENDER_FACTOR if short <= 0.0 else math.ceil(long / (self.slender_aspect * short) - 1e-9)
+        if self.fine_cells > 0:
+            factor = max(factor, -(-cells // self.fine_cells))
+        return min(1000, self.substeps * min(MAX_SLENDER_FACTOR, factor))
 
     @property
     def restore_schedule(self) -> tuple[int, int, float]:

@@ -553,8 +553,10 @@ class Board:
         cfg = self._config
         layers = self._layers.place_many(lo, hi)
         z0_all = np.minimum(layers * cfg.thickness, 0.5 * (cfg.depth - cfg.lift))
-        substeps = np.array([cfg.substeps_for(w, h) for w, h in size.tolist()], dtype=np.int64)
-        shapes = np.column_stack([grid.grid_shapes(tex, size), substeps])  # (k, 3) rows (ny, nx, substeps)
+        shapes = grid.grid_shapes(tex, size)  # (k, 2) rows (ny, nx)
+        substeps = np.array([cfg.substeps_for(w, h, int(n) - 1) for (w, h), n in zip(size.tolist(), shapes.max(axis=1))],
+                            dtype=np.int64)
+        shapes = np.column_stack([shapes, substeps])  # (k, 3) rows (ny, nx, substeps)
         keys, first, which = np.unique(shapes, axis=0, return_index=True, return_inverse=True)
         new: list[Flier | None] = [None] * k
         for g in np.argsort(first):  # one upload per grid shape, in order of first use

@@ -22,12 +22,12 @@ def _drag(start, end, seconds, hold, steps=30):
 
 
 def drag_across(config: SimConfig, device="cpu"):
-    """An A4 flier dragged 0.8 m across a pinned sheet below it (in the breeze, which lifts the
-    sheet's edges into the dragged paper's way)."""
+    """An A4 flier dragged 0.8 m in 0.6 s across a pinned sheet below it (in the breeze, which
+    lifts the sheet's edges into the dragged paper's way)."""
     board = Board(config=dataclasses.replace(config, wind=config.wind or BREEZE), device=device)
     board.add_flier((0.3, 0.2), (1024, 768), center=(1.0, 0.6), pins=[(0, 1), (1, 1)])
     board.add_flier(A4, (512, 512), center=(0.6, 0.6))
-    return board, _drag((0.6, 0.7), (1.4, 0.7), 1.0, 0.3)
+    return board, _drag((0.6, 0.7), (1.4, 0.7), 0.6, 0.3)
 
 
 def stack_drag(config: SimConfig, device="cpu"):
