@@ -136,7 +136,7 @@ def test_slender_fliers_take_substeps_in_proportion_to_their_aspect():
     assert cfg.substeps_for(0.4, 0.1) == 3  # 4:1 is not slender
     assert cfg.substeps_for(0.1, 0.41) == 6
     assert cfg.substeps_for(0.40, 0.0123) == 27  # aspect 32.5: 9 x
-    assert cfg.substeps_for(3.0, 0.01) == 3 * wb.config.MAX_SLENDER_FACTOR
+    assert cfg.substeps_for(3.0, 0.01) == 3 * wb.config.MAX_SUBSTEP_FACTOR
     assert wb.SimConfig(slender_aspect=0.0).substeps_for(3.0, 0.01) == 3
     assert wb.SimConfig(slender_aspect=10.0).substeps_for(0.40, 0.0123) == 12
     assert wb.SimConfig(substeps=100).substeps_for(3.0, 0.01) == 1000
@@ -144,7 +144,7 @@ def test_slender_fliers_take_substeps_in_proportion_to_their_aspect():
     assert cfg.substeps_for(0.2, 0.2, 10) == 6  # 1024 px
     assert cfg.substeps_for(0.2, 0.2, 17) == 9  # 2048 px
     assert cfg.substeps_for(0.40, 0.0123, 11) == 27  # slender asks more than fine
-    assert cfg.substeps_for(0.2, 0.2, 1000) == 3 * wb.config.MAX_SLENDER_FACTOR
+    assert cfg.substeps_for(0.2, 0.2, 1000) == 3 * wb.config.MAX_SUBSTEP_FACTOR
     assert wb.SimConfig(fine_cells=0).substeps_for(0.2, 0.2, 17) == 3
 
 

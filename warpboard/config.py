@@ -4,13 +4,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+
+import numpy as np
 from numbers import Real
 
 SQRT_MODES = ("approx", "exact")
 SOLVERS = ("gauss-seidel", "colored", "jacobi")
 PRECISIONS = ("float32", "float64")
 KERNELS = ("auto", "generic", "unrolled", "tiled", "split")
-MAX_SLENDER_FACTOR = 16  #: the most a slender flier's substeps are multiplied by (SimConfig.slender_aspect)
+MAX_SUBSTEP_FACTOR = 16  #: the most a slender or fine flier's substeps are multiplied by (SimConfig.substeps_for)
 
 
 def check_real(name: str, value, *, low=None, high=None, low_open=False, integer=False):
@@ -93,13 +95,13 @@ class SimConfig:
     substeps: int = 3
     iterations: int = 4  #: constraint-relaxation sweeps per substep (the seed: 15 with 1 substep)
     #: a flier longer than this many times its width takes ``substeps x ceil(aspect / slender_aspect)``
-    #: substeps (at most MAX_SLENDER_FACTOR times, and 1000): the sweeps leave a strip's bending in
+    #: substeps (at most MAX_SUBSTEP_FACTOR times, and 1000): the sweeps leave a strip's bending in
     #: its own plane an error that grows as (aspect / substeps)^2 (a 40 cm x 1.2 cm strip clamped
     #: at one end droops 31 cm at 3 substeps, 0.9 cm at 24; benchmarks/clamped_strip.py). Only
     #: slender fliers pay for it: each factor is a launch of its own. 0: off.
     slender_aspect: float = 4.0
     #: a flier with more than this many cells along a side takes ``substeps x ceil(cells /
-    #: fine_cells)`` substeps (at most MAX_SLENDER_FACTOR times with ``slender_aspect``, whichever
+    #: fine_cells)`` substeps (at most MAX_SUBSTEP_FACTOR times with ``slender_aspect``, whichever
     #: asks more): the sweeps carry a correction along a row of n cells in about n^2 of them, so a
     #: fine grid stretches more at the same substeps (an 18x18 flier on four pins in a breeze:
     #: 125 % at most at 3 substeps, 48 % at 6). 0: off.
@@ -177,7 +179,7 @@ class SimConfig:
         object.__setattr__(self, "fine_cells", check_real("fine_cells", self.fine_cells, low=0, high=10000, integer=True))
         if 0.0 < self.slender_aspect < 1.0:
             raise ValueError(f"slender_aspect must be 0 (off) or at least 1, got {self.slender_aspect!r}")
-        most = min(1000, self.substeps * MAX_SLENDER_FACTOR)  # the most substeps any flier takes
+        most = min(1000, self.substeps * MAX_SUBSTEP_FACTOR)  # the most substeps any flier takes
         for name in ("compliance", "bending_compliance"):  # the kernels take compliance / h^2 in float32
             if getattr(self, name) / (self.dt / most) ** 2 > 1e30:
                 raise ValueError(f"{name}={getattr(self, name)!r} over the substep's h^2 (dt={self.dt!r}, "
@@ -220,13 +222,20 @@ class SimConfig:
         """Substeps per frame of a flier of ``width`` x ``height`` (m) with at most ``cells`` cells
         along a side: ``substeps``, times ``ceil(aspect / slender_aspect)`` for a slender one and
         ``ceil(cells / fine_cells)`` for a fine one, whichever is more (see both)."""
-        long, short = max(width, height), min(width, height)
-        factor = 1
-        if self.slender_aspect > 0.0 and long > self.slender_aspect * short:
-            factor = MAX_SLENDER_FACTOR if short <= 0.0 else math.ceil(long / (self.slender_aspect * short) - 1e-9)
+        return int(self.substep_counts(np.array([[width, height]], dtype=np.float64), np.array([cells]))[0])
+
+    def substep_counts(self, sizes: np.ndarray, cells: np.ndarray) -> np.ndarray:
+        """:meth:`substeps_for` of fliers of ``sizes`` (k, 2) m and ``cells`` (k,), as an array."""
+        long, short = sizes.max(axis=1), sizes.min(axis=1)
+        factor = np.ones(len(sizes), dtype=np.int64)
+        if self.slender_aspect > 0.0:
+            with np.errstate(divide="ignore"):
+                ratio = np.where(short > 0.0, long / (self.slender_aspect * np.maximum(short, 1e-300)), np.inf)
+            slender = ratio > 1.0
+            factor[slender] = np.ceil(np.minimum(ratio[slender], MAX_SUBSTEP_FACTOR) - 1e-9).astype(np.int64)
         if self.fine_cells > 0:
-            factor = max(factor, -(-cells // self.fine_cells))
-        return min(1000, self.substeps * min(MAX_SLENDER_FACTOR, factor))
+            factor = np.maximum(factor, -(-np.asarray(cells, dtype=np.int64) // self.fine_cells))
+        return np.minimum(1000, self.substeps * np.minimum(MAX_SUBSTEP_FACTOR, factor))
 
     @property
     def restore_schedule(self) -> tuple[int, int, float]:

@@ -99,7 +99,8 @@ def main(argv=None) -> None:
         print(f"  {nx:2d}x{ny:<2d} particles ({len(ss):2d} fliers): max {100 * max(x['max'] for x in ss):6.2f} %, "
               f"rms {100 * max(x['rms'] for x in ss):6.3f} %")
     if s["max"] > 0.05:
-        print("  (fine grids need more substeps to stay stiff: see SimConfig.substeps and benchmarks/RESULTS.md)")
+        print("  (fine grids take more substeps to stay stiff, SimConfig.fine_cells; more still: SimConfig.substeps;"
+              " benchmarks/RESULTS.md)")
     if recorder is not None:
         recorder.save()
         print(f"wrote {args.usd}")

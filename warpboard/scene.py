@@ -145,13 +145,14 @@ class Hit:
 
 
 class _FlierGroup:
-    """Device arrays of all fliers of one grid shape (nx, ny): the model and state of a group."""
+    """Device arrays of all fliers of one grid shape (nx, ny) and substep count: the model and
+    state of a group."""
 
     def __init__(self, nx: int, ny: int, device, config: SimConfig, substeps: int | None = None, capacity: int = 8):
         substeps = config.substeps if substeps is None else substeps
         self.nx, self.ny = nx, ny
         self.key = (ny, nx, substeps)
-        self.substeps = substeps  #: Verlet steps per frame (more than config.substeps for slender fliers)
+        self.substeps = substeps  #: Verlet steps per frame (more than config.substeps for slender and fine fliers)
         self.h = config.dt / substeps  #: time of one substep, s
         self.n = nx * ny
         self.device = device
@@ -554,9 +555,7 @@ class Board:
         layers = self._layers.place_many(lo, hi)
         z0_all = np.minimum(layers * cfg.thickness, 0.5 * (cfg.depth - cfg.lift))
         shapes = grid.grid_shapes(tex, size)  # (k, 2) rows (ny, nx)
-        substeps = np.array([cfg.substeps_for(w, h, int(n) - 1) for (w, h), n in zip(size.tolist(), shapes.max(axis=1))],
-                            dtype=np.int64)
-        shapes = np.column_stack([shapes, substeps])  # (k, 3) rows (ny, nx, substeps)
+        shapes = np.column_stack([shapes, cfg.substep_counts(size, shapes.max(axis=1) - 1)])  # (k, 3): + substeps
         keys, first, which = np.unique(shapes, axis=0, return_index=True, return_inverse=True)
         new: list[Flier | None] = [None] * k
         for g in np.argsort(first):  # one upload per grid shape, in order of first use
@@ -1033,7 +1032,7 @@ class Board:
         for key, group in self._groups.items():
             if group.count == 0:
                 continue
-            h, substeps = group.h, group.substeps  # a slender flier's group takes more substeps
+            h, substeps = group.h, group.substeps  # a slender or fine flier's group takes more substeps
             compliance_h2 = vec2(cfg.compliance / (h * h), cfg.bending_compliance / (h * h))
             accel_h2 = vec3(g[0] * h * h, g[1] * h * h, (g[2] - cfg.push) * h * h)
             damp = math.exp(-cfg.damping * h)
