@@ -439,9 +439,9 @@ def test_stretch_settles_within_a_second_after_violence(scene, data):
     assert after["rms"] <= max(1.5 * normal + 0.002, RESTING_RMS, swing * keeps + 0.002), (after, keeps, normal)
 
 
-@pytest.mark.xfail(strict=False, reason="open: 392 of 400 probe examples pass; the violence can leave paper "
-                   "folded (1.06 %: the bending constraints are as stiff as the stretch ones), in rows of 25 to 60 "
-                   "cells the sweeps converge slowly along (1.05 %), or flying without air after the wind drops; "
+@pytest.mark.xfail(strict=False, reason="open: 394 of 400 probe examples pass; the violence can leave paper "
+                   "folded (2.5 %: the bending constraints are as stiff as the stretch ones), in rows of 40 to 60 "
+                   "cells the sweeps converge slowly along (3.0 %), or asleep leaning on the glass (1.6 %); "
                    "benchmarks/RESULTS.md, section 4")
 @settings(phases=[Phase.explicit, Phase.reuse, Phase.generate])  # a known failure: no minutes of shrinking it
 @given(recovering_scenes(), st.data())
