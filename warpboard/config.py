@@ -90,15 +90,17 @@ class SimConfig:
     """
 
     dt: float = 1.0 / 60.0  #: time of one frame, s
-    #: Verlet steps per frame. The default 3 substeps x 4 sweeps replaces the seed's 1 x 15: at no
-    #: more cost it halves the stretch and the swing's period error (benchmarks/RESULTS.md).
+    #: Verlet steps per frame of a flier of up to 6 cells a side that is not slender (others take
+    #: more: ``slender_aspect``, ``fine_cells``). The default 3 substeps x 4 sweeps replaces the
+    #: seed's 1 x 15: at no more cost it halves the stretch and the swing's period error
+    #: (benchmarks/RESULTS.md).
     substeps: int = 3
     iterations: int = 4  #: constraint-relaxation sweeps per substep (the seed: 15 with 1 substep)
     #: a flier longer than this many times its width takes ``substeps x ceil(aspect / slender_aspect)``
     #: substeps (at most MAX_SUBSTEP_FACTOR times, and 1000): the sweeps leave a strip's bending in
     #: its own plane an error that grows as (aspect / substeps)^2 (a 40 cm x 1.2 cm strip clamped
     #: at one end droops 31 cm at 3 substeps, 0.9 cm at 24; benchmarks/clamped_strip.py). Only
-    #: slender fliers pay for it: each factor is a launch of its own. 0: off.
+    #: slender fliers pay for it: each substep count is a launch of its own. 0: off.
     slender_aspect: float = 4.0
     #: a flier with more than this many cells along a side takes ``substeps x ceil(cells /
     #: fine_cells)`` substeps (at most MAX_SUBSTEP_FACTOR times with ``slender_aspect``, whichever
