@@ -55,28 +55,32 @@ def shape_substeps(size, shape, solver):
     return wb.SimConfig(**solver).substeps_for(*size, max(shape) - 1)
 
 
-def frame_cost(count, size, texture, frames, device, **solver):
-    """ms per frame of a board of ``count`` fliers of ``size`` on pins at one end (3 warm-up frames)."""
+def ms_per_frame(board, frames):
+    """ms per frame of ``board`` over ``frames`` frames, after 3 warm-up frames."""
     import time
 
+    board.step(3)
+    wp.synchronize_device(board.device)
+    t0 = time.perf_counter()
+    board.step(frames)
+    wp.synchronize_device(board.device)
+    return 1e3 * (time.perf_counter() - t0) / frames
+
+
+def frame_cost(count, size, texture, frames, device, **solver):
+    """ms per frame of a board of ``count`` fliers of ``size`` on pins at one end."""
     cfg = wb.SimConfig(sleep_speed=0.0, **solver)  # timing boards never sleep
     cols = int(np.ceil(np.sqrt(count)))
     w, h = size
     board = wb.Board(size=(cols * (w + 0.05) + 0.1, cols * (h + 0.05) + 0.1), config=cfg, device=device)
     centers = [(0.05 + (k % cols + 0.5) * (w + 0.05), 0.05 + (k // cols + 0.5) * (h + 0.05)) for k in range(count)]
     board.add_fliers([size] * count, texture, centers, pins=[PINS] * count)
-    board.step(3)
-    wp.synchronize_device(device)
-    t0 = time.perf_counter()
-    board.step(frames)
-    wp.synchronize_device(device)
-    return 1e3 * (time.perf_counter() - t0) / frames
+    return ms_per_frame(board, frames)
 
 
 def demo_cost(frames, device, **solver):
     """ms per frame of the demo's board (python -m warpboard), most of its fliers 1024 or 2048 px."""
     import functools
-    import time
 
     from warpboard import demo
 
@@ -86,12 +90,7 @@ def demo_cost(frames, device, **solver):
         board = demo.build_board(device=device)
     finally:
         demo.SimConfig = made
-    board.step(3)
-    wp.synchronize_device(device)
-    t0 = time.perf_counter()
-    board.step(frames)
-    wp.synchronize_device(device)
-    return 1e3 * (time.perf_counter() - t0) / frames
+    return ms_per_frame(board, frames)
 
 
 def main(argv=None) -> int:
