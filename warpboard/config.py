@@ -230,9 +230,8 @@ class SimConfig:
         """:meth:`substeps_for` of fliers of ``sizes`` (k, 2) m and ``cells`` (k,), as an array."""
         long, short = sizes.max(axis=1), sizes.min(axis=1)
         factor = np.ones(len(sizes), dtype=np.int64)
-        if self.slender_aspect > 0.0:
-            with np.errstate(divide="ignore"):
-                ratio = np.where(short > 0.0, long / (self.slender_aspect * np.maximum(short, 1e-300)), np.inf)
+        if self.slender_aspect > 0.0:  # sizes are positive (Board.add_fliers checks them)
+            ratio = long / (self.slender_aspect * short)
             slender = ratio > 1.0
             factor[slender] = np.ceil(np.minimum(ratio[slender], MAX_SUBSTEP_FACTOR) - 1e-9).astype(np.int64)
         if self.fine_cells > 0:

@@ -1043,8 +1043,8 @@ class Board:
                 grab_kernels.launch_hold(*held, group.pos, group.prev)
             if group.tiled:
                 if flags.has_wind:  # the tiled kernel has no wind stage: the impulse goes first
-                    self._launch_wind(group, h)
-                n_pad = max(32, 1 << (group.n - 1).bit_length())
+                    self._launch_wind(group)
+                n_pad = step_tiled.padded(group.n)
                 wp.launch_tiled(
                     step_tiled.tiled_step_kernel(n_pad, flags.exact_sqrt, flags.sleeping,
                                                  step_tiled.lam_capacity(group.nx, group.ny) if flags.xpbd else 0),
@@ -1057,7 +1057,7 @@ class Board:
                 )
                 continue
             if group.split:
-                self._launch_split(group, flags, h, damp, accel_h2, max_move, friction, bounds, sleep_move2,
+                self._launch_split(group, flags, damp, accel_h2, max_move, friction, compliance_h2, bounds, sleep_move2,
                                    sleep_frames)
                 continue
             if group.unrolled:
@@ -1090,22 +1090,21 @@ class Board:
                 shape_checks.launch_shape_checks(group, bounds, cfg, restoring, flags.sleeping, self.device)
         wp.launch(advance_clock, dim=1, inputs=[self._clock, self._clock.dtype(cfg.dt)], device=self.device)
 
-    def _launch_wind(self, group, h) -> None:
+    def _launch_wind(self, group) -> None:
         """The frame's wind impulse as a launch of its own, for the designs without a wind stage."""
         v0, amp, coef, modes = self._wind_arrays
         wp.launch(wind_particles, dim=(group.n, group.capacity), device=self.device,
-                  inputs=[group.nx, group.ny, self._clock, h, group.substeps, v0, amp, coef, modes],
+                  inputs=[group.nx, group.ny, self._clock, group.h, group.substeps, v0, amp, coef, modes],
                   outputs=[group.active, group.inv_mass, group.pos, group.prev])
 
-    def _launch_split(self, group, flags, h, damp, accel_h2, max_move, friction, bounds, sleep_move2,
+    def _launch_split(self, group, flags, damp, accel_h2, max_move, friction, compliance_h2, bounds, sleep_move2,
                       sleep_frames) -> None:
         """A frame of the split design (kernels/step_split.py): a launch per stage and colour group."""
         cfg, d, cap = self._config, self.device, group.capacity
         state = [group.active, group.inv_mass, group.pos, group.prev]
         if flags.has_wind:
-            self._launch_wind(group, h)
+            self._launch_wind(group)
         project = step_split.project_colour_kernel(flags.exact_sqrt)
-        compliance_h2 = wp.vec2(cfg.compliance / (h * h), cfg.bending_compliance / (h * h))
         for _ in range(group.substeps):
             wp.launch(step_split.verlet_particles, dim=(group.n, cap), device=d, inputs=[damp, accel_h2, max_move],
                       outputs=state)

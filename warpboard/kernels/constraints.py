@@ -15,11 +15,13 @@
 #     dl = (|d| - r - alpha lam) / (w_i + w_j + alpha);  lam += dl;  x_i += w_i dl d/|d|; x_j -= ...
 # (always with the exact square root).
 import functools
+from typing import Any
 
 import warp as wp
 
 wp.set_module_options({"enable_backward": False})  # no gradients: half the code to compile
 
+from .. import grid
 from .fast_math import fast_reciprocal
 from .types import vec_types
 
@@ -95,6 +97,13 @@ def constraint_projector(exact_sqrt: bool, scalar=wp.float32):
     return project_constraint
 
 
+@wp.func
+def kind_compliance(kind: int, compliance_h2: Any):
+    """The compliance over h^2 of a constraint of ``kind``: ``compliance_h2[1]`` for the bending
+    kinds (grid.BENDING_KINDS, the last ones), ``compliance_h2[0]`` for stretch and shear."""
+    return wp.where(kind >= wp.static(grid.BENDING_KINDS[0]), compliance_h2[1], compliance_h2[0])
+
+
 @functools.cache
 def xpbd_projector(scalar=wp.float32):
     """``xpbd_pair(x_i, x_j, w_i, w_j, rest, alpha, lam) -> (x_i, x_j, lam)``: one XPBD projection
@@ -140,11 +149,8 @@ def xpbd_constraint_projector(scalar=wp.float32):
         i = con_i[c]
         j = con_j[c]
         kind = con_kind[c]
-        alpha = compliance_h2[0]
-        if kind >= 3:
-            alpha = compliance_h2[1]
-        xi, xj, lc = wp.static(pair)(pos[i, f], pos[j, f], inv_mass[i, f], inv_mass[j, f], rest[kind, f], alpha,
-                                     lam[c, f])
+        xi, xj, lc = wp.static(pair)(pos[i, f], pos[j, f], inv_mass[i, f], inv_mass[j, f], rest[kind, f],
+                                     kind_compliance(kind, compliance_h2), lam[c, f])
         pos[i, f] = xi
         pos[j, f] = xj
         lam[c, f] = lc

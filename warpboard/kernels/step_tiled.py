@@ -24,7 +24,7 @@ wp.set_module_options({"enable_backward": False})  # no gradients: half the code
 
 from .. import grid
 from .board_contact import IMPACT_DEPTH, board_contact_func, frame_impact_funcs
-from .constraints import distance_moves, xpbd_projector
+from .constraints import distance_moves, kind_compliance, xpbd_projector
 from .integrate import verlet_move
 from .sleep import ASLEEP, AWAKE, HELD, settle
 
@@ -83,12 +83,17 @@ def slot_table(nx: int, ny: int, lanes: int) -> np.ndarray:
     return np.asarray(rows, dtype=np.int32)
 
 
+def padded(n: int) -> int:
+    """Slots of a shared tile of ``n`` entries: a power of two, at least a warp's 32."""
+    return max(32, 1 << (n - 1).bit_length())
+
+
 @functools.cache
 def lam_capacity(nx: int, ny: int) -> int:
     """Slots of the XPBD multipliers' shared tile: one per slot of the slot table (a slot keeps
     its multiplier, only its own thread reads and writes it), padded to a power of two."""
     rows = slot_table(nx, ny, lanes_for(nx, ny)).shape[0]
-    return max(32, 1 << (rows * lanes_for(nx, ny) - 1).bit_length())
+    return padded(rows * lanes_for(nx, ny))
 
 
 #: shared memory the XPBD variant may take a block. Warp opts a tile kernel in to more dynamic
@@ -218,9 +223,7 @@ def tiled_step_kernel(n_pad: int, exact_sqrt: bool, sleeping: bool, lam_pad: int
                             xj = tx[j]
                             kind = c >> wp.static(2 * INDEX_BITS)
                             if wp.static(xpbd):
-                                alpha = compliance_h2[0]
-                                if kind >= 3:
-                                    alpha = compliance_h2[1]
+                                alpha = kind_compliance(kind, compliance_h2)
                                 xi, xj, lc = _xpbd(xi, xj, wi, wj, tr[kind], alpha, tl[row * lanes + l])
                                 _store_float(tl, row * lanes + l, lc, True)
                             else:
@@ -273,6 +276,6 @@ def supports(nx: int, ny: int, config) -> bool:
             and not config.long_range):
         return False
     if config.xpbd:  # the multipliers' tile beside the flier's (positions, previous ones, masses)
-        n_pad = max(32, 1 << (nx * ny - 1).bit_length())  # and the block's two reductions, a lane each
-        return n_pad * 28 + 4 * lam_capacity(nx, ny) + 20 * lanes_for(nx, ny) + 64 <= SHARED_BYTES
+        # and the block's two reductions, a lane each
+        return padded(nx * ny) * 28 + 4 * lam_capacity(nx, ny) + 20 * lanes_for(nx, ny) + 64 <= SHARED_BYTES
     return True
