@@ -549,6 +549,36 @@ def test_a_slender_flier_steps_in_a_group_of_its_own():
     assert np.abs(board.velocities(strip)).max() > 0.01  # it swung: the bits compared a motion
 
 
+def flung_sheet_speed(wind, seconds, v0=5.0):
+    """The mean speed along its normal of a loose A4 sheet flung face-on from the board at ``v0``
+    m/s, ``seconds`` later, with no gravity, push or damping (the glass 2 m away), and how far
+    it went, m."""
+    cfg = wb.SimConfig(depth=2.0, push=0.0, damping=0.0, gravity=(0.0, 0.0, 0.0), wind=wind)
+    board = wb.Board(config=cfg, device="cpu")
+    f = board.add_flier(A4, (512, 512), center=(1.0, 0.7))
+    prev = f._group.prev.numpy()
+    prev[:, f._slot, 2] -= v0 * f._group.h  # Verlet: the velocity is (x - x_prev) / h
+    f._group.prev.assign(prev)
+    board.step(round(seconds / cfg.dt))
+    return float(board.velocities(f)[..., 2].mean()), float(board.positions(f)[..., 2].mean())
+
+
+def test_still_air_slows_a_flung_sheet_as_quadratic_drag():
+    """Still air (``Wind(velocity=(0, 0, 0))``) drags paper that moves through it: flung face-on
+    at 5 m/s, a sheet of 80 g/m^2 slows as v0 / (1 + k v0 t), k = 0.5 rho C_d / grammage = 7.5/m,
+    to 0.25 m/s in half a second (within 10 %: a sheet's edge vertices carry less area than their
+    mass, and the explicit impulse per frame, capped at the air's speed, overstates the first
+    frames' drag, so it flies 0.28 m against the exact 0.40); with no air (``wind=None``) it
+    keeps its 5 m/s, 0.5 m in 0.1 s."""
+    k = 0.5 * 1.2 * 1.0 / 0.080
+    exact = 5.0 / (1.0 + k * 5.0 * 0.5)
+    v, z = flung_sheet_speed(wb.Wind(velocity=(0.0, 0.0, 0.0)), 0.5)
+    assert v == pytest.approx(exact, rel=0.10), (v, exact)
+    assert 0.2 < z < math.log(1.0 + k * 5.0 * 0.5) / k
+    v_none, z_none = flung_sheet_speed(None, 0.1)
+    assert v_none == pytest.approx(5.0, rel=1e-3) and z_none == pytest.approx(0.5, rel=1e-2)
+
+
 @pytest.mark.parametrize("kernel", ["generic", "unrolled", "tiled"])
 def test_wind_on_a_flat_flier_gives_the_plate_drag_impulse(kernel):
     """A loose flat flier at rest, no gravity or push, in a steady wind: along its normal, one

@@ -124,6 +124,25 @@ def test_a_scrambled_sheet_stays_tangled_without_the_restore_and_comes_back_with
     assert wb.flier_stretch(board, g)["rms"] < 0.005
 
 
+def test_the_restore_runs_in_still_air_and_waits_while_the_wind_moves():
+    """Still air moves no paper at rest, so the tangled spinning sheet in it is put back into its
+    shape as without air; a wind that moves leaves the restore out (gusts load paper past its
+    limit: kernels/restore.py)."""
+    def restoring_frames(wind):
+        board, f = spinning_sheet(0.05, "generic")
+        board.set_wind(wind)
+        states = []
+        for _ in range(round(1.0 / board.config.dt)):
+            board.step()
+            states.append(int(f._group.active.numpy()[f._slot]))
+        return states.count(RESTORING), board.config.restore_schedule[1], wb.flier_stretch(board, f)["rms"]
+
+    frames, per_restore, rms = restoring_frames(wb.Wind(velocity=(0.0, 0.0, 0.0)))
+    assert frames == per_restore and rms < 0.005  # restored once, over a quarter second
+    frames, _, rms = restoring_frames(wb.Wind(velocity=(0.0, 0.0, 0.2), gust=0.0))
+    assert frames == 0 and rms > 0.05
+
+
 def test_the_restore_is_deterministic_on_the_cpu():
     runs = []
     for _ in range(2):

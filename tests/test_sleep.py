@@ -162,6 +162,29 @@ def test_sleeping_is_compiled_out_when_off_and_under_wind():
     assert not breeze.is_asleep(g)
 
 
+STILL_AIR = wb.Wind(velocity=(0.0, 0.0, 0.0))
+
+
+@pytest.mark.parametrize("kernel", ["generic", "unrolled", "tiled", "split"])
+def test_fliers_fall_asleep_in_still_air_as_without_air(kernel):
+    """Still air drags only paper that moves through it: a pinned flier and a loose one come to
+    rest in it where they rest without air and fall asleep as they do there (the loose one on
+    the ledge stays awake in colour order, with or without air), and setting still air wakes
+    none; a wind that moves wakes them."""
+    solver = "colored" if kernel in ("tiled", "split") else "gauss-seidel"
+    air, pinned, loose = settled(kernel, solver=solver, wind=STILL_AIR)
+    none, p0, l0 = settled(kernel, solver=solver)
+    assert air.is_asleep(pinned)
+    asleep = air.asleep_count
+    for f, g in ((pinned, p0), (loose, l0)):
+        assert air.is_asleep(f) == none.is_asleep(g)
+        np.testing.assert_allclose(air.positions(f), none.positions(g), atol=2e-3)
+    air.set_wind(STILL_AIR)
+    assert air.asleep_count == asleep
+    air.set_wind(wb.Wind(velocity=(0.0, 0.0, 0.5), gust=0.0))
+    assert air.asleep_count == 0
+
+
 def test_bad_sleep_settings_and_handles_are_refused():
     with pytest.raises(ValueError, match="sleep_speed"):
         wb.SimConfig(sleep_speed=-1.0)

@@ -59,7 +59,7 @@ class Wind:
     ``F = 0.5 * air_density * drag * area / 3 * (v_rel . n) |v_rel . n| n``.
     """
 
-    velocity: tuple[float, float, float] = (1.0, 0.0, 0.0)  #: steady air velocity, m/s
+    velocity: tuple[float, float, float] = (1.0, 0.0, 0.0)  #: steady air velocity, m/s (0: still air, see ``still``)
     gust: float = 0.5  #: gust amplitude relative to ``|velocity|`` (0 = steady)
     gust_length: float = 0.6  #: gust wavelength, m
     gust_period: float = 1.5  #: gust period, s
@@ -79,6 +79,14 @@ class Wind:
         object.__setattr__(self, "seed", check_real("wind.seed", self.seed, low=0, integer=True))
         object.__setattr__(self, "air_density", check_real("wind.air_density", self.air_density, low=0.0))
         object.__setattr__(self, "drag", check_real("wind.drag", self.drag, low=0.0))
+
+    @property
+    def still(self) -> bool:
+        """Whether this is still air: zero velocity, and so no gusts (they scale with it). Still air
+        drags paper that moves through it (a sheet falls face-on at about 1 m/s, as in a room)
+        but moves none at rest, so fliers in it still fall asleep, the shape restore still runs,
+        and setting it wakes nothing. ``SimConfig(wind=None)`` is no air at all, and no drag work."""
+        return self.velocity == (0.0, 0.0, 0.0)
 
 
 @dataclass(frozen=True)
@@ -148,9 +156,11 @@ class SimConfig:
     #: does wind (gusts load paper on pins past it at coarse settings: stretch cannot tell that
     #: from a tangle), until it drops. The default is the stability map's line of paper-like
     #: (benchmarks/RESULTS.md, section 4); resting paper keeps under 1 %. Raise it for soft paper
-    #: (XPBD compliance).
+    #: (XPBD compliance). Still air (``Wind.still``) leaves it on.
     restore_strain: float = 0.05
-    wind: Wind | None = None  #: None: no wind, and no wind work in the kernels
+    #: None: no air at all, and no wind work in the kernels; ``Wind(velocity=(0, 0, 0))``: still
+    #: air, whose drag slows paper moving through it (``Wind.still``)
+    wind: Wind | None = None
     #: paper-paper collisions (within a flier and between fliers): proximity push to half a paper
     #: thickness and a continuous check with a fail-safe, once per frame (warpboard/collisions.py)
     collisions: bool = False
@@ -214,6 +224,12 @@ class SimConfig:
     def xpbd(self) -> bool:
         """Whether the XPBD multipliers are used (any compliance > 0)."""
         return self.compliance > 0.0 or self.bending_compliance > 0.0
+
+    @property
+    def moving_air(self) -> bool:
+        """Whether the air moves (a wind that is not still): it moves every flier, so nothing
+        sleeps and the shape restore waits (see ``restore_strain``)."""
+        return self.wind is not None and not self.wind.still
 
     @property
     def substep_dt(self) -> float:

@@ -910,13 +910,14 @@ class Board:
 
     # ----------------------------------------------------------------------------- wind
     def set_wind(self, wind: Wind | None) -> None:
-        """Change the wind (None: no wind, and no wind work in the kernels)."""
+        """Change the wind (None: no air, and no wind work in the kernels; ``Wind.still``: still
+        air). A wind that moves wakes every flier; still air wakes none."""
         if wind is not None and not isinstance(wind, Wind):
             raise TypeError(f"wind must be a Wind or None, got {type(wind).__name__}")
         self._invalidate()
         self._set_wind_arrays(wind)
         self._config = dataclasses.replace(self._config, wind=wind)
-        if wind is not None:
+        if self._config.moving_air:
             self.wake()
 
     def _set_wind_arrays(self, wind: Wind | None) -> None:
@@ -1019,7 +1020,7 @@ class Board:
             jacobi=cfg.solver == "jacobi",
             xpbd=cfg.xpbd,
             long_range=cfg.long_range,
-            sleeping=cfg.sleep_speed > 0.0 and cfg.wind is None,
+            sleeping=cfg.sleep_speed > 0.0 and not cfg.moving_air,
             precision=cfg.precision,
         )
         kernel = step_kernel(flags)
@@ -1084,7 +1085,7 @@ class Board:
             )
         # fliers that came to rest squeezed flat on the board buckle out and stay awake; tangled
         # or crushed ones go back into their shape: one launch per grid shape for both
-        restoring = cfg.restore_strain > 0.0 and cfg.wind is None
+        restoring = cfg.restore_strain > 0.0 and not cfg.moving_air
         for group in self._groups.values():
             if group.count:
                 shape_checks.launch_shape_checks(group, bounds, cfg, restoring, flags.sleeping, self.device)

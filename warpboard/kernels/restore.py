@@ -42,15 +42,15 @@
 #   restore and may land crushed (a 1 m x 2.6 cm strip at one substep of 1/16 s): its mark goes
 #   at the first check under the limit (benchmarks/RESULTS.md, section 4).
 #
-# - Under wind the stage is left out, as sleeping is: gusts load paper past the limit wherever
-#   the solver is coarse for the grid (an 18x18 sheet on four pins in a gusty 1.5 m/s at 3 x 4
-#   sweeps averages 5 % RMS), and stretch cannot tell a load from a tangle. When the wind drops,
-#   a tangle it left is put back.
+# - Under a wind that moves the stage is left out, as sleeping is (still air keeps both): gusts
+#   load paper past the limit wherever the solver is coarse for the grid (an 18x18 sheet on four
+#   pins in a gusty 1.5 m/s at 3 x 4 sweeps averages 5 % RMS), and stretch cannot tell a load
+#   from a tangle. When the wind drops, a tangle it left is put back.
 #
 # Cost: one read and write of a counter per awake flier and frame; a pass over the structural
 # and shear constraints every RESTORE_CHECK, the group's fliers in turn; the restore itself only
-# for the fliers that need it. Asleep fliers cost one read. restore_strain = 0, or wind, leaves
-# the launch out.
+# for the fliers that need it. Asleep fliers cost one read. restore_strain = 0, or a wind that
+# moves, leaves the launch out.
 import functools
 
 import warp as wp

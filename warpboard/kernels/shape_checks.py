@@ -4,7 +4,7 @@
 # shape), whose check so measures the frame as it ends. (In the other order a strip that its
 # pins held turned over was relaxed by the sweeps to 4.95 % RMS, checked under the 5 % limit,
 # then lifted by the buckle to 5.9 %, every frame, for ever: benchmarks/RESULTS.md, section 4.)
-# Each is compiled in only where the scene uses it (restore_strain > 0 without wind;
+# Each is compiled in only where the scene uses it (restore_strain > 0 without a wind that moves;
 # sleeping), so a scene with neither has no launch at all; with both, one launch instead of two
 # reads every slot's state word once a frame (a sleeping board's whole cost).
 import functools

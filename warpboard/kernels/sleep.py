@@ -1,9 +1,10 @@
 # Stage: sleeping. A flier whose particles all moved less than ``sleep_speed * h`` in the last
 # substep of ``sleep_frames`` frames in a row is put to sleep: its velocity is zeroed and the step
 # kernels skip it (one read of its state) until something wakes it. The host wakes a flier when
-# it is grabbed, pinned or unpinned, when the wind rises, and on request; a grabbed flier is
+# it is grabbed, pinned or unpinned, when a wind rises, and on request; a grabbed flier is
 # HELD and never sleeps. Sleeping is compiled out of the step kernels when the scene turns it
-# off or has wind (wind moves every flier).
+# off or has a wind that moves (it moves every flier; still air, Wind.still, drags
+# moving paper only, and fliers in it sleep).
 #
 # When a flier comes to rest (its first still frame, and when it falls asleep), it is checked
 # for paper turned over on itself or crushed, and squeezed flat (buckle_flier, in the shape
