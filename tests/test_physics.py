@@ -8,6 +8,7 @@ import pytest
 
 import warpboard as wb
 from conftest import A4, assert_finite, hanging_board
+from warpboard.kernels.wind import vertex_triangles
 
 
 def centre_of_mass(board, f):
@@ -566,24 +567,25 @@ def flung_sheet_speed(wind, seconds, v0=5.0):
 def test_still_air_slows_a_flung_sheet_as_quadratic_drag():
     """Still air (``Wind(velocity=(0, 0, 0))``) drags paper that moves through it: flung face-on
     at 5 m/s, a sheet of 80 g/m^2 slows as v0 / (1 + k v0 t), k = 0.5 rho C_d / grammage = 7.5/m,
-    to 0.25 m/s in half a second (within 10 %: a sheet's edge vertices carry less area than their
-    mass, and the explicit impulse per frame, capped at the air's speed, overstates the first
-    frames' drag, so it flies 0.28 m against the exact 0.40); with no air (``wind=None``) it
-    keeps its 5 m/s, 0.5 m in 0.1 s."""
+    to 0.25 m/s in half a second, 0.40 m from the board (within 10 %: a sheet's edge vertices
+    carry less area than their mass; 0.27 m/s and 0.37 m measured); with no air
+    (``wind=None``) it keeps its 5 m/s, 0.5 m in 0.1 s."""
     k = 0.5 * 1.2 * 1.0 / 0.080
     exact = 5.0 / (1.0 + k * 5.0 * 0.5)
     v, z = flung_sheet_speed(wb.Wind(velocity=(0.0, 0.0, 0.0)), 0.5)
     assert v == pytest.approx(exact, rel=0.10), (v, exact)
-    assert 0.2 < z < math.log(1.0 + k * 5.0 * 0.5) / k
+    assert z == pytest.approx(math.log(1.0 + k * 5.0 * 0.5) / k, rel=0.10), z
     v_none, z_none = flung_sheet_speed(None, 0.1)
     assert v_none == pytest.approx(5.0, rel=1e-3) and z_none == pytest.approx(0.5, rel=1e-2)
 
 
 @pytest.mark.parametrize("kernel", ["generic", "unrolled", "tiled"])
 def test_wind_on_a_flat_flier_gives_the_plate_drag_impulse(kernel):
-    """A loose flat flier at rest, no gravity or push, in a steady wind: along its normal, one
-    frame's momentum is the flat plate's 0.5 rho C_d A U^2 dt (each vertex takes a third of its
-    triangles' area, so the vertices' shares add up to the flier's area); along the sheet, none."""
+    """A loose flat flier at rest, no gravity or push, in a steady wind: along its normal each
+    vertex ends the frame at the exact solution of quadratic drag over it, U a / (1 + a) with
+    a = 0.5 rho C_d A_v U dt / m_v (A_v a third of its triangles' area), so the frame's momentum
+    is the flat plate's 0.5 rho C_d A U^2 dt to first order in a (a = 0.19 inside an A4 sheet in
+    1.5 m/s at 1/60 s); along the sheet, none."""
     size, u = (0.21, 0.297), 1.5
     momentum = {}
     for name, velocity in (("normal", (0.0, 0.0, u)), ("along", (u, 0.0, 0.0))):
@@ -595,7 +597,15 @@ def test_wind_on_a_flat_flier_gives_the_plate_drag_impulse(kernel):
         board.step()
         momentum[name] = (board.masses(f)[..., None] * board.velocities(f)).reshape(-1, 3).sum(axis=0)
     w = wb.Wind()
-    expected = 0.5 * w.air_density * w.drag * size[0] * size[1] * u * u * board.config.dt
-    assert momentum["normal"][2] == pytest.approx(expected, rel=2e-3)
-    assert np.abs(momentum["normal"][:2]).max() < 1e-4 * expected
-    assert np.abs(momentum["along"]).max() < 1e-6 * expected
+    ny, nx = f.shape
+    cell = size[0] / (nx - 1) * size[1] / (ny - 1)
+    area = np.array([[len(vertex_triangles(r, c, nx, ny)) * cell / 6.0 for c in range(nx)] for r in range(ny)])
+    assert area.sum() == pytest.approx(size[0] * size[1])
+    mass = board.masses(f).reshape(ny, nx).astype(np.float64)
+    a = 0.5 * w.air_density * w.drag * area * u * board.config.dt / mass
+    exact = (mass * u * a / (1.0 + a)).sum()
+    plate = 0.5 * w.air_density * w.drag * size[0] * size[1] * u * u * board.config.dt
+    assert momentum["normal"][2] == pytest.approx(exact, rel=2e-3)
+    assert (1.0 - a.max()) * plate < momentum["normal"][2] < plate
+    assert np.abs(momentum["normal"][:2]).max() < 1e-4 * plate
+    assert np.abs(momentum["along"]).max() < 1e-6 * plate

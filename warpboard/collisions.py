@@ -201,6 +201,11 @@ class Collider:
                       inputs=[vert_ids, self.x0, share, single, bounds, self.toi],
                       outputs=[self.normal, self.x1, self.stopped, self.changed, self.dirty, self.counts,
                                self.contact_n])
+            # stopping some particles short and not their neighbours can fold a flat flier onto
+            # itself (a row held back by other paper while the next one moves on): flag it again,
+            # so that the next round tests its own pairs too
+            wp.launch(collide.flag_folded, dim=self.tris.shape[0], device=d,
+                      inputs=[self.x0, self.x1, self.tris, self.tri_flier], outputs=[self.folded])
         else:
             raise RuntimeError("collision fail-safe did not settle")  # unreachable: fliers at their start cannot collide
         for group, slots, base, k, first in self.parts:

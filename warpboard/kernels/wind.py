@@ -14,28 +14,26 @@
 # over them, the designs without a wind stage launch a thread per particle (wind_particles), and
 # all give the same bits. (Until 2026-12-14 the drag was per triangle, each triangle reading the
 # previous positions the triangles before it had written: a serial chain, half the tiled frame.)
-# Explicit quadratic drag overshoots when a dt is large against the paper's inertia (light
-# paper, strong wind); the impulse is therefore limited so that it brings each vertex at most to
-# the air's speed along the normal, which keeps it stable at any frame time.
+# The impulse is the exact solution over the frame of dv/dt = k (v_air - v) |v_air - v| along a
+# fixed normal: with s0 the relative normal speed at the frame's start and a = k |s0| dt the
+# explicit step's share of it, the relative speed falls to s0 / (1 + a), so the impulse is the
+# explicit one divided by (1 + a). It never overshoots the air's speed at any frame time (the
+# explicit step does once a > 1: light paper, strong wind, long frames), and a sheet flung
+# face-on into still air slows as v0 / (1 + k v0 t) (tests/test_physics.py). Until 2026-12-15
+# the explicit impulse was clamped at the air's speed instead, which overstated the drag by a
+# share a (0.19 inside an A4 sheet in a 1.5 m/s breeze at 1/60 s) and, flung at 5 m/s into
+# still air, stopped the sheet within 0.28 m where the exact solution goes 0.40.
 import functools
-from typing import Any
-
 import warp as wp
 
 wp.set_module_options({"enable_backward": False})  # no gradients: half the code to compile
 
-from .fast_math import fast_rsqrt, fast_sqrt
+from .fast_math import fast_reciprocal, fast_rsqrt, fast_sqrt
 from .sleep import AWAKE, HELD
 from .types import vec_types
 
 GUST_MODES = 4  # sine waves per velocity component
 GUST_NORM = (GUST_MODES / 2.0) ** -0.5  # a sum of GUST_MODES unit sines has variance GUST_MODES / 2
-
-
-@wp.func
-def drag_limit(s: Any, cap: Any):
-    """``s`` clamped to ``[-cap, cap]``: an explicit quadratic drag impulse never overshoots."""
-    return wp.clamp(s, -cap, cap)
 
 
 @functools.cache
@@ -80,8 +78,14 @@ def vertex_drag_func(scalar):
                 n = e * (scalar(1.0) / wp.sqrt(le2))
             vn = wp.dot(v_air - (x - q) * inv_h, n)
             c = coef_h2 * scalar(0.5) * a2 * vn * wp.abs(vn)
-            # the cap: drag brings the vertex at most to the air's normal speed, stable at any dt
-            return q - drag_limit(w * c, wp.abs(vn) * h) * n
+            # the exact solution over the frame: at most the air's normal speed, stable at any dt
+            m = w * c
+            cap = wp.abs(vn) * h
+            if wp.static(scalar == wp.float32):
+                m = m * cap * fast_reciprocal(cap + wp.abs(m) + scalar(1.0e-30))
+            else:
+                m = m * cap / (cap + wp.abs(m) + scalar(1.0e-30))
+            return q - m * n
         return q
 
     return vertex_drag
