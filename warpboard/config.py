@@ -83,8 +83,8 @@ class Wind:
     @property
     def still(self) -> bool:
         """Whether this is still air: zero velocity, and so no gusts (they scale with it). Still air
-        drags paper that moves through it (a sheet falls face-on at about 1 m/s, as in a room)
-        but moves none at rest, so fliers in it still fall asleep, the shape restore still runs,
+        drags paper that moves through it (an A4 sheet flung face-on at 5 m/s is down to 0.27 m/s
+        half a second later) but moves none at rest, so fliers in it still fall asleep, the shape restore still runs,
         and setting it wakes nothing. ``SimConfig(wind=None)`` is no air at all, and no drag work."""
         return self.velocity == (0.0, 0.0, 0.0)
 

@@ -24,6 +24,7 @@
 # share a (0.19 inside an A4 sheet in a 1.5 m/s breeze at 1/60 s) and, flung at 5 m/s into
 # still air, stopped the sheet within 0.28 m where the exact solution goes 0.40.
 import functools
+
 import warp as wp
 
 wp.set_module_options({"enable_backward": False})  # no gradients: half the code to compile
