@@ -168,9 +168,9 @@ STILL_AIR = wb.Wind(velocity=(0.0, 0.0, 0.0))
 @pytest.mark.parametrize("kernel", ["generic", "unrolled", "tiled", "split"])
 def test_fliers_fall_asleep_in_still_air_as_without_air(kernel):
     """Still air drags only paper that moves through it: a pinned flier and a loose one come to
-    rest in it where they rest without air and fall asleep as they do there (the loose one on
-    the ledge stays awake in colour order, with or without air), and setting still air wakes
-    none; a wind that moves wakes them."""
+    rest in it where they rest without air and fall asleep as they do there (in colour order the
+    loose one on the ledge, with or without air, is still settling at 3 s and sleeps at 3.2 s),
+    and setting still air wakes none; a wind that moves wakes them."""
     solver = "colored" if kernel in ("tiled", "split") else "gauss-seidel"
     air, pinned, loose = settled(kernel, solver=solver, wind=STILL_AIR)
     none, p0, l0 = settled(kernel, solver=solver)
