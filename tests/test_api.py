@@ -157,6 +157,15 @@ def test_bad_wind_is_refused(kwargs, text):
         wb.Wind(**kwargs)
 
 
+def test_still_air_is_a_wind_of_zero_velocity():
+    """``Wind.still``: zero velocity (its gusts scale with it, so any gust setting is still air);
+    ``SimConfig.moving_air`` is what stops sleeping and the restore: None and still air do not."""
+    assert wb.Wind(velocity=(0, 0, 0)).still and wb.Wind(velocity=(-0.0, 0.0, 0.0), gust=3.0).still
+    assert not wb.Wind().still and not wb.Wind(velocity=(0.0, 0.0, 1e-9)).still
+    assert not wb.SimConfig().moving_air and not wb.SimConfig(wind=wb.Wind(velocity=(0, 0, 0))).moving_air
+    assert wb.SimConfig(wind=wb.Wind()).moving_air
+
+
 def test_bad_board_arguments():
     with pytest.raises(ValueError, match="size"):
         wb.Board(size=(0.0, 1.0), device="cpu")
