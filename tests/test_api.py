@@ -53,6 +53,7 @@ def cases(board, f, g, foreign, removed):
         (lambda: board.add_flier((0.2, 0.2), (512, 512), (0.5, 0.5), pins=[(0.5, 1.5)]), ValueError, "1.5"),
         (lambda: board.add_flier((0.2, 0.2), (512, 512), (0.5, 0.5), image="/no/such.png"), ValueError, "such.png"),
         (lambda: board.add_flier("A4", (512, 512), (0.5, 0.5)), TypeError, "'A4'"),
+        (lambda: board.add_flier((5e-123, 0.25), (0, 0), (0.5, 0.5)), ValueError, "5e-123"),
         (lambda: board.pin(f, (1.2, 0.5)), ValueError, "1.2"),
         (lambda: board.pin(f, (-0.1, 0.5)), ValueError, "-0.1"),
         (lambda: board.pin(f, (NAN, 0.5)), ValueError, "nan"),
@@ -164,6 +165,21 @@ def test_still_air_is_a_wind_of_zero_velocity():
     assert not wb.Wind().still and not wb.Wind(velocity=(0.0, 0.0, 1e-9)).still
     assert not wb.SimConfig().moving_air and not wb.SimConfig(wind=wb.Wind(velocity=(0, 0, 0))).moving_air
     assert wb.SimConfig(wind=wb.Wind()).moving_air
+
+
+def test_a_flier_too_thin_or_too_many_particles_is_refused_and_changes_no_layer():
+    """A side under MIN_FLIER_SIZE, or a grid over MAX_FLIER_PARTICLES (a 0.1 mm x 30 m strip:
+    its cells at most 3 times longer than wide make it 100,001 x 2), is refused before anything
+    is placed: the next flier at that spot still lies on the first one's layer plus one."""
+    board = wb.Board(size=(40.0, 40.0), device="cpu")
+    first = board.add_flier((0.2, 0.2), (0, 0), center=(20.0, 20.0))
+    with pytest.raises(ValueError, match="MIN_FLIER_SIZE"):
+        board.add_flier((5e-123, 0.25), (0, 0), center=(20.0, 20.0))
+    with pytest.raises(ValueError, match="100001 x 2 particles"):
+        board.add_flier((30.0, 1e-4), (0, 0), center=(20.0, 20.0))
+    assert board.flier_count == 1
+    assert board.add_flier((0.2, 0.2), (0, 0), center=(20.0, 20.0)).layer == first.layer + 1
+    assert board.add_flier((1e-4, 1e-4), (0, 0), center=(1.0, 1.0)).shape == (4, 4)  # the smallest is fine
 
 
 def test_bad_board_arguments():

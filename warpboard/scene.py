@@ -31,6 +31,11 @@ from .kernels.types import scalar_type, vec_types
 from .kernels.wind import GUST_MODES, wind_particles
 
 MAX_TEXTURE_PX = 16384
+#: the shortest side a flier may have, m (a 0.1 mm flier is 3e-9 kg of paper)
+MIN_FLIER_SIZE = 1e-4
+#: the most particles one flier's grid may have (one thread steps a flier in the generic kernel;
+#: a 1 cm x 3 m strip is 2 x 101, a 0.1 mm x 3 m one 2 x 10,001)
+MAX_FLIER_PARTICLES = 65536
 _FRONT, _BACK = "front", "back"
 #: On CUDA, ``kernel="auto"`` runs the tiled kernel for groups of at most this many fliers where
 #: the unrolled one applies too, and the unrolled one above. H100, 7x7 fliers in wind at the
@@ -301,6 +306,11 @@ def _length(name, values) -> int:
         raise TypeError(f"{name} must be a sequence, got {values!r}") from None
 
 
+def _floats(row) -> tuple[float, ...]:
+    """A row of numbers as plain floats, for messages."""
+    return tuple(float(v) for v in row)
+
+
 def _pairs(name, values, k, positive=False) -> np.ndarray:
     """``values`` as a (k, 2) float64 array of finite (and, if ``positive``, > 0) numbers; on a
     bad entry, the error of :func:`_check_pair` for that entry."""
@@ -496,9 +506,10 @@ class Board:
         """Add a flat flier at rest, on top of the fliers it overlaps.
 
         Args:
-            size: (width, height), m (A4 is (0.210, 0.297)).
+            size: (width, height), m (A4 is (0.210, 0.297)), each at least MIN_FLIER_SIZE (0.1 mm).
             texture_size: (width, height) of its content, px; sets its particle grid, with
-                ``size`` keeping the cells near square (see :func:`warpboard.grid.grid_shapes`).
+                ``size`` keeping the cells near square (see :func:`warpboard.grid.grid_shapes`),
+                of at most MAX_FLIER_PARTICLES particles.
             center: (x, y) of its centre on the board, m. The whole flier must lie on the board.
             angle: rotation counter-clockwise, rad.
             pins: texture coordinates (u, v) at which to pin it (see :meth:`pin`).
@@ -544,8 +555,20 @@ class Board:
         off = np.nonzero((lo < -1e-9).any(axis=1) | (hi > np.asarray(self.size) + 1e-9).any(axis=1))[0]
         if off.size:
             i = off[0]
-            raise ValueError(f"flier of size {tuple(size[i])} at center {tuple(center[i])} with angle {angle[i]} "
-                             f"does not fit on the board of size {self.size}")
+            raise ValueError(f"flier of size {_floats(size[i])} at center {_floats(center[i])} with angle "
+                             f"{float(angle[i])} does not fit on the board of size {self.size}")
+        small = np.nonzero((size < MIN_FLIER_SIZE).any(axis=1))[0]
+        if small.size:
+            raise ValueError(f"a flier must be at least MIN_FLIER_SIZE={MIN_FLIER_SIZE} m a side, got size "
+                             f"{_floats(size[small[0]])}")
+        shapes = grid.grid_shapes(tex, size)  # (k, 2) rows (ny, nx)
+        big = np.nonzero(shapes.prod(axis=1) > MAX_FLIER_PARTICLES)[0]
+        if big.size:
+            i = big[0]
+            raise ValueError(f"a flier of size {_floats(size[i])} with texture {tex} would be a grid of "
+                             f"{shapes[i, 1]} x {shapes[i, 0]} particles, over MAX_FLIER_PARTICLES="
+                             f"{MAX_FLIER_PARTICLES} (its cells are kept at most {grid.MAX_CELL_ASPECT} times longer "
+                             f"than wide)")
         if k == 0:
             return []
 
@@ -554,7 +577,6 @@ class Board:
         cfg = self._config
         layers = self._layers.place_many(lo, hi)
         z0_all = np.minimum(layers * cfg.thickness, 0.5 * (cfg.depth - cfg.lift))
-        shapes = grid.grid_shapes(tex, size)  # (k, 2) rows (ny, nx)
         shapes = np.column_stack([shapes, cfg.substep_counts(size, shapes.max(axis=1) - 1)])  # (k, 3): + substeps
         keys, first, which = np.unique(shapes, axis=0, return_index=True, return_inverse=True)
         new: list[Flier | None] = [None] * k
