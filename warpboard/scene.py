@@ -31,10 +31,10 @@ from .kernels.types import scalar_type, vec_types
 from .kernels.wind import GUST_MODES, wind_particles
 
 MAX_TEXTURE_PX = 16384
-#: the shortest side a flier may have, m (a 0.1 mm flier is 3e-9 kg of paper)
+#: the shortest side a flier may have, m (a 0.1 mm square of 80 g/m^2 paper is 8e-10 kg)
 MIN_FLIER_SIZE = 1e-4
 #: the most particles one flier's grid may have (one thread steps a flier in the generic kernel;
-#: a 1 cm x 3 m strip is 2 x 101, a 0.1 mm x 3 m one 2 x 10,001)
+#: a 3 m x 1 cm strip is 101 x 2 particles, a 3 m x 0.1 mm one 10,001 x 2)
 MAX_FLIER_PARTICLES = 65536
 _FRONT, _BACK = "front", "back"
 #: On CUDA, ``kernel="auto"`` runs the tiled kernel for groups of at most this many fliers where
