@@ -2,6 +2,7 @@
 NumPy checker (wb.penetrations) on every frame of scripted scenes that do pass through without."""
 
 import dataclasses
+import os
 
 import numpy as np
 import pytest
@@ -37,6 +38,38 @@ def test_no_paper_passes_through_paper(scene):
     assert free.sum() > 0, "the scene must make paper pass through paper without collisions"
     assert guarded.max() == 0, f"penetrations at frames {np.flatnonzero(guarded).tolist()}"
     assert all(np.isfinite(board.positions(f)).all() for f in board.fliers)
+
+
+def test_a_flier_stopped_row_by_row_does_not_fold_through_itself():
+    """One frame of ``drag_across`` kept in tests/data/collision_fold_frame.npz (its start and the
+    step's end, before the collision stage, with the exact drag impulse of 2026-12-15): the step
+    drags the A4 flier through the sheet below (13 crossings) but not through itself, and no
+    triangle of it faces away, so it is not folded and its own pairs are not tested at first.
+    Stopping its particles short of the sheet, row by row, folds a row through the next; the
+    stage must see that fold (it flags the flier folded again after each round) and leave no
+    crossing (without that it left 2)."""
+    from warpboard.collisions import Collider
+
+    board, _ = scenes.SCENES["drag_across"](wb.SimConfig(collisions=True))
+    data = np.load(os.path.join(os.path.dirname(__file__), "data", "collision_fold_frame.npz"))
+
+    def write(tag):
+        for g in board._groups.values():
+            key = f"{g.ny}x{g.nx}x{g.substeps}"
+            g.pos.assign(data[f"{tag}_pos_{key}"])
+            g.prev.assign(data[f"{tag}_prev_{key}"])
+            g.inv_mass.assign(data[f"{tag}_w_{key}"])
+
+    collider = Collider(board)
+    write("start")
+    assert wb.penetrations(board) == {"self": 0, "between": 0}
+    collider.begin()
+    write("stepped")
+    assert wb.penetrations(board) == {"self": 0, "between": 13}
+    collider.finish()
+    assert collider.stats["stopped"] > 0
+    assert collider.folded.numpy().tolist() == [0, 1]  # the dragged flier, folded by the response
+    assert wb.penetrations(board) == {"self": 0, "between": 0}
 
 
 def test_stacking_order_is_kept():
