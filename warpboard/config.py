@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from numbers import Real
 
 import numpy as np
-from numbers import Real
 
 SQRT_MODES = ("approx", "exact")
 SOLVERS = ("gauss-seidel", "colored", "jacobi")
@@ -84,8 +84,9 @@ class Wind:
     def still(self) -> bool:
         """Whether this is still air: zero velocity, and so no gusts (they scale with it). Still air
         drags paper that moves through it (an A4 sheet flung face-on at 5 m/s is down to 0.27 m/s
-        half a second later) but moves none at rest, so fliers in it still fall asleep, the shape restore still runs,
-        and setting it wakes nothing. ``SimConfig(wind=None)`` is no air at all, and no drag work."""
+        half a second later) but moves none at rest, so fliers in it still fall asleep, the shape
+        restore still runs, and setting it wakes nothing. ``SimConfig(wind=None)`` is no air at
+        all, and no drag work."""
         return self.velocity == (0.0, 0.0, 0.0)
 
 
@@ -233,7 +234,8 @@ class SimConfig:
 
     @property
     def substep_dt(self) -> float:
-        """Time of one substep of a flier that is not slender, s."""
+        """Time of one substep of a flier that takes the board's ``substeps``, s; a slender or fine
+        flier takes more (:meth:`substeps_for`), and the package reads each group's own."""
         return self.dt / self.substeps
 
     def substeps_for(self, width: float, height: float, cells: int = 1) -> int:
