@@ -95,6 +95,33 @@ def test_a_small_flier_landing_fast_on_the_ledge_stops_whole_instead_of_crushing
     assert wb.flier_stretch(board, f)["rms"] < 0.01
 
 
+@pytest.mark.parametrize("kernel", ["generic", "unrolled", "tiled", "split"])
+def test_paper_far_from_the_origin_falls_and_slows_at_any_substep(kernel):
+    """At 1/240 s in 50 substeps gravity moves paper 6.8e-8 m a substep, under half the float32
+    spacing at 3.5 m (2.4e-7 m), and the damping (2/s) takes 0.06 of a spacing a substep off a
+    flier sliding at 1 m/s: each move rounded alone, paper there hung in the air and kept its
+    speed. The group carries each move's rounding to the next (kernels/integrate.py): the flier
+    falls as g/d (t - (1 - e^-dt)/d), to 0.5 %, and slows as e^-dt."""
+    d, t = 2.0, 0.25
+    solver = "colored" if kernel in ("tiled", "split") else "gauss-seidel"
+    cfg = wb.SimConfig(dt=1 / 240, substeps=50, iterations=2, damping=d, kernel=kernel, solver=solver)
+    board = wb.Board(size=(4.2, 4.2), config=cfg, device="cpu")
+    f = board.add_flier(A4, (64, 64), center=(1.0, 3.5))
+    assert f._group.carried and not wb.Board(device="cpu").add_flier(A4, (512, 512), (1.0, 0.6))._group.carried
+    group = f._group
+    prev = group.prev.numpy()
+    prev[:, f._slot, 0] -= 1.0 * group.h  # flung along the board at 1 m/s
+    group.prev.assign(prev)
+    start = centre_of_mass(board, f)
+    board.step(round(t / cfg.dt))
+    g = 9.81
+    drop = start[1] - centre_of_mass(board, f)[1]
+    v = board.velocities(f).reshape(-1, 3).mean(axis=0)
+    assert drop == pytest.approx(g / d * (t - (1.0 - math.exp(-d * t)) / d), rel=5e-3)
+    assert -v[1] == pytest.approx(g / d * (1.0 - math.exp(-d * t)), rel=5e-3)
+    assert v[0] == pytest.approx(math.exp(-d * t), rel=1e-2)
+
+
 def test_a_finger_dragged_off_the_board_stops_the_paper_at_the_edge_in_shape():
     """A 1 cm flier is smaller than a finger's reach (grab_radius, 2 cm): the grab holds all of
     it. Dragged past the ledge and the side, it stops at the corner with its shape kept (each held
@@ -258,16 +285,18 @@ def test_captured_frame_replays_the_same_bits():
     assert clock_plain == clock_graph == pytest.approx(40 / 60, rel=1e-6)
 
 
-@pytest.mark.parametrize("tex, wind, sqrt, compliance", [((0, 0), True, "approx", (0.0, 0.0)),
-                                                        ((512, 512), False, "exact", (0.0, 0.0)),
-                                                        ((512, 512), True, "approx", (0.0, 0.1)),
-                                                        ((256, 256), False, "approx", (0.02, 0.1))])
-def test_unrolled_kernel_matches_generic_kernel(tex, wind, sqrt, compliance):
+@pytest.mark.parametrize("tex, wind, sqrt, compliance, substeps", [((0, 0), True, "approx", (0.0, 0.0), 3),
+                                                                  ((512, 512), False, "exact", (0.0, 0.0), 3),
+                                                                  ((512, 512), True, "approx", (0.0, 0.1), 3),
+                                                                  ((256, 256), False, "approx", (0.02, 0.1), 3),
+                                                                  ((512, 512), True, "approx", (0.0, 0.0), 21)])
+def test_unrolled_kernel_matches_generic_kernel(tex, wind, sqrt, compliance, substeps):
     """The register-resident kernel generated per grid shape against the generic fused kernel,
-    XPBD compliance (soft bending; soft stretch and bending) included."""
+    XPBD compliance (soft bending; soft stretch and bending) and the compensated Verlet step of
+    short substeps (21 a frame, kernels/integrate.py) included."""
 
     def run(kernel):
-        cfg = wb.SimConfig(kernel=kernel, sqrt=sqrt, substeps=3, iterations=5,  # 3: h * 3 rounds
+        cfg = wb.SimConfig(kernel=kernel, sqrt=sqrt, substeps=substeps, iterations=5,  # 3: h * 3 rounds
                            compliance=compliance[0], bending_compliance=compliance[1],
                            wind=wb.Wind(velocity=(2.0, 0.0, 0.6), seed=2) if wind else None)
         board = wb.Board(config=cfg, device="cpu")
@@ -279,17 +308,17 @@ def test_unrolled_kernel_matches_generic_kernel(tex, wind, sqrt, compliance):
         board.step(20)
         board.release(g)
         board.step(10)
-        assert f._group.unrolled == (kernel == "unrolled")
+        assert f._group.unrolled == (kernel == "unrolled") and f._group.carried == (substeps > 3)
         return np.stack([board.positions(x) for x in board.fliers])
 
     generic, unrolled = run("generic"), run("unrolled")
     assert unrolled.tobytes() == generic.tobytes()  # same operations in the same order, on the CPU
 
 
-def _colour_order_scene(kernel, sqrt, device, settle=200, compliance=(0.0, 0.0)):
+def _colour_order_scene(kernel, sqrt, device, settle=200, compliance=(0.0, 0.0), substeps=3):
     """Three fliers (7x7 and 11x11, pinned and loose) in colour order: a grab, a gust, then
     ``settle`` calm frames; the positions of the first and last flier and the sleeping count."""
-    cfg = wb.SimConfig(kernel=kernel, solver="colored", sqrt=sqrt, substeps=3, iterations=5,
+    cfg = wb.SimConfig(kernel=kernel, solver="colored", sqrt=sqrt, substeps=substeps, iterations=5,
                        compliance=compliance[0], bending_compliance=compliance[1])
     board = wb.Board(config=cfg, device=device)
     f = board.add_flier(A4, (512, 512), center=(0.6, 0.7), angle=0.2, pins=[(0.0, 1.0)])
@@ -306,6 +335,7 @@ def _colour_order_scene(kernel, sqrt, device, settle=200, compliance=(0.0, 0.0))
     board.step(settle)
     for design in ("tiled", "split"):
         assert getattr(f._group, design) == (kernel == design)
+    assert all(x._group.carried == (substeps > 3) for x in board.fliers)
     return np.stack([board.positions(x).reshape(-1, 3) for x in board.fliers[::2]]), board.asleep_count
 
 
@@ -355,6 +385,17 @@ def test_colour_order_designs_run_xpbd_as_the_generic_kernel(cpu_blocks, complia
                                               for k in ("generic", design))
     assert tiled.tobytes() == generic.tobytes()
     assert asleep_t == asleep_g
+
+
+@pytest.mark.parametrize("design", ["tiled", "split"])
+def test_colour_order_designs_carry_the_rounding_as_the_generic_kernel(cpu_blocks, design):
+    """At 21 substeps a frame every group takes the compensated Verlet step (kernels/integrate.py):
+    the tiled kernel (the carries in shared memory, a lane per slot) and the split one (in
+    memory) give the generic kernel's positions bit for bit."""
+    (generic, asleep_g), (other, asleep_o) = (_colour_order_scene(k, "approx", "cpu", settle=20, substeps=21)
+                                              for k in ("generic", design))
+    assert other.tobytes() == generic.tobytes()
+    assert asleep_o == asleep_g
 
 
 def test_auto_kernel_picks_the_fastest_design_for_the_solver_and_board(monkeypatch):

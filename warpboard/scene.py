@@ -26,6 +26,7 @@ from .kernels import edit, grab as grab_kernels
 from .kernels import shape_checks
 from .kernels import sleep as sleep_kernels
 from .kernels import step_split, step_tiled, step_unrolled
+from .kernels.integrate import carries
 from .kernels.step import MAX_ATTACH, StepFlags, advance_clock, step_kernel
 from .kernels.types import scalar_type, vec_types
 from .kernels.wind import GUST_MODES, wind_particles
@@ -46,14 +47,14 @@ _FRONT, _BACK = "front", "back"
 AUTO_TILED_MAX_FLIERS = 4500
 
 
-def _designs(nx: int, ny: int, config: SimConfig, cuda: bool) -> tuple[bool, bool, bool]:
-    """Which step kernels a group of ``nx * ny`` fliers may run: ``(unrolled, tiled, always
-    tiled)``. ``kernel="auto"`` picks on CUDA only: the tiled kernel where the solver allows it
+def _designs(nx: int, ny: int, config: SimConfig, cuda: bool, carried: bool = False) -> tuple[bool, bool, bool]:
+    """Which step kernels a group of ``nx * ny`` fliers (``carried``: with the compensated Verlet
+    step) may run: ``(unrolled, tiled, always tiled)``. ``kernel="auto"`` picks on CUDA only: the tiled kernel where the solver allows it
     (``solver="colored"``; always, where the unrolled kernel does not apply), else the unrolled
     one, else the generic one. On the CPU, "auto" is the generic kernel."""
     auto = config.kernel == "auto" and cuda
     unrolled = (config.kernel == "unrolled" or auto) and step_unrolled.supports(nx, ny, config)
-    tiled = (config.kernel == "tiled" or auto) and step_tiled.supports(nx, ny, config)
+    tiled = (config.kernel == "tiled" or auto) and step_tiled.supports(nx, ny, config, carried)
     return unrolled, tiled, tiled and (config.kernel == "tiled" or not unrolled)
 
 
@@ -153,19 +154,22 @@ class _FlierGroup:
     """Device arrays of all fliers of one grid shape (nx, ny) and substep count: the model and
     state of a group."""
 
-    def __init__(self, nx: int, ny: int, device, config: SimConfig, substeps: int | None = None, capacity: int = 8):
+    def __init__(self, nx: int, ny: int, device, config: SimConfig, substeps: int | None = None, capacity: int = 8,
+                 extent: float = 1.0):
         substeps = config.substeps if substeps is None else substeps
         self.nx, self.ny = nx, ny
         self.key = (ny, nx, substeps)
         self.substeps = substeps  #: Verlet steps per frame (more than config.substeps for slender and fine fliers)
         self.h = config.dt / substeps  #: time of one substep, s
+        #: compensated Verlet steps, the rounding of each move carried to the next (kernels/integrate.py)
+        self.carried = carries(self.h, extent, config.precision)
         self.n = nx * ny
         self.device = device
         ci, cj, ck = grid.build_constraints(nx, ny)
         order = grid.colored_order(nx, ny) if config.solver == "colored" else np.arange(len(ci))
         ci, cj, ck = ci[order], cj[order], ck[order]
         self.order = tuple(int(o) for o in order)
-        self.unrolled, self.can_tile, self.always_tiled = _designs(nx, ny, config, wp.get_device(device).is_cuda)
+        self.unrolled, self.can_tile, self.always_tiled = _designs(nx, ny, config, wp.get_device(device).is_cuda, self.carried)
         self.split = config.kernel == "split" and step_split.supports(nx, ny, config)
         if self.split:  # colour groups of the colour-sorted constraint list: (start, count)
             counts = np.bincount(grid.constraint_colors(nx, ny))
@@ -217,6 +221,8 @@ class _FlierGroup:
             "strained": wp.zeros(capacity, dtype=int, device=d),  # stretch checks in a row over the limit
             # scratch and anchors only for the variants that use them; a (1, 1) stand-in otherwise
             "delta": wp.zeros((self.n, capacity) if self.uses_jacobi else (1, 1), dtype=vec3, device=d),
+            # what rounding left out of each particle's last Verlet move, m (state, carried groups only)
+            "carry": wp.zeros((self.n, capacity) if self.carried else (1, 1), dtype=vec3, device=d),
             "lam": wp.zeros((self.n_con, capacity) if self.uses_xpbd else (1, 1), dtype=scalar, device=d),
             "attach": wp.full((MAX_ATTACH, capacity) if self.uses_attach else (1, 1), -1, dtype=int, device=d),
         }
@@ -601,7 +607,8 @@ class Board:
         ny, nx, substeps = key
         group = self._groups.get(key)
         if group is None:
-            group = self._groups[key] = _FlierGroup(nx, ny, self.device, self._config, substeps)
+            group = self._groups[key] = _FlierGroup(nx, ny, self.device, self._config, substeps,
+                                                    extent=max(self.size))
         k = len(size)
         slots = np.asarray(group.take_slots(k), dtype=np.int32)
         cfg = self._config
@@ -620,6 +627,8 @@ class Board:
         wp.launch(edit.write_fliers, dim=(group.n, k), device=d,
                   inputs=[slots_d, wp.array(pos_in, dtype=group.vec3, device=d), wp.array(inv_in, dtype=group.scalar, device=d)],
                   outputs=[group.pos, group.prev, group.inv_mass])
+        if group.carried:  # a slot reused: nothing of the last flier's rounding
+            wp.launch(edit.fill_slots, dim=(group.n, k), device=d, inputs=[slots_d, group.vec3()], outputs=[group.carry])
         wp.launch(edit.write_flier_params, dim=k, device=d,
                   inputs=[slots_d, wp.array(rest_in, dtype=group.scalar, device=d),
                           wp.array(z0.astype(dt), dtype=group.scalar, device=d),
@@ -1045,7 +1054,6 @@ class Board:
             sleeping=cfg.sleep_speed > 0.0 and not cfg.moving_air,
             precision=cfg.precision,
         )
-        kernel = step_kernel(flags)
         vec2, vec3, _ = vec_types(scalar_type(cfg.precision))
         g = cfg.gravity
         friction = cfg.friction
@@ -1070,13 +1078,14 @@ class Board:
                 n_pad = step_tiled.padded(group.n)
                 wp.launch_tiled(
                     step_tiled.tiled_step_kernel(n_pad, flags.exact_sqrt, flags.sleeping,
-                                                 step_tiled.lam_capacity(group.nx, group.ny) if flags.xpbd else 0),
+                                                 step_tiled.lam_capacity(group.nx, group.ny) if flags.xpbd else 0,
+                                                 group.carried),
                     dim=[group.capacity],
                     block_dim=group.lanes,
                     device=self.device,
                     inputs=[group.slot_rows, group.rest, group.z_floor, bounds, substeps, cfg.iterations, damp,
                             accel_h2, max_move, friction, compliance_h2, sleep_move2, sleep_frames],
-                    outputs=[group.active, group.rest_frames, group.inv_mass, group.pos, group.prev],
+                    outputs=[group.active, group.rest_frames, group.inv_mass, group.pos, group.prev, group.carry],
                 )
                 continue
             if group.split:
@@ -1086,24 +1095,26 @@ class Board:
             if group.unrolled:
                 wp.launch(
                     step_unrolled.unrolled_step_kernel(group.nx, group.ny, group.order, flags.has_wind, flags.exact_sqrt,
-                                                       flags.sleeping, (cfg.compliance > 0.0, cfg.bending_compliance > 0.0)),
+                                                       flags.sleeping, (cfg.compliance > 0.0, cfg.bending_compliance > 0.0),
+                                                       group.carried),
                     dim=group.capacity,
                     block_dim=step_unrolled.BLOCK_DIM,
                     device=self.device,
                     inputs=[group.rest, group.z_floor, bounds, substeps, cfg.iterations, h, damp, accel_h2, max_move, friction,
                             self._clock, v0, amp, coef, modes, compliance_h2, sleep_move2, sleep_frames],
-                    outputs=[group.active, group.rest_frames, group.inv_mass, group.pos, group.prev],
+                    outputs=[group.active, group.rest_frames, group.inv_mass, group.pos, group.prev, group.carry],
                 )
                 continue
             wp.launch(
-                kernel,
+                step_kernel(dataclasses.replace(flags, carried=group.carried)),
                 dim=group.capacity,
                 device=self.device,
                 inputs=[group.nx, group.ny, group.con_i, group.con_j, group.con_kind, group.degree, group.rest,
                         group.z_floor, bounds, substeps, cfg.iterations, h, damp, accel_h2, max_move, friction,
                         cfg.relaxation, compliance_h2, self._clock, v0, amp, coef, modes, group.attach, sleep_move2,
                         sleep_frames],
-                outputs=[group.active, group.rest_frames, group.inv_mass, group.pos, group.prev, group.delta, group.lam],
+                outputs=[group.active, group.rest_frames, group.inv_mass, group.pos, group.prev, group.carry, group.delta,
+                         group.lam],
             )
         # fliers that came to rest squeezed flat on the board buckle out and stay awake; tangled
         # or crushed ones go back into their shape: one launch per grid shape for both
@@ -1129,8 +1140,12 @@ class Board:
             self._launch_wind(group)
         project = step_split.project_colour_kernel(flags.exact_sqrt)
         for _ in range(group.substeps):
-            wp.launch(step_split.verlet_particles, dim=(group.n, cap), device=d, inputs=[damp, accel_h2, max_move],
-                      outputs=state)
+            if group.carried:
+                wp.launch(step_split.verlet_particles_carried, dim=(group.n, cap), device=d,
+                          inputs=[damp, accel_h2, max_move], outputs=state + [group.carry])
+            else:
+                wp.launch(step_split.verlet_particles, dim=(group.n, cap), device=d, inputs=[damp, accel_h2, max_move],
+                          outputs=state)
             wp.launch(step_split.frame_impacts, dim=cap, device=d, inputs=[bounds, group.rest],
                       outputs=[group.active, group.inv_mass, group.pos, group.prev])
             if flags.xpbd:

@@ -25,6 +25,13 @@ def write_fliers(
 
 
 @wp.kernel
+def fill_slots(slots: wp.array(dtype=int), value: Any, out: wp.array2d(dtype=Any)):
+    """``out[p, slots[k]] = value`` for every particle ``p`` (a new flier's carry: zero)."""
+    p, k = wp.tid()
+    out[p, slots[k]] = value
+
+
+@wp.kernel
 def write_flier_params(
     slots: wp.array(dtype=int),
     rest_in: wp.array2d(dtype=Any),

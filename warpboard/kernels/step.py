@@ -14,7 +14,8 @@
 # - long-range attachments (Kim, Chentanez, Mueller 2012): after every sweep, each free
 #   particle is kept within its rest distance of each pinned or grabbed particle, which removes
 #   the stretch that Gauss-Seidel leaves next to pins;
-# - the wind stage and the square-root mode.
+# - the wind stage and the square-root mode;
+# - the compensated Verlet step of fine substeps (integrate.py), its carry in state.
 import functools
 from dataclasses import dataclass
 
@@ -26,7 +27,7 @@ wp.set_module_options({"enable_backward": False})  # no gradients: half the code
 
 from .board_contact import IMPACT_DEPTH, board_contact_func, frame_impact_funcs, frame_impact_stage
 from .constraints import constraint_projector, distance_moves, xpbd_constraint_projector
-from .integrate import verlet_integrator
+from .integrate import carried_verlet_integrator, verlet_integrator
 from .sleep import AWAKE, HELD, sleep_stage
 from .types import vec_types
 from .wind import wind_stage
@@ -45,6 +46,7 @@ class StepFlags:
     long_range: bool = False
     sleeping: bool = False
     precision: str = "float32"
+    carried: bool = False  #: compensated Verlet (integrate.carries): a group's own flag
 
 
 @functools.cache
@@ -94,6 +96,7 @@ def step_kernel(flags: StepFlags):
     exact, approx = distance_moves(scalar)
     moves = exact if flags.exact_sqrt else approx
     verlet_particle = verlet_integrator(scalar)
+    verlet_particle_carried = carried_verlet_integrator(scalar)
     board_contact = board_contact_func(scalar)
     frame_reach, frame_impact_shift, _ = frame_impact_funcs(scalar)
     stop_flier = frame_impact_stage(scalar)
@@ -138,6 +141,7 @@ def step_kernel(flags: StepFlags):
         inv_mass: wp.array2d(dtype=scalar),
         pos: wp.array2d(dtype=vec3),
         prev: wp.array2d(dtype=vec3),
+        carry: wp.array2d(dtype=vec3),
         # Scratch:
         delta: wp.array2d(dtype=vec3),
         lam: wp.array2d(dtype=scalar),
@@ -157,7 +161,10 @@ def step_kernel(flags: StepFlags):
         for s in range(substeps):
             reach = vec4(scalar(-1.0e30), scalar(-1.0e30), scalar(-1.0e30), scalar(-1.0e30))
             for p in range(n):
-                wp.static(verlet_particle)(p, f, damp, accel_h2, max_move, inv_mass, pos, prev)
+                if wp.static(flags.carried):
+                    wp.static(verlet_particle_carried)(p, f, damp, accel_h2, max_move, inv_mass, pos, prev, carry)
+                else:
+                    wp.static(verlet_particle)(p, f, damp, accel_h2, max_move, inv_mass, pos, prev)
                 reach = wp.static(frame_reach)(pos[p, f], inv_mass[p, f], bounds, reach)
             wp.static(stop_flier)(f, n, wp.static(frame_impact_shift)(reach, allow), inv_mass, pos, prev)
             if wp.static(flags.xpbd):

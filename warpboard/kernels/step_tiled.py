@@ -25,7 +25,7 @@ wp.set_module_options({"enable_backward": False})  # no gradients: half the code
 from .. import grid
 from .board_contact import IMPACT_DEPTH, board_contact_func, frame_impact_funcs
 from .constraints import distance_moves, kind_compliance, xpbd_projector
-from .integrate import verlet_move
+from .integrate import carried_sum, verlet_move
 from .sleep import ASLEEP, AWAKE, HELD, settle
 
 MAX_PARTICLES = 1024  # particle indices are packed in 10 bits (see slot_table)
@@ -34,6 +34,7 @@ INDEX_BITS = 10
 _contact = board_contact_func(wp.float32)
 _reach, _impact_shift, _impact_move = frame_impact_funcs(wp.float32)
 _move = verlet_move(wp.float32)
+_carried = carried_sum(wp.float32)
 _exact, _approx = distance_moves(wp.float32)
 _xpbd = xpbd_projector(wp.float32)
 
@@ -104,9 +105,10 @@ SHARED_BYTES = 48 * 1024
 
 
 @functools.cache
-def tiled_step_kernel(n_pad: int, exact_sqrt: bool, sleeping: bool, lam_pad: int = 0):
+def tiled_step_kernel(n_pad: int, exact_sqrt: bool, sleeping: bool, lam_pad: int = 0, carried: bool = False):
     """The block-per-flier step kernel for grids of at most ``n_pad`` particles (cached); with
-    ``lam_pad`` > 0, XPBD with a shared tile of that many multipliers (``lam_capacity``)."""
+    ``lam_pad`` > 0, XPBD with a shared tile of that many multipliers (``lam_capacity``); with
+    ``carried``, the compensated Verlet step (integrate.py), the carries in a shared tile."""
     xpbd = lam_pad > 0
     moves = _exact if exact_sqrt else _approx
     mask = (1 << INDEX_BITS) - 1
@@ -131,6 +133,7 @@ def tiled_step_kernel(n_pad: int, exact_sqrt: bool, sleeping: bool, lam_pad: int
         inv_mass: wp.array2d(dtype=float),
         pos: wp.array2d(dtype=wp.vec3),
         prev: wp.array2d(dtype=wp.vec3),
+        carry: wp.array2d(dtype=wp.vec3),
     ):
         f, lane = wp.tid()
         state = active[f]
@@ -146,6 +149,8 @@ def tiled_step_kernel(n_pad: int, exact_sqrt: bool, sleeping: bool, lam_pad: int
         tr = wp.tile_zeros(shape=wp.static(grid.KIND_COUNT), dtype=float, storage="shared")
         if wp.static(xpbd):
             tl = wp.tile_zeros(shape=wp.static(max(lam_pad, 1)), dtype=float, storage="shared")
+        if wp.static(carried):
+            tc = wp.tile_zeros(shape=n_pad, dtype=wp.vec3, storage="shared")
         for r in range(0, wp.static(grid.KIND_COUNT), bd):  # rest lengths (the load's barrier covers them)
             k = r + lane
             ok = k < wp.static(grid.KIND_COUNT)
@@ -166,6 +171,11 @@ def tiled_step_kernel(n_pad: int, exact_sqrt: bool, sleeping: bool, lam_pad: int
             _store_vec3(tx, p, x, ok)
             _store_vec3(tq, p, q, ok)
             _store_float(tw, p, w, ok)
+            if wp.static(carried):
+                kept = wp.vec3(0.0)
+                if ok:
+                    kept = carry[p, f]
+                _store_vec3(tc, p, kept, ok)
         wp.tile_scatter_masked(tw, 0, 0.0, False)  # the barrier
         n_rows = slots.shape[0]
         allow = float(IMPACT_DEPTH) * wp.min(tr[0], tr[1])
@@ -180,7 +190,11 @@ def tiled_step_kernel(n_pad: int, exact_sqrt: bool, sleeping: bool, lam_pad: int
                     q = tq[p]
                     if tw[p] > 0.0:
                         q = x
-                        x = x + _move(x, tq[p], damp, accel_h2, max_move)
+                        if wp.static(carried):
+                            x, kept = _carried(x, _move(x, tq[p], damp, accel_h2, max_move), tc[p])
+                            _store_vec3(tc, p, kept, True)
+                        else:
+                            x = x + _move(x, tq[p], damp, accel_h2, max_move)
                 _store_vec3(tx, p, x, ok)  # a thread reads and writes its own particles only
                 _store_vec3(tq, p, q, ok)
             wp.tile_scatter_masked(tq, 0, wp.vec3(0.0), False)  # the barrier
@@ -261,6 +275,8 @@ def tiled_step_kernel(n_pad: int, exact_sqrt: bool, sleeping: bool, lam_pad: int
             p = r + lane
             if p < n:
                 pos[p, f] = tx[p]
+                if wp.static(carried):
+                    carry[p, f] = tc[p]
                 if asleep:
                     prev[p, f] = tx[p]
                 else:
@@ -269,13 +285,15 @@ def tiled_step_kernel(n_pad: int, exact_sqrt: bool, sleeping: bool, lam_pad: int
     return step_fliers_tiled
 
 
-def supports(nx: int, ny: int, config) -> bool:
+def supports(nx: int, ny: int, config, carried: bool = False) -> bool:
     """Whether a group of ``nx * ny`` fliers under ``config`` can use the tiled kernel (the wind's
-    impulse, when there is wind, is a thread-per-particle launch before it: wind.wind_particles)."""
+    impulse, when there is wind, is a thread-per-particle launch before it: wind.wind_particles);
+    ``carried``: with the compensated Verlet step's tile of carries as well."""
     if not (nx * ny <= MAX_PARTICLES and config.precision == "float32" and config.solver == "colored"
             and not config.long_range):
         return False
-    if config.xpbd:  # the multipliers' tile beside the flier's (positions, previous ones, masses)
-        # and the block's two reductions, a lane each
-        return padded(nx * ny) * 28 + 4 * lam_capacity(nx, ny) + 20 * lanes_for(nx, ny) + 64 <= SHARED_BYTES
+    if config.xpbd or carried:  # the multipliers' and carries' tiles beside the flier's (positions,
+        # previous ones, masses) and the block's two reductions, a lane each
+        lam = 4 * lam_capacity(nx, ny) if config.xpbd else 0
+        return padded(nx * ny) * (40 if carried else 28) + lam + 20 * lanes_for(nx, ny) + 64 <= SHARED_BYTES
     return True

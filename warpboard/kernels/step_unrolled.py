@@ -48,10 +48,12 @@ wp.set_module_options({"enable_backward": False})
 
 
 def _source(nx: int, ny: int, order: tuple[int, ...], has_wind: bool, exact_sqrt: bool, sleeping: bool,
-            compliant: tuple[bool, bool] = (False, False)) -> str:
+            compliant: tuple[bool, bool] = (False, False), carried: bool = False) -> str:
     """The kernel's source. ``compliant``: whether the stretch and shear constraints, and the
     bending ones, have XPBD compliance; with either, every constraint takes step.py's XPBD
-    projection (exact square root), and a compliant one keeps its multiplier in a register."""
+    projection (exact square root), and a compliant one keeps its multiplier in a register.
+    ``carried``: the compensated Verlet step (integrate.py), each particle's carry in a register
+    from ``carry`` and back."""
     n = nx * ny
     xpbd = any(compliant)
     ci, cj, ck = grid.build_constraints(nx, ny)
@@ -65,7 +67,7 @@ def _source(nx: int, ny: int, order: tuple[int, ...], has_wind: bool, exact_sqrt
         "    wind_modes: wp.array(dtype=wp.vec4),",
         "    compliance_h2: wp.vec2, sleep_move2: float, sleep_frames: int,",
         "    active: wp.array(dtype=int), rest_frames: wp.array(dtype=int), inv_mass: wp.array2d(dtype=float),",
-        "    pos: wp.array2d(dtype=wp.vec3), prev: wp.array2d(dtype=wp.vec3),",
+        "    pos: wp.array2d(dtype=wp.vec3), prev: wp.array2d(dtype=wp.vec3), carry: wp.array2d(dtype=wp.vec3),",
         "):",
         "    f = wp.tid()",
         "    state = active[f]",
@@ -84,6 +86,8 @@ def _source(nx: int, ny: int, order: tuple[int, ...], has_wind: bool, exact_sqrt
         L.append(f"    x{p} = pos[{p}, f]")
         L.append(f"    q{p} = prev[{p}, f]")
         L.append(f"    w{p} = inv_mass[{p}, f]")
+        if carried:
+            L.append(f"    c{p} = carry[{p}, f]")
     if has_wind:  # the frame's wind impulse, before its first substep (see wind.py)
         L.append(f"    v_air = F.gust_velocity((x0 + x{nx - 1} + x{n - nx} + x{n - 1}) * 0.25, t0, wind_v0, wind_amp, wind_modes)")
         L.append("    coef_h2 = wind_coef * h * (h * float(substeps)) / 3.0  # as wind.flier_air rounds it")
@@ -103,11 +107,18 @@ def _source(nx: int, ny: int, order: tuple[int, ...], has_wind: bool, exact_sqrt
     # after the Verlet one took the 7x7 kernel's spill frame from 224 to 1,376 bytes on sm_90)
     L.append("        reach = wp.vec4(-1.0e30)")
     for p in range(n):
-        L.append(f"        reach = F.frame_reach(x{p} + F.step_move(x{p}, q{p}, damp, accel_h2, max_move), w{p}, bounds, reach)")
+        if carried:
+            L.append(f"        y, _ = F.carried(x{p}, F.step_move(x{p}, q{p}, damp, accel_h2, max_move), c{p})")
+            L.append(f"        reach = F.frame_reach(y, w{p}, bounds, reach)")
+        else:
+            L.append(f"        reach = F.frame_reach(x{p} + F.step_move(x{p}, q{p}, damp, accel_h2, max_move), w{p}, bounds, reach)")
     L.append("        shift = F.frame_impact_shift(reach, allow)")
     L.append("        hit = shift[0] != 0.0 or shift[1] != 0.0")
     for p in range(n):
-        L.append(f"        x{p}, q{p} = F.verlet(x{p}, q{p}, w{p}, damp, accel_h2, max_move)")
+        if carried:
+            L.append(f"        x{p}, q{p}, c{p} = F.verlet_carried(x{p}, q{p}, c{p}, w{p}, damp, accel_h2, max_move)")
+        else:
+            L.append(f"        x{p}, q{p} = F.verlet(x{p}, q{p}, w{p}, damp, accel_h2, max_move)")
         L.append(f"        x{p} = wp.where(hit and w{p} > 0.0, x{p} + F.frame_impact_move(shift, x{p}, q{p}), x{p})")
     bending = [k in grid.BENDING_KINDS for k in ck.tolist()]
     if xpbd:  # the multipliers start from zero each substep
@@ -141,6 +152,8 @@ def _source(nx: int, ny: int, order: tuple[int, ...], has_wind: bool, exact_sqrt
     for p in range(n):
         L.append(f"    pos[{p}, f] = x{p}")
         L.append(f"    prev[{p}, f] = q{p}")
+        if carried:
+            L.append(f"    carry[{p}, f] = c{p}")
     return "\n".join(L) + "\n"
 
 
@@ -152,15 +165,15 @@ def _cache_dir() -> str:
 
 @functools.cache
 def unrolled_step_kernel(nx: int, ny: int, order: tuple[int, ...], has_wind: bool, exact_sqrt: bool,
-                         sleeping: bool = False, compliant: tuple[bool, bool] = (False, False)):
+                         sleeping: bool = False, compliant: tuple[bool, bool] = (False, False), carried: bool = False):
     """The register-resident step kernel of an ``nx * ny`` grid (generated, cached);
-    ``compliant`` as in ``_source``."""
+    ``compliant`` and ``carried`` as in ``_source``."""
     if nx * ny > MAX_PARTICLES:
         raise ValueError(f"unrolled kernels are for grids of at most {MAX_PARTICLES} particles, got {nx}x{ny}")
-    src = _source(nx, ny, order, has_wind, exact_sqrt, sleeping, compliant)
+    src = _source(nx, ny, order, has_wind, exact_sqrt, sleeping, compliant, carried)
     digest = hashlib.sha1(src.encode()).hexdigest()[:12]
     tag = ("w" if has_wind else "n") + ("e" if exact_sqrt else "a") + ("s" if sleeping else "")
-    tag += "".join(c for c, on in zip("cb", compliant) if on)
+    tag += "".join(c for c, on in zip("cb", compliant) if on) + ("k" if carried else "")
     name = f"warpboard_step_{nx}x{ny}_{tag}_{digest}"
     path = os.path.join(_cache_dir(), name + ".py")
     if not os.path.exists(path):

@@ -4,7 +4,7 @@ import warp as wp
 
 from .board_contact import board_contact_func, frame_impact_funcs
 from .constraints import distance_moves, xpbd_projector
-from .integrate import verlet_move
+from .integrate import carried_sum, verlet_move
 from .sleep import ASLEEP, AWAKE, HELD, settle  # noqa: F401 (used by generated code)
 from .wind import gust_field, tri_cross_func, vertex_drag_func
 
@@ -16,6 +16,7 @@ vertex_drag = vertex_drag_func(wp.float32)
 board_contact = board_contact_func(wp.float32)
 frame_reach, frame_impact_shift, frame_impact_move = frame_impact_funcs(wp.float32)
 _move = verlet_move(wp.float32)
+carried = carried_sum(wp.float32)
 step_move = _move  # the Verlet move alone: the impact takes its reach before the step (step_unrolled.py)
 pair_moves_exact, pair_moves_approx = distance_moves(wp.float32)  # guards inside, as selects
 xpbd_pair = xpbd_projector(wp.float32)
@@ -27,4 +28,13 @@ def verlet(x: wp.vec3, q: wp.vec3, w: float, damp: float, accel_h2: wp.vec3, max
     ones (w = 0) stay put (selects)."""
     moving = w > 0.0
     return wp.where(moving, x + _move(x, q, damp, accel_h2, max_move), x), wp.where(moving, x, q)
+
+
+@wp.func
+def verlet_carried(x: wp.vec3, q: wp.vec3, c: wp.vec3, w: float, damp: float, accel_h2: wp.vec3, max_move: float):
+    """``verlet`` as a compensated sum (integrate.py): returns (new position, new previous
+    position, new carry)."""
+    moving = w > 0.0
+    y, cy = carried(x, _move(x, q, damp, accel_h2, max_move), c)
+    return wp.where(moving, y, x), wp.where(moving, x, q), wp.where(moving, cy, c)
 
