@@ -495,16 +495,17 @@ def test_xpbd_compliance_converges_to_the_elastic_equilibrium_of_the_sheet():
     assert np.abs(rigid).max() < 1e-5
 
 
-def folded_sheet_stretch(bending_compliance, seconds=3.0):
+def folded_sheet_stretch(bending_compliance, seconds=3.0, restore_strain=0.0):
     """The RMS stretch, ``seconds`` on, of the sheet of ``tests/data/folded_pinned_sheet.npz``
     (a board kept by benchmarks/stress_probe.py: its solver settings, three fliers and their
-    state), with ``bending_compliance`` on its bending constraints."""
+    state), with ``bending_compliance`` on its bending constraints (and the shape restore off,
+    unless ``restore_strain`` says)."""
     import os
 
     from test_stress import frames_for, kept_board
 
     board = kept_board(os.path.join(os.path.dirname(__file__), "data", "folded_pinned_sheet.npz"),
-                       bending_compliance=bending_compliance)
+                       bending_compliance=bending_compliance, restore_strain=restore_strain)
     sheet = board.fliers[2]
     assert sheet.shape == (29, 4) and sum(1 for p in board.pins if p.flier is sheet) == 2
     board.step(frames_for(board, seconds))
@@ -521,6 +522,14 @@ def test_compliant_bending_lets_a_folded_sheet_keep_its_length():
     rigid, soft = folded_sheet_stretch(0.0), folded_sheet_stretch(1.0)
     assert rigid > 0.03, rigid
     assert soft < 0.01, soft
+
+
+def test_a_fold_strained_at_one_constraint_is_put_back_into_shape():
+    """The same sheet with the shape restore on (the default) and rigid bending: its RMS stretch
+    (3.4 %) is under the restore's 5 % limit, but one constraint at the fold is stretched by 19 %,
+    over RESTORE_PEAK times the limit (kernels/restore.py): it is put back into its shape and
+    keeps under 0.2 % one second on."""
+    assert folded_sheet_stretch(0.0, seconds=1.0, restore_strain=wb.SimConfig().restore_strain) < 0.002
 
 
 def clamped_strip_drop(**config):

@@ -10,8 +10,9 @@
 # state too (a landing no longer crushes it: board_contact.frame_impact_funcs).
 #
 # So every RESTORE_CHECK seconds each awake flier that no finger holds has its RMS stretch
-# (structural and shear constraints) measured. After RESTORE_CHECKS checks in a row over
-# SimConfig.restore_strain (paper-like, 5 %, by default), the flier is RESTORING for RESTORE_TIME:
+# (structural and shear constraints) measured, and its largest. After RESTORE_CHECKS checks in a
+# row over SimConfig.restore_strain (paper-like, 5 %, by default), or one constraint over
+# RESTORE_PEAK times it, the flier is RESTORING for RESTORE_TIME:
 # the step kernels skip it (as they skip a sleeping one), and this kernel moves each free
 # particle a share beta of the way to the flier's rest shape laid flat, parallel to the board,
 # at the rigid placement that fits it best (Mueller et al. 2005, "Meshless deformations based on
@@ -66,6 +67,13 @@ RESTORE_CHECK = 0.1
 #: finger let go of strained, or a long strip toppling at a coarse substep, is over it for a
 #: moment and comes back by itself; a tangle stays
 RESTORE_CHECKS = 3
+#: a flier is over the limit too where one structural or shear constraint is strained (or
+#: compressed) by more than this many times SimConfig.restore_strain: a tangle of a few cells
+#: in a long or fine flier is under the RMS limit (three cells of a 42 x 5 flier folded
+#: through: 2.5 % RMS, 29 % at one constraint; a 21 x 2 strip with crossed cells: 3.7 % and
+#: 17 %), where paper hanging from pins at the default settings peaks at 1.3-1.6 % (an A4
+#: sheet, a 3 m one)
+RESTORE_PEAK = 3.0
 #: seconds a restore lasts
 RESTORE_TIME = 0.25
 #: weight of a kinematic particle (a pin) in the fit, in units of the flier's free mass: the
@@ -81,18 +89,20 @@ RESTORE_RATE = 20.0
 
 @functools.cache
 def restore_funcs(scalar):
-    """``(rms_strain, pinned, restore_flier)`` for ``scalar`` precision."""
+    """``(strains, pinned, restore_flier)`` for ``scalar`` precision."""
     vec2, vec3, _ = vec_types(scalar)
 
     @wp.func
-    def rms_strain(f: int, nx: int, ny: int, rest: wp.array2d(dtype=scalar), pos: wp.array2d(dtype=vec3)):
-        """RMS of ``(|x_j - x_i| - l) / l`` over the structural and shear constraints of flier
-        ``f`` (grid.build_constraints' kinds 0, 1 and 2), walked cell by cell: a particle is read
-        by its own cell and its neighbours', not once per constraint through the index lists."""
+    def strains(f: int, nx: int, ny: int, rest: wp.array2d(dtype=scalar), pos: wp.array2d(dtype=vec3)):
+        """``(rms, peak)``: the RMS and the largest magnitude of ``(|x_j - x_i| - l) / l`` over the
+        structural and shear constraints of flier ``f`` (grid.build_constraints' kinds 0, 1 and
+        2), walked cell by cell: a particle is read by its own cell and its neighbours', not once
+        per constraint through the index lists."""
         dx = rest[0, f]
         dy = rest[1, f]
         dd = rest[2, f]
         s = scalar(0.0)
+        peak = scalar(0.0)
         for r in range(ny):
             for c in range(nx):
                 p = r * nx + c
@@ -100,16 +110,20 @@ def restore_funcs(scalar):
                 if c + 1 < nx:
                     e = wp.length(pos[p + 1, f] - x) / dx - scalar(1.0)
                     s += e * e
+                    peak = wp.max(peak, wp.abs(e))
                 if r + 1 < ny:
                     e = wp.length(pos[p + nx, f] - x) / dy - scalar(1.0)
                     s += e * e
+                    peak = wp.max(peak, wp.abs(e))
                     if c + 1 < nx:  # the cell's two diagonals
                         e = wp.length(pos[p + nx + 1, f] - x) / dd - scalar(1.0)
                         s += e * e
+                        peak = wp.max(peak, wp.abs(e))
                         e = wp.length(pos[p + nx, f] - pos[p + 1, f]) / dd - scalar(1.0)
                         s += e * e
+                        peak = wp.max(peak, wp.abs(e))
         count = (nx - 1) * ny + nx * (ny - 1) + 2 * (nx - 1) * (ny - 1)
-        return wp.sqrt(s / scalar(count))
+        return wp.sqrt(s / scalar(count)), peak
 
     @wp.func
     def fit_weight(w: scalar, mass: scalar):
@@ -234,7 +248,7 @@ def restore_funcs(scalar):
                 pos[p, f] = y
                 prev[p, f] = y
 
-    return rms_strain, pinned, restore_flier
+    return strains, pinned, restore_flier
 
 
 @functools.cache
@@ -244,7 +258,7 @@ def restore_stage(scalar):
     ``scalar`` precision: run after the step, in the shape checks' kernel
     (kernels/shape_checks.py)."""
     _, vec3, _ = vec_types(scalar)
-    rms_strain, pinned, restore_flier = restore_funcs(scalar)
+    strains, pinned, restore_flier = restore_funcs(scalar)
 
     @wp.func
     def check_restore(
@@ -267,7 +281,8 @@ def restore_stage(scalar):
         prev: wp.array2d(dtype=vec3),
     ):
         """Count the frames of awake flier ``f``; every ``check_frames`` measure its stretch, and
-        after RESTORE_CHECKS checks in a row above ``limit`` (RMS) make it RESTORING for
+        after RESTORE_CHECKS checks in a row above ``limit`` (RMS; or RESTORE_PEAK times it at
+        one constraint) make it RESTORING for
         ``restore_frames`` frames: the step kernels skip it while this stage moves it a share
         ``beta`` of the way to its shape each frame, and the whole way in the last. ``health``
         counts the frames since the last check, or up to 0 from ``-restore_frames`` during a
@@ -297,7 +312,8 @@ def restore_stage(scalar):
             return
         health[f] = 0
         count = strained[f]
-        if rms_strain(f, nx, ny, rest, pos) <= limit:
+        rms, peak = strains(f, nx, ny, rest, pos)
+        if rms <= limit and peak <= scalar(RESTORE_PEAK) * limit:
             # a free flier's mark goes now (it falls from its restore and may land crushed); a
             # pinned one's once it has been still since the last check (swinging through its
             # shape, or turning at the end of a swing, is not being back in it)
