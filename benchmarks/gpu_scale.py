@@ -173,7 +173,8 @@ def main(argv=None):
                 if board.asleep_count == n:
                     break
         g = next(iter(board._groups.values()))
-        mem = sum(a.capacity for a in (g.pos, g.prev, g.inv_mass, g.rest, g.z_floor, g.active, g.delta, g.lam, g.attach))
+        mem = sum(a.capacity for a in (g.pos, g.prev, g.carry, g.inv_mass, g.rest, g.z_floor, g.active, g.delta, g.lam,
+                                          g.attach))
         for use_graph in graphs:
             r = time_board(board, args.frames, use_graph)
             nx = grid.particles_per_edge(tex)

@@ -410,11 +410,11 @@ def test_stretch_settles_within_a_second_after_violence(scene, data):
     600 sweeps a second keep 9 %), there is no figure to come back to.
 
     The violence can leave paper in a pose that a sheet of distance constraints keeps strained,
-    where real paper would not: folded over its pins (1.06 % RMS with the slender substeps, 3.4 %
-    without: its bending constraints are as stiff as its stretch ones), in rows of 60 cells
-    that the sweeps converge slowly along. Poses held only by symmetry (paper turned over flat
-    on the board) buckle out when they come to rest (kernels/sleep.py); paper tangled through
-    itself or crushed is put back into its shape (kernels/restore.py). benchmarks/RESULTS.md,
+    where real paper would not: a coarse strip bent in an arc between its pin, the ledge and the
+    glass (1.6 % RMS: its bending constraints are as stiff as its stretch ones). Poses held only
+    by symmetry (paper turned over flat on the board) buckle out when they come to rest
+    (kernels/sleep.py); paper tangled through itself or crushed, or folded through at a few cells
+    of a long flier, is put back into its shape (kernels/restore.py). benchmarks/RESULTS.md,
     section 4, has the counterexamples; benchmarks/stress_probe.py finds and replays them."""
     board, calm = violent_scene(scene, data)
     n = frames_for(board, 1.0)
