@@ -11,6 +11,7 @@ import warp as wp
 import warpboard as wb
 from conftest import A4, hanging_board, write_positions
 from warpboard.kernels import shape_checks
+from warpboard.kernels.restore import RESTORE_PEAK
 from warpboard.kernels.sleep import AWAKE, FIRST_STILL, RESTORING
 
 KERNELS = ["generic", "unrolled", "tiled", "split"]
@@ -328,6 +329,43 @@ def test_a_held_flier_is_never_restored_and_a_flier_strained_by_its_pins_is_trie
     assert runs == 1
     assert wb.flier_stretch(stretched, h)["rms"] > 0.05  # its pins hold it stretched
     assert np.isfinite(stretched.positions(h)).all()
+
+
+def test_paper_carrying_its_load_is_never_restored():
+    """The restore's second limit, one constraint over RESTORE_PEAK times ``restore_strain``
+    (kernels/restore.py), is for a few tangled cells of a long flier, not for paper under its
+    load: at the default settings A4 sheets on two pins and on one, a 1 m sheet of 18x18 on a
+    corner pin, a 40 cm strip clamped at one end, a sheet and a 1 cm flier standing on the ledge
+    peak at 1.3 %, 2.3 %, 2.3 %, 0.3 %, 0.9 % and 10.5 % at one constraint once landed, and none
+    of them is restored in 4 s."""
+    board = wb.Board(size=(3.0, 2.0), device="cpu")
+    fliers = [board.add_flier(A4, (512, 512), center=(0.4, 1.5), pins=[(0, 1), (1, 1)]),
+              board.add_flier(A4, (512, 512), center=(0.9, 1.5), pins=[(0, 1)]),
+              board.add_flier((1.0, 0.7), (2048, 2048), center=(1.8, 1.4), pins=[(0, 1)]),
+              board.add_flier((0.40, 0.0123), (58, 1), center=(0.6, 0.6), pins=[(0, 1), (0, 0), (0.15, 1)]),
+              board.add_flier((0.3, 0.4), (1024, 1024), center=(2.6, 0.2)),
+              board.add_flier((0.01, 0.01), (1, 1), center=(1.5, 0.3))]
+    limit = RESTORE_PEAK * board.config.restore_strain
+    peaks = np.zeros(len(fliers))
+    for frame in range(240):
+        board.step()
+        for i, f in enumerate(fliers):
+            assert int(f._group.active.numpy()[f._slot]) != RESTORING, (i, frame)
+            if frame >= 60:  # landed
+                peaks[i] = max(peaks[i], peak_strain(board, f))
+    assert (peaks < limit).all(), peaks
+    assert peaks[:5].max() < 0.03, peaks  # paper on pins and resting sheets: a fifth of the limit
+
+
+def peak_strain(board, f):
+    """The largest magnitude of ``(|x_j - x_i| - l) / l`` over ``f``'s structural and shear
+    constraints."""
+    g = f._group
+    p = board.positions(f).reshape(-1, 3).astype(np.float64)
+    kinds = np.isin(g.con_kind_np, (0, 1, 2))
+    i, j, k = g.con_i_np[kinds], g.con_j_np[kinds], g.con_kind_np[kinds]
+    rest = g.rest_np[:, f._slot].astype(np.float64)[k]
+    return float(np.abs(np.linalg.norm(p[j] - p[i], axis=1) / rest - 1.0).max())
 
 
 def test_a_strip_swinging_through_its_shape_is_restored_once():
