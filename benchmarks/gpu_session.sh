@@ -21,6 +21,8 @@
 #   (errors there against the CPU's: the fast-math functions are approximate only on CUDA).
 #   soft (SECTIONS=soft,quality-default): the generic, register and tiled kernels with
 #   SimConfig(bending_compliance=SOFT_BEND) at the default quality, against the rigid ones.
+#   carry (SECTIONS=carry): the compensated Verlet step's cost, A4 boards at 16 substeps with and
+#   without it, per design, at CARRY_SIZES fliers (benchmarks/carry_cost.py).
 #   profile (SECTIONS=profile): each kernel's GPU time in a frame of the unrolled and tiled designs
 #   at 1k and 10k fliers (benchmarks/frame_profile.py).
 set -u
@@ -124,6 +126,12 @@ if [[ $SECTIONS == *soft* ]]; then  # compliant bending (XPBD) in the generic, r
         --bending-compliance ${SOFT_BEND:-0.1} --out "$OUT/soft" > "$OUT/soft.log" 2>&1
     echo "soft rc $?"
     tail -6 "$OUT/soft.log"
+fi
+if [[ $SECTIONS == *carry* ]]; then
+    timeout ${CARRY_LIMIT:-240} python3 benchmarks/carry_cost.py --device cuda:0 --fliers ${CARRY_SIZES:-1000,100000} \
+        --frames 50 --json "$OUT/carry_cost.json" > "$OUT/carry_cost.log" 2>&1
+    echo "carry rc $?"
+    tail -8 "$OUT/carry_cost.log"
 fi
 if [[ $SECTIONS == *profile* ]]; then  # about a minute on a warm machine
     timeout 300 python3 benchmarks/frame_profile.py --device cuda:0 --sizes 1000,10000 --kernels unrolled,tiled \
