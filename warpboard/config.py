@@ -123,7 +123,11 @@ class SimConfig:
     compliance: float = 0.0  #: XPBD compliance of structural and shear constraints, m/N (0: rigid; at most 1000)
     bending_compliance: float = 0.0  #: XPBD compliance of bending constraints, m/N (at most 1000)
     long_range: bool = False  #: long-range attachments to pins and grabs (Kim et al. 2012)
-    precision: str = "float32"  #: "float32", or "float64" for reference runs with many small substeps
+    #: "float32", or "float64" for reference runs. In float32, groups whose substep moves paper
+    #: by under 64 float32 spacings under gravity (substeps shorter than 1.25 ms on a 2 m board)
+    #: carry each move's rounding to the next (kernels/integrate.py), so that short substeps
+    #: keep gravity and damping far from the board's origin
+    precision: str = "float32"
     #: "auto": on CUDA the fastest kernel that applies: with solver="colored", the tiled one for
     #: boards of up to 4,500 fliers of a grid shape (any number for grids over 64 particles),
     #: else the register-resident one generated per grid shape (grids of up to 64 particles,
