@@ -1140,12 +1140,8 @@ class Board:
             self._launch_wind(group)
         project = step_split.project_colour_kernel(flags.exact_sqrt)
         for _ in range(group.substeps):
-            if group.carried:
-                wp.launch(step_split.verlet_particles_carried, dim=(group.n, cap), device=d,
-                          inputs=[damp, accel_h2, max_move], outputs=state + [group.carry])
-            else:
-                wp.launch(step_split.verlet_particles, dim=(group.n, cap), device=d, inputs=[damp, accel_h2, max_move],
-                          outputs=state)
+            wp.launch(step_split.verlet_kernel(group.carried), dim=(group.n, cap), device=d,
+                      inputs=[damp, accel_h2, max_move], outputs=state + [group.carry])
             wp.launch(step_split.frame_impacts, dim=cap, device=d, inputs=[bounds, group.rest],
                       outputs=[group.active, group.inv_mass, group.pos, group.prev])
             if flags.xpbd:

@@ -81,10 +81,12 @@ def carried_sum(scalar):
 
 
 @functools.cache
-def verlet_integrator(scalar):
-    """``verlet_particle`` for ``scalar`` precision."""
+def verlet_integrator(scalar, carried: bool = False):
+    """``verlet_particle`` for ``scalar`` precision; ``carried``: the compensated step, with the
+    particle's ``carry`` (m) in and out (without it ``carry`` is not read: a stand-in will do)."""
     _, vec3, _ = vec_types(scalar)
     move = verlet_move(scalar)
+    add_carried = carried_sum(scalar)
 
     @wp.func
     def verlet_particle(
@@ -96,6 +98,7 @@ def verlet_integrator(scalar):
         inv_mass: wp.array2d(dtype=scalar),
         pos: wp.array2d(dtype=vec3),
         prev: wp.array2d(dtype=vec3),
+        carry: wp.array2d(dtype=vec3),
     ):
         """One Verlet step of particle ``p`` of flier ``f``; ``accel_h2`` is the acceleration
         times h^2 (m). Kinematic particles (zero inverse mass) stay put."""
@@ -103,38 +106,11 @@ def verlet_integrator(scalar):
             x = pos[p, f]
             m = wp.static(move)(x, prev[p, f], damp, accel_h2, max_move)
             prev[p, f] = x
-            pos[p, f] = x + m
+            if wp.static(carried):
+                y, c = wp.static(add_carried)(x, m, carry[p, f])
+                pos[p, f] = y
+                carry[p, f] = c
+            else:
+                pos[p, f] = x + m
 
     return verlet_particle
-
-
-@functools.cache
-def carried_verlet_integrator(scalar):
-    """``verlet_particle_carried`` for ``scalar`` precision: ``verlet_particle`` as a compensated
-    sum, with the particle's ``carry`` (m) in and out."""
-    _, vec3, _ = vec_types(scalar)
-    move = verlet_move(scalar)
-    carried = carried_sum(scalar)
-
-    @wp.func
-    def verlet_particle_carried(
-        p: int,
-        f: int,
-        damp: scalar,
-        accel_h2: vec3,
-        max_move: scalar,
-        inv_mass: wp.array2d(dtype=scalar),
-        pos: wp.array2d(dtype=vec3),
-        prev: wp.array2d(dtype=vec3),
-        carry: wp.array2d(dtype=vec3),
-    ):
-        """One compensated Verlet step of particle ``p`` of flier ``f`` (see verlet_particle)."""
-        if inv_mass[p, f] > scalar(0.0):
-            x = pos[p, f]
-            m = wp.static(move)(x, prev[p, f], damp, accel_h2, max_move)
-            prev[p, f] = x
-            y, c = wp.static(carried)(x, m, carry[p, f])
-            pos[p, f] = y
-            carry[p, f] = c
-
-    return verlet_particle_carried

@@ -27,7 +27,7 @@ wp.set_module_options({"enable_backward": False})  # no gradients: half the code
 
 from .board_contact import IMPACT_DEPTH, board_contact_func, frame_impact_funcs, frame_impact_stage
 from .constraints import constraint_projector, distance_moves, xpbd_constraint_projector
-from .integrate import carried_verlet_integrator, verlet_integrator
+from .integrate import verlet_integrator
 from .sleep import AWAKE, HELD, sleep_stage
 from .types import vec_types
 from .wind import wind_stage
@@ -95,8 +95,7 @@ def step_kernel(flags: StepFlags):
     project_xpbd = xpbd_constraint_projector(scalar)
     exact, approx = distance_moves(scalar)
     moves = exact if flags.exact_sqrt else approx
-    verlet_particle = verlet_integrator(scalar)
-    verlet_particle_carried = carried_verlet_integrator(scalar)
+    verlet_particle = verlet_integrator(scalar, flags.carried)
     board_contact = board_contact_func(scalar)
     frame_reach, frame_impact_shift, _ = frame_impact_funcs(scalar)
     stop_flier = frame_impact_stage(scalar)
@@ -161,10 +160,7 @@ def step_kernel(flags: StepFlags):
         for s in range(substeps):
             reach = vec4(scalar(-1.0e30), scalar(-1.0e30), scalar(-1.0e30), scalar(-1.0e30))
             for p in range(n):
-                if wp.static(flags.carried):
-                    wp.static(verlet_particle_carried)(p, f, damp, accel_h2, max_move, inv_mass, pos, prev, carry)
-                else:
-                    wp.static(verlet_particle)(p, f, damp, accel_h2, max_move, inv_mass, pos, prev)
+                wp.static(verlet_particle)(p, f, damp, accel_h2, max_move, inv_mass, pos, prev, carry)
                 reach = wp.static(frame_reach)(pos[p, f], inv_mass[p, f], bounds, reach)
             wp.static(stop_flier)(f, n, wp.static(frame_impact_shift)(reach, allow), inv_mass, pos, prev)
             if wp.static(flags.xpbd):

@@ -19,14 +19,12 @@ wp.set_module_options({"enable_backward": False})  # no gradients: half the code
 
 from .board_contact import IMPACT_DEPTH, board_contact_func, frame_impact_funcs, frame_impact_stage
 from .constraints import constraint_projector, xpbd_constraint_projector
-from .integrate import carried_verlet_integrator, verlet_integrator
+from .integrate import verlet_integrator
 from .sleep import AWAKE, HELD, sleep_stage
 
 _contact = board_contact_func(wp.float32)
 _reach, _impact_shift, _ = frame_impact_funcs(wp.float32)
 _stop_flier = frame_impact_stage(wp.float32)
-_verlet = verlet_integrator(wp.float32)
-_verlet_carried = carried_verlet_integrator(wp.float32)
 _project_xpbd = xpbd_constraint_projector(wp.float32)
 
 
@@ -36,37 +34,28 @@ def stepped(state: int):
     return state == AWAKE or state == HELD
 
 
-@wp.kernel(enable_backward=False)
-def verlet_particles(
-    damp: float,
-    accel_h2: wp.vec3,
-    max_move: float,
-    active: wp.array(dtype=int),
-    inv_mass: wp.array2d(dtype=float),
-    pos: wp.array2d(dtype=wp.vec3),
-    prev: wp.array2d(dtype=wp.vec3),
-):
-    """One Verlet step of every particle of every stepped flier (thread per particle)."""
-    p, f = wp.tid()
-    if stepped(active[f]):
-        _verlet(p, f, damp, accel_h2, max_move, inv_mass, pos, prev)
+@functools.cache
+def verlet_kernel(carried: bool):
+    """``verlet_particles``: one Verlet step of every particle of every stepped flier (thread
+    per particle); ``carried``: the compensated step, each particle's carry in and out (cached)."""
+    verlet = verlet_integrator(wp.float32, carried)
 
+    @wp.kernel(module="unique", enable_backward=False)
+    def verlet_particles(
+        damp: float,
+        accel_h2: wp.vec3,
+        max_move: float,
+        active: wp.array(dtype=int),
+        inv_mass: wp.array2d(dtype=float),
+        pos: wp.array2d(dtype=wp.vec3),
+        prev: wp.array2d(dtype=wp.vec3),
+        carry: wp.array2d(dtype=wp.vec3),
+    ):
+        p, f = wp.tid()
+        if stepped(active[f]):
+            verlet(p, f, damp, accel_h2, max_move, inv_mass, pos, prev, carry)
 
-@wp.kernel(enable_backward=False)
-def verlet_particles_carried(
-    damp: float,
-    accel_h2: wp.vec3,
-    max_move: float,
-    active: wp.array(dtype=int),
-    inv_mass: wp.array2d(dtype=float),
-    pos: wp.array2d(dtype=wp.vec3),
-    prev: wp.array2d(dtype=wp.vec3),
-    carry: wp.array2d(dtype=wp.vec3),
-):
-    """``verlet_particles`` as compensated sums (integrate.py), each particle's carry in and out."""
-    p, f = wp.tid()
-    if stepped(active[f]):
-        _verlet_carried(p, f, damp, accel_h2, max_move, inv_mass, pos, prev, carry)
+    return verlet_particles
 
 
 @wp.kernel(enable_backward=False)
