@@ -116,6 +116,31 @@ def scrambled_sheet(kernel="generic", restore_strain=0.05):
     return board, f
 
 
+def test_a_strip_turning_at_the_speed_cap_is_put_back_into_its_shape():
+    """A 2.07 m x 33 cm strip (2 x 5) that the strict recovery probe left wedged across the 25 cm
+    between the board and the glass (``tests/data/wedged_spinning_strip.npz``), turning in the
+    board's plane with its ends at the speed cap: 3.9 % RMS and 9.6 % at most, under both of the
+    restore's stretch limits. Without the restore its compressed constraints keep feeding the
+    turn, against the damping, for good; at the cap and over a fifth of the limit
+    (RESTORE_CAPPED), it is put back into its shape, and is asleep within 2 s."""
+    from test_stress import frames_for, kept_board
+
+    path = os.path.join(DATA, "wedged_spinning_strip.npz")
+    board = kept_board(path, restore_strain=0.0)
+    f = board.fliers[0]
+    start = kinetic(board, f)
+    board.step(frames_for(board, 1.0))
+    assert kinetic(board, f) > 0.9 * start > 5.0  # still turning at the cap
+    assert wb.flier_stretch(board, f)["rms"] > 0.03
+
+    board = kept_board(path)
+    f = board.fliers[0]
+    assert wb.flier_stretch(board, f)["max"] < RESTORE_PEAK * board.config.restore_strain
+    board.step(frames_for(board, 2.0))
+    assert board.is_asleep(f)
+    assert wb.flier_stretch(board, f)["rms"] < 0.005
+
+
 def test_a_scrambled_sheet_stays_tangled_without_the_restore_and_comes_back_with_it():
     stuck, f = scrambled_sheet(restore_strain=0.0)
     stuck.step(120)
@@ -180,7 +205,7 @@ def test_the_shape_comes_back_around_a_pin_and_within_the_frame():
         getattr(group, name).assign(a)
     wp.launch(shape_checks.shape_check_kernel(wp.float32, True, False), dim=group.capacity, device="cpu",
               inputs=[group.nx, group.ny, group.con_i, group.con_j, group.con_kind, group.rest, group.z_floor,
-                      wp.vec3(low.size[0], low.size[1], cfg.depth), cfg.restore_strain, 6, 15, 0.5],
+                      wp.vec3(low.size[0], low.size[1], cfg.depth), cfg.restore_strain, 1.0e30, 6, 15, 0.5],
               outputs=[group.active, group.rest_frames, group.health, group.strained, group.inv_mass, group.pos,
                        group.prev])
     p = low.positions(g)
@@ -286,7 +311,7 @@ def test_the_buckle_leaves_a_restoring_flier_alone():
     cfg = board.config
     wp.launch(shape_checks.shape_check_kernel(wp.float32, True, True), dim=group.capacity, device="cpu",
               inputs=[group.nx, group.ny, group.con_i, group.con_j, group.con_kind, group.rest, group.z_floor,
-                      wp.vec3(board.size[0], board.size[1], cfg.depth), cfg.restore_strain, 6, 15, 0.0],
+                      wp.vec3(board.size[0], board.size[1], cfg.depth), cfg.restore_strain, 1.0e30, 6, 15, 0.0],
               outputs=[group.active, group.rest_frames, group.health, group.strained, group.inv_mass, group.pos,
                        group.prev])
     assert int(group.active.numpy()[f._slot]) == RESTORING

@@ -155,7 +155,8 @@ class SimConfig:
     sleep_speed: float = 0.005
     sleep_time: float = 0.5  #: s, see ``sleep_speed``
     #: RMS stretch (structural and shear constraints), or three times it at one constraint
-    #: (restore.RESTORE_PEAK: a few cells tangled in a long flier), above which an awake flier
+    #: (restore.RESTORE_PEAK: a few cells tangled in a long flier), or a fifth of it while at the
+    #: speed cap (restore.RESTORE_CAPPED: a turn its constraints feed), above which an awake flier
     #: that no finger holds is put back into its flat shape, over a quarter second: paper dragged through itself
     #: into a tangle, or crushed, that the constraints alone cannot undo (kernels/restore.py).
     #: Checked every 0.1 s, restored after three checks in a row over it; 0 turns it off, and so

@@ -12,7 +12,8 @@
 # So every RESTORE_CHECK seconds each awake flier that no finger holds has its RMS stretch
 # (structural and shear constraints) measured, and its largest. After RESTORE_CHECKS checks in a
 # row over SimConfig.restore_strain (paper-like, 5 %, by default), or one constraint over
-# RESTORE_PEAK times it, the flier is RESTORING for RESTORE_TIME:
+# RESTORE_PEAK times it, or over RESTORE_CAPPED times it while moving at the speed cap, the
+# flier is RESTORING for RESTORE_TIME:
 # the step kernels skip it (as they skip a sleeping one), and this kernel moves each free
 # particle a share beta of the way to the flier's rest shape laid flat, parallel to the board,
 # at the rigid placement that fits it best (Mueller et al. 2005, "Meshless deformations based on
@@ -74,6 +75,14 @@ RESTORE_CHECKS = 3
 #: 17 %), where paper hanging from pins at the default settings peaks at 1.3-1.6 % (an A4
 #: sheet, a 3 m one)
 RESTORE_PEAK = 3.0
+#: a flier moving at the speed cap (SimConfig.max_speed; its fastest particle's last move at
+#: CAP_SHARE of the cap or more) is over the limit too where its RMS stretch passes this share of
+#: restore_strain: paper that no finger holds leaves the cap within a substep under its damping,
+#: so paper that stays there is fed by its compressed constraints (a 2 m x 33 cm strip of 2 x 5
+#: wedged between the board and the glass turned at the cap, 3.9 % RMS, 9.6 % at most, for
+#: good); the stretch keeps paper falling at the cap on a tall board without air out of it
+RESTORE_CAPPED = 0.2
+CAP_SHARE = 0.99
 #: seconds a restore lasts
 RESTORE_TIME = 0.25
 #: weight of a kinematic particle (a pin) in the fit, in units of the flier's free mass: the
@@ -89,7 +98,7 @@ RESTORE_RATE = 20.0
 
 @functools.cache
 def restore_funcs(scalar):
-    """``(strains, pinned, restore_flier)`` for ``scalar`` precision."""
+    """``(strains, fastest_move2, pinned, restore_flier)`` for ``scalar`` precision."""
     vec2, vec3, _ = vec_types(scalar)
 
     @wp.func
@@ -124,6 +133,14 @@ def restore_funcs(scalar):
                         peak = wp.max(peak, wp.abs(e))
         count = (nx - 1) * ny + nx * (ny - 1) + 2 * (nx - 1) * (ny - 1)
         return wp.sqrt(s / scalar(count)), peak
+
+    @wp.func
+    def fastest_move2(f: int, n: int, pos: wp.array2d(dtype=vec3), prev: wp.array2d(dtype=vec3)):
+        """The largest squared move ``|x - x_prev|^2`` of flier ``f``'s particles in the last substep, m^2."""
+        m2 = scalar(0.0)
+        for p in range(n):
+            m2 = wp.max(m2, wp.length_sq(pos[p, f] - prev[p, f]))
+        return m2
 
     @wp.func
     def fit_weight(w: scalar, mass: scalar):
@@ -248,17 +265,17 @@ def restore_funcs(scalar):
                 pos[p, f] = y
                 prev[p, f] = y
 
-    return strains, pinned, restore_flier
+    return strains, fastest_move2, pinned, restore_flier
 
 
 @functools.cache
 def restore_stage(scalar):
-    """``check_restore(f, nx, ny, rest, z_floor, bounds, limit, check_frames, restore_frames,
+    """``check_restore(f, nx, ny, rest, z_floor, bounds, limit, cap_move2, check_frames, restore_frames,
     beta, active, rest_frames, health, strained, inv_mass, pos, prev)`` for
     ``scalar`` precision: run after the step, in the shape checks' kernel
     (kernels/shape_checks.py)."""
     _, vec3, _ = vec_types(scalar)
-    strains, pinned, restore_flier = restore_funcs(scalar)
+    strains, fastest_move2, pinned, restore_flier = restore_funcs(scalar)
 
     @wp.func
     def check_restore(
@@ -269,6 +286,7 @@ def restore_stage(scalar):
         z_floor: wp.array(dtype=scalar),
         bounds: vec3,
         limit: scalar,
+        cap_move2: scalar,
         check_frames: int,
         restore_frames: int,
         beta: scalar,
@@ -282,7 +300,8 @@ def restore_stage(scalar):
     ):
         """Count the frames of awake flier ``f``; every ``check_frames`` measure its stretch, and
         after RESTORE_CHECKS checks in a row above ``limit`` (RMS; or RESTORE_PEAK times it at
-        one constraint) make it RESTORING for
+        one constraint; or RESTORE_CAPPED times it while a particle moves at the speed cap, its
+        last move's square at ``cap_move2`` or more) make it RESTORING for
         ``restore_frames`` frames: the step kernels skip it while this stage moves it a share
         ``beta`` of the way to its shape each frame, and the whole way in the last. ``health``
         counts the frames since the last check, or up to 0 from ``-restore_frames`` during a
@@ -313,7 +332,9 @@ def restore_stage(scalar):
         health[f] = 0
         count = strained[f]
         rms, peak = strains(f, nx, ny, rest, pos)
-        if rms <= limit and peak <= scalar(RESTORE_PEAK) * limit:
+        capped = fastest_move2(f, nx * ny, pos, prev) >= cap_move2
+        fed = capped and rms > scalar(RESTORE_CAPPED) * limit  # turning at the cap, strained
+        if rms <= limit and peak <= scalar(RESTORE_PEAK) * limit and not fed:
             # a free flier's mark goes now (it falls from its restore and may land crushed); a
             # pinned one's once it has been still since the last check (swinging through its
             # shape, or turning at the end of a swing, is not being back in it)

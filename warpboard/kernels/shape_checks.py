@@ -13,7 +13,7 @@ import warp as wp
 
 wp.set_module_options({"enable_backward": False})  # no gradients: half the code to compile
 
-from .restore import restore_stage
+from .restore import CAP_SHARE, restore_stage
 from .sleep import buckle_stage
 from .types import vec_types
 
@@ -41,6 +41,7 @@ def shape_check_kernel(scalar, restoring: bool, buckling: bool):
         bounds: vec3,
         # Restore schedule (SimConfig.restore_schedule):
         limit: scalar,
+        cap_move2: scalar,
         check_frames: int,
         restore_frames: int,
         beta: scalar,
@@ -60,8 +61,8 @@ def shape_check_kernel(scalar, restoring: bool, buckling: bool):
             buckle_flier(f, nx, ny, con_i, con_j, con_kind, rest, z_floor, bounds[2], active, rest_frames, inv_mass,
                          pos, prev)
         if wp.static(restoring):
-            check_restore(f, nx, ny, rest, z_floor, bounds, limit, check_frames, restore_frames, beta, active,
-                          rest_frames, health, strained, inv_mass, pos, prev)
+            check_restore(f, nx, ny, rest, z_floor, bounds, limit, cap_move2, check_frames, restore_frames, beta,
+                          active, rest_frames, health, strained, inv_mass, pos, prev)
 
     return check_shapes
 
@@ -74,6 +75,7 @@ def launch_shape_checks(group, bounds, config, restoring: bool, buckling: bool, 
     s = group.scalar
     wp.launch(shape_check_kernel(s, restoring, buckling), dim=group.capacity, device=device,
               inputs=[group.nx, group.ny, group.con_i, group.con_j, group.con_kind, group.rest, group.z_floor, bounds,
-                      s(config.restore_strain), check_frames, restore_frames, s(beta)],
+                      s(config.restore_strain), s((CAP_SHARE * config.max_speed * group.h) ** 2), check_frames,
+                      restore_frames, s(beta)],
               outputs=[group.active, group.rest_frames, group.health, group.strained, group.inv_mass, group.pos,
                        group.prev])
