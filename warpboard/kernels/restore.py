@@ -82,6 +82,8 @@ RESTORE_PEAK = 3.0
 #: wedged between the board and the glass turned at the cap, 3.9 % RMS, 9.6 % at most, for
 #: good); the stretch keeps paper falling at the cap on a tall board without air out of it
 RESTORE_CAPPED = 0.2
+#: share of the speed cap's move a substep (SimConfig.max_speed * h) at which a particle counts
+#: as at the cap (the sweeps after the capped Verlet move shift it a little either way)
 CAP_SHARE = 0.99
 #: seconds a restore lasts
 RESTORE_TIME = 0.25
