@@ -49,10 +49,10 @@ def saved_board(name, restore_strain, kernel="generic", center=None):
     """The board of one flier saved in ``tests/data/name``: its solver settings, the flier (its
     size, texture, angle and pins, centred on the board or at ``center``) and its state."""
     d = np.load(os.path.join(DATA, name))
-    # kept before slender and fine fliers took more substeps: their state replays as it was recorded
+    # kept before slender, fine and short-celled fliers took more substeps: their state replays as recorded
     cfg = config(kernel, dt=float(d["dt"]), substeps=int(d["substeps"]), iterations=int(d["iterations"]),
                  damping=float(d["damping"]), sqrt=str(d["sqrt"]), restore_strain=restore_strain,
-                 **{k: d[k].item() if k in d.files else 0 for k in ("slender_aspect", "fine_cells")})
+                 **{k: d[k].item() if k in d.files else 0 for k in ("slender_aspect", "fine_cells", "fall_share")})
     board = wb.Board(size=tuple(d["board_size"]), config=cfg, device="cpu")
     pins = [tuple(p) for p in d["pins"]] if "pins" in d.files else [tuple(d["pin"])] if "pin" in d.files else []
     f = board.add_flier(tuple(d["size"]), tuple(int(v) for v in d["texture"]),

@@ -81,8 +81,8 @@ def kept_board(path, **settings):
     ``build`` with ``settings`` over the kept ones, its state written back and awake."""
     d = np.load(path)
     kept = json.loads(str(d["config"]))
-    for key in ("slender_aspect", "fine_cells"):  # kept before slender and fine fliers took more substeps
-        kept.setdefault(key, 0)
+    for key in ("slender_aspect", "fine_cells", "fall_share"):  # kept before slender, fine and short-celled
+        kept.setdefault(key, 0)  # fliers took more substeps: their previous positions are of the recorded substep
     if kept.get("wind") is not None:
         kept["wind"] = wb.Wind(**{k: tuple(v) if isinstance(v, list) else v for k, v in kept["wind"].items()})
     cfg = wb.SimConfig(**{**{k: tuple(v) if isinstance(v, list) else v for k, v in kept.items()}, **settings})
@@ -102,12 +102,13 @@ def affordable(cfg, fliers):
     """``cfg`` with its sweeps, then its substeps, reduced until a simulated second fits the budget
     (the drawn values are kept whenever they fit: most examples keep them)."""
     shapes = [(grid.grid_shape(tex, size), size) for size, tex, _, _ in fliers]
-    counts = [(sum(grid.constraint_counts(nx, ny).values()), size, max(nx, ny) - 1) for (ny, nx), size in shapes]
+    counts = [(sum(grid.constraint_counts(nx, ny).values()), size, max(nx, ny) - 1,
+               min(size[0] / (nx - 1), size[1] / (ny - 1))) for (ny, nx), size in shapes]
     frames = math.ceil(1.0 / cfg.dt)
 
-    def work(it, sub):  # slender and fine fliers take more substeps than the board's (SimConfig.substeps_for)
+    def work(it, sub):  # slender, fine and short-celled fliers take more substeps (SimConfig.substeps_for)
         c = dataclasses.replace(cfg, substeps=sub)
-        return frames * it * sum(n * c.substeps_for(*size, cells) for n, size, cells in counts)
+        return frames * it * sum(n * c.substeps_for(*size, cells, cell) for n, size, cells, cell in counts)
 
     it, sub = cfg.iterations, cfg.substeps
     while work(it, sub) > WORK_BUDGET and (it > 1 or sub > 1):

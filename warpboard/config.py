@@ -117,6 +117,14 @@ class SimConfig:
     #: fine grid stretches more at the same substeps (an 18x18 flier on four pins in a breeze:
     #: 125 % at most at 3 substeps, 48 % at 6). 0: off.
     fine_cells: int = 6
+    #: the most gravity may move a flier in a substep, as a share of its shortest cell: one whose
+    #: cells are shorter takes ``substeps x ceil(sqrt(|g| h^2 / (fall_share * cell)))`` substeps
+    #: (at most MAX_SUBSTEP_FACTOR times with ``slender_aspect`` and ``fine_cells``, whichever asks
+    #: most). Gravity's move past a cell in a substep crushes a resting flier against what holds
+    #: it (a 1 cm flier of 4 x 4 at one substep of 1/24 s is moved 1.7 cm a substep, five of its
+    #: cells, and kept 1.8 % RMS at rest; at 2 substeps 0.03 %). At the default 3 substeps of 1/60 s
+    #: gravity moves paper 0.3 mm a substep, so only cells under 0.6 mm take more. 0: off.
+    fall_share: float = 0.5
     sqrt: str = "approx"  #: "approx" (Jakobsen 2001's first-order projection) or "exact"
     solver: str = "gauss-seidel"  #: "gauss-seidel" (grid order), "colored" (by colour groups) or "jacobi"
     relaxation: float = 1.0  #: Jacobi over-relaxation factor omega (1 = plain averaging)
@@ -196,6 +204,7 @@ class SimConfig:
                            check_real("bending_compliance", self.bending_compliance, low=0.0, high=1e3))
         object.__setattr__(self, "slender_aspect", check_real("slender_aspect", self.slender_aspect, low=0.0))
         object.__setattr__(self, "fine_cells", check_real("fine_cells", self.fine_cells, low=0, high=10000, integer=True))
+        object.__setattr__(self, "fall_share", check_real("fall_share", self.fall_share, low=0.0))
         if 0.0 < self.slender_aspect < 1.0:
             raise ValueError(f"slender_aspect must be 0 (off) or at least 1, got {self.slender_aspect!r}")
         most = min(1000, self.substeps * MAX_SUBSTEP_FACTOR)  # the most substeps any flier takes
@@ -244,14 +253,18 @@ class SimConfig:
         flier takes more (:meth:`substeps_for`), and the package reads each group's own."""
         return self.dt / self.substeps
 
-    def substeps_for(self, width: float, height: float, cells: int = 1) -> int:
+    def substeps_for(self, width: float, height: float, cells: int = 1, cell: float = math.inf) -> int:
         """Substeps per frame of a flier of ``width`` x ``height`` (m) with at most ``cells`` cells
-        along a side: ``substeps``, times ``ceil(aspect / slender_aspect)`` for a slender one and
-        ``ceil(cells / fine_cells)`` for a fine one, whichever is more (see both)."""
-        return int(self.substep_counts(np.array([[width, height]], dtype=np.float64), np.array([cells]))[0])
+        along a side and ``cell`` (m) its shortest cell side: ``substeps``, times ``ceil(aspect /
+        slender_aspect)`` for a slender one, ``ceil(cells / fine_cells)`` for a fine one and
+        ``ceil(sqrt(|g| h^2 / (fall_share * cell)))`` for one of short cells, whichever is most
+        (see each)."""
+        return int(self.substep_counts(np.array([[width, height]], dtype=np.float64), np.array([cells]),
+                                       np.array([cell], dtype=np.float64))[0])
 
-    def substep_counts(self, sizes: np.ndarray, cells: np.ndarray) -> np.ndarray:
-        """:meth:`substeps_for` of fliers of ``sizes`` (k, 2) m and ``cells`` (k,), as an array."""
+    def substep_counts(self, sizes: np.ndarray, cells: np.ndarray, cell: np.ndarray | None = None) -> np.ndarray:
+        """:meth:`substeps_for` of fliers of ``sizes`` (k, 2) m, ``cells`` (k,) and shortest cell
+        sides ``cell`` (k,) m (None: no flier's cells ask for more), as an array."""
         long, short = sizes.max(axis=1), sizes.min(axis=1)
         factor = np.ones(len(sizes), dtype=np.int64)
         if self.slender_aspect > 0.0:  # sizes are positive (Board.add_fliers checks them)
@@ -260,6 +273,10 @@ class SimConfig:
             factor[slender] = np.ceil(np.minimum(ratio[slender], MAX_SUBSTEP_FACTOR) - 1e-9).astype(np.int64)
         if self.fine_cells > 0:
             factor = np.maximum(factor, -(-np.asarray(cells, dtype=np.int64) // self.fine_cells))
+        if self.fall_share > 0.0 and cell is not None:  # gravity's move a substep, in shares of a cell
+            fall = math.hypot(*self.gravity) * (self.dt / self.substeps) ** 2 / (self.fall_share * np.asarray(cell))
+            needed = np.ceil(np.sqrt(np.minimum(fall, float(MAX_SUBSTEP_FACTOR) ** 2)) - 1e-9).astype(np.int64)
+            factor = np.maximum(factor, needed)
         return np.minimum(1000, self.substeps * np.minimum(MAX_SUBSTEP_FACTOR, factor))
 
     @property

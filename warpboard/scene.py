@@ -583,7 +583,8 @@ class Board:
         cfg = self._config
         layers = self._layers.place_many(lo, hi)
         z0_all = np.minimum(layers * cfg.thickness, 0.5 * (cfg.depth - cfg.lift))
-        shapes = np.column_stack([shapes, cfg.substep_counts(size, shapes.max(axis=1) - 1)])  # (k, 3): + substeps
+        cell = np.minimum(size[:, 0] / (shapes[:, 1] - 1), size[:, 1] / (shapes[:, 0] - 1))  # shortest cell side, m
+        shapes = np.column_stack([shapes, cfg.substep_counts(size, shapes.max(axis=1) - 1, cell)])  # (k, 3): + substeps
         keys, first, which = np.unique(shapes, axis=0, return_index=True, return_inverse=True)
         new: list[Flier | None] = [None] * k
         for g in np.argsort(first):  # one upload per grid shape, in order of first use
