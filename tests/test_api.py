@@ -122,6 +122,8 @@ def test_released_grab_and_unpinned_pin_are_stale_handles(scene):
         ({"slender_aspect": NAN}, "nan"),
         ({"fine_cells": -1}, "fine_cells"),
         ({"fine_cells": 2.5}, "2.5"),
+        ({"fall_share": -0.5}, "fall_share"),
+        ({"fall_share": NAN}, "nan"),
         ({"bending_compliance": 1.0, "dt": 1e-14}, "48 substeps"),
     ],
 )
@@ -145,6 +147,12 @@ def test_slender_fliers_take_substeps_in_proportion_to_their_aspect():
     assert cfg.substeps_for(0.2, 0.2, 10) == 6  # 1024 px
     assert cfg.substeps_for(0.2, 0.2, 17) == 9  # 2048 px
     assert cfg.substeps_for(0.40, 0.0123, 11) == 27  # slender asks more than fine
+    assert cfg.substeps_for(0.01, 0.01, 3, 0.01 / 3) == 3  # 1 cm: gravity moves it 0.3 mm a substep
+    assert cfg.substeps_for(0.01, 0.01, 3, 0.0003) == 6  # cells of 0.3 mm: sqrt(0.31 / 0.15) -> 2 x
+    coarse = wb.SimConfig(dt=1 / 24, substeps=1)
+    assert coarse.substeps_for(0.01, 0.01, 3, 0.01 / 3) == 4  # 17 mm a substep against 1.7 mm
+    assert wb.SimConfig(dt=1 / 24, substeps=1, fall_share=0.0).substeps_for(0.01, 0.01, 3, 0.01 / 3) == 1
+    assert wb.SimConfig(dt=1 / 24, substeps=1, gravity=(0.0, 0.0, 0.0)).substeps_for(0.01, 0.01, 3, 0.01 / 3) == 1
     assert cfg.substeps_for(0.2, 0.2, 1000) == 3 * wb.config.MAX_SUBSTEP_FACTOR
     assert wb.SimConfig(fine_cells=0).substeps_for(0.2, 0.2, 17) == 3
 

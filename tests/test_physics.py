@@ -532,6 +532,28 @@ def test_a_fold_strained_at_one_constraint_is_put_back_into_shape():
     assert folded_sheet_stretch(0.0, seconds=1.0, restore_strain=wb.SimConfig().restore_strain) < 0.002
 
 
+def test_a_small_flier_at_a_long_substep_takes_the_substeps_that_hold_it():
+    """At one substep of 1/24 s gravity moves paper 1.7 cm a substep: more than a whole 1 cm
+    flier, five of its 3.3 mm cells. Hanging from one pin it was stretched to 11 % RMS (48 % at
+    one constraint) for good, whatever the sweeps (25). Its cells under twice gravity's move ask
+    for ceil(sqrt(17 mm / (0.5 x 3.3 mm))) = 4 substeps (SimConfig.fall_share), which hold it in
+    shape; an A4 flier beside it keeps the board's one."""
+
+    def hang(fall_share):
+        cfg = wb.SimConfig(dt=1 / 24, substeps=1, iterations=25, fall_share=fall_share)
+        board = wb.Board(config=cfg, device="cpu")
+        f = board.add_flier((0.01, 0.01), (1, 1), center=(1.2, 0.8), pins=[(0.5, 1.0)])
+        a4 = board.add_flier(A4, (512, 512), center=(0.5, 0.7), pins=[(0.0, 1.0), (1.0, 1.0)])
+        board.step(48)
+        return f._group.substeps, a4._group.substeps, wb.flier_stretch(board, f)["rms"]
+
+    substeps, a4_substeps, rms = hang(0.5)
+    assert (substeps, a4_substeps) == (4, 1)
+    assert rms < 1e-3, rms
+    substeps, _, rms = hang(0.0)
+    assert substeps == 1 and rms > 0.05, rms
+
+
 def clamped_strip_drop(**config):
     """How far the far end of a 40 cm x 1.2 cm strip, held level at its left end by three pins
     (benchmarks/clamped_strip.py), drops in 3 s, m, and its RMS stretch then."""
