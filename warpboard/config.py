@@ -165,8 +165,9 @@ class SimConfig:
     #: RMS stretch (structural and shear constraints), or three times it at one constraint
     #: (restore.RESTORE_PEAK: a few cells tangled in a long flier), or a fifth of it while at the
     #: speed cap (restore.RESTORE_CAPPED: a turn its constraints feed), above which an awake flier
-    #: that no finger holds is put back into its flat shape, over a quarter second: paper dragged through itself
-    #: into a tangle, or crushed, that the constraints alone cannot undo (kernels/restore.py).
+    #: that no finger holds is put back into its flat shape, over a quarter second: paper dragged
+    #: through itself into a tangle, or crushed, that the constraints alone cannot undo
+    #: (kernels/restore.py).
     #: Checked every 0.1 s, restored after three checks in a row over it; 0 turns it off, and so
     #: does wind (gusts load paper on pins past it at coarse settings: stretch cannot tell that
     #: from a tangle), until it drops. The default is the stability map's line of paper-like

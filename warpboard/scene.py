@@ -49,9 +49,10 @@ AUTO_TILED_MAX_FLIERS = 4500
 
 def _designs(nx: int, ny: int, config: SimConfig, cuda: bool, carried: bool = False) -> tuple[bool, bool, bool]:
     """Which step kernels a group of ``nx * ny`` fliers (``carried``: with the compensated Verlet
-    step) may run: ``(unrolled, tiled, always tiled)``. ``kernel="auto"`` picks on CUDA only: the tiled kernel where the solver allows it
-    (``solver="colored"``; always, where the unrolled kernel does not apply), else the unrolled
-    one, else the generic one. On the CPU, "auto" is the generic kernel."""
+    step) may run: ``(unrolled, tiled, always tiled)``. ``kernel="auto"`` picks on CUDA only: the
+    tiled kernel where the solver allows it (``solver="colored"``; always, where the unrolled
+    kernel does not apply), else the unrolled one, else the generic one. On the CPU, "auto" is
+    the generic kernel."""
     auto = config.kernel == "auto" and cuda
     unrolled = (config.kernel == "unrolled" or auto) and step_unrolled.supports(nx, ny, config)
     tiled = (config.kernel == "tiled" or auto) and step_tiled.supports(nx, ny, config, carried)
@@ -159,7 +160,7 @@ class _FlierGroup:
         substeps = config.substeps if substeps is None else substeps
         self.nx, self.ny = nx, ny
         self.key = (ny, nx, substeps)
-        self.substeps = substeps  #: Verlet steps per frame (more than config.substeps for slender and fine fliers)
+        self.substeps = substeps  #: Verlet steps per frame (config.substeps, or more: SimConfig.substeps_for)
         self.h = config.dt / substeps  #: time of one substep, s
         #: compensated Verlet steps, the rounding of each move carried to the next (kernels/integrate.py)
         self.carried = carries(self.h, extent, config.precision)
@@ -169,7 +170,8 @@ class _FlierGroup:
         order = grid.colored_order(nx, ny) if config.solver == "colored" else np.arange(len(ci))
         ci, cj, ck = ci[order], cj[order], ck[order]
         self.order = tuple(int(o) for o in order)
-        self.unrolled, self.can_tile, self.always_tiled = _designs(nx, ny, config, wp.get_device(device).is_cuda, self.carried)
+        self.unrolled, self.can_tile, self.always_tiled = _designs(nx, ny, config, wp.get_device(device).is_cuda,
+                                                                   self.carried)
         self.split = config.kernel == "split" and step_split.supports(nx, ny, config)
         if self.split:  # colour groups of the colour-sorted constraint list: (start, count)
             counts = np.bincount(grid.constraint_colors(nx, ny))

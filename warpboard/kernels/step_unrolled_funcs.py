@@ -37,4 +37,3 @@ def verlet_carried(x: wp.vec3, q: wp.vec3, c: wp.vec3, w: float, damp: float, ac
     moving = w > 0.0
     y, cy = carried(x, _move(x, q, damp, accel_h2, max_move), c)
     return wp.where(moving, y, x), wp.where(moving, x, q), wp.where(moving, cy, c)
-
