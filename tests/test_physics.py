@@ -122,6 +122,25 @@ def test_paper_far_from_the_origin_falls_and_slows_at_any_substep(kernel):
     assert v[0] == pytest.approx(math.exp(-d * t), rel=1e-2)
 
 
+def test_a_carried_flier_in_a_reused_slot_moves_as_on_a_fresh_board():
+    """A flier added in the slot of a removed one starts with no carry (kernels/integrate.py): it
+    moves to the same bits as the same flier on a fresh board."""
+    cfg = wb.SimConfig(dt=1 / 240, substeps=50, iterations=2)
+
+    def run(reuse):
+        board = wb.Board(size=(4.2, 4.2), config=cfg, device="cpu")
+        if reuse:
+            old = board.add_flier(A4, (64, 64), center=(3.0, 3.9), angle=0.7)
+            board.step(30)
+            board.remove_flier(old)
+        f = board.add_flier(A4, (64, 64), center=(1.0, 3.5))
+        assert f._group.carried and f._slot == 0
+        board.step(30)
+        return board.positions(f)
+
+    assert run(True).tobytes() == run(False).tobytes()
+
+
 def test_a_finger_dragged_off_the_board_stops_the_paper_at_the_edge_in_shape():
     """A 1 cm flier is smaller than a finger's reach (grab_radius, 2 cm): the grab holds all of
     it. Dragged past the ledge and the side, it stops at the corner with its shape kept (each held
