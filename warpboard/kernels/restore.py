@@ -334,8 +334,9 @@ def restore_stage(scalar):
         health[f] = 0
         count = strained[f]
         rms, peak = strains(f, nx, ny, rest, pos)
-        capped = fastest_move2(f, nx * ny, pos, prev) >= cap_move2
-        fed = capped and rms > scalar(RESTORE_CAPPED) * limit  # turning at the cap, strained
+        fed = False  # turning at the cap, strained: the pass over the moves only where strained
+        if rms > scalar(RESTORE_CAPPED) * limit:
+            fed = fastest_move2(f, nx * ny, pos, prev) >= cap_move2
         if rms <= limit and peak <= scalar(RESTORE_PEAK) * limit and not fed:
             # a free flier's mark goes now (it falls from its restore and may land crushed); a
             # pinned one's once it has been still since the last check (swinging through its
