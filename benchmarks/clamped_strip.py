@@ -11,7 +11,7 @@ tip); a sheet of distance constraints relaxed by a few Gauss-Seidel sweeps conve
 along long rows of long cells, with an error that grows as (aspect / substeps)^2. So slender
 fliers take more substeps (SimConfig.slender_aspect and fine_cells; the rows marked "slender"
 are the default, with the substeps each strip takes):
-the first rows are without them (``slender_aspect=0, fine_cells=0``), then with them.
+the first rows are without them (``slender_aspect=0, fine_cells=0, fall_share=0``), then with them.
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ from warpboard.kernels.sleep import RESTORING  # noqa: E402
 
 PINS = [(0, 1), (0, 0), (0.15, 1)]
 STRIPS = [((0.20, 0.0123), (58, 1)), ((0.40, 0.0123), (58, 1)), ((0.40, 0.05), (200, 25)), ((1.0, 0.1), (1024, 100))]
-OFF = dict(slender_aspect=0.0, fine_cells=0)  # every flier at the board's substeps
+OFF = dict(slender_aspect=0.0, fine_cells=0, fall_share=0.0)  # every flier at the board's substeps
 SOLVERS = [OFF, dict(substeps=10, iterations=4, **OFF), dict(substeps=1, iterations=15, **OFF), dict(sqrt="exact", **OFF),
            dict(long_range=True, **OFF), dict(), dict(substeps=1, iterations=15)]
 

@@ -147,10 +147,13 @@ def test_slender_fliers_take_substeps_in_proportion_to_their_aspect():
     assert cfg.substeps_for(0.2, 0.2, 10) == 6  # 1024 px
     assert cfg.substeps_for(0.2, 0.2, 17) == 9  # 2048 px
     assert cfg.substeps_for(0.40, 0.0123, 11) == 27  # slender asks more than fine
-    assert cfg.substeps_for(0.01, 0.01, 3, 0.01 / 3) == 3  # 1 cm: gravity moves it 0.3 mm a substep
-    assert cfg.substeps_for(0.01, 0.01, 3, 0.0003) == 6  # cells of 0.3 mm: sqrt(0.31 / 0.15) -> 2 x
+    # gravity moves paper 0.30 mm a substep, so a sweep has 0.076 mm of it to take back
+    assert cfg.substeps_for(0.21, 0.297, 6, 0.035) == 3  # A4: 0.22 % of its 35 mm cells a sweep
+    assert wb.SimConfig(substeps=1, iterations=15).substeps_for(0.21, 0.297, 6, 0.035) == 1  # the seed's: 0.52 %
+    assert cfg.substeps_for(0.01, 0.01, 3, 0.01 / 3) == 6  # 1 cm: 2.3 % of 3.3 mm, sqrt(3.8) -> 2 x
+    assert cfg.substeps_for(0.01, 0.01, 3, 0.0003) == 21  # cells of 0.3 mm: sqrt(42) -> 7 x
     coarse = wb.SimConfig(dt=1 / 24, substeps=1)
-    assert coarse.substeps_for(0.01, 0.01, 3, 0.01 / 3) == 4  # 17 mm a substep against 1.7 mm
+    assert coarse.substeps_for(0.01, 0.01, 3, 0.01 / 3) == 15  # 17 mm a substep against 3.3 mm, 4 sweeps
     assert wb.SimConfig(dt=1 / 24, substeps=1, fall_share=0.0).substeps_for(0.01, 0.01, 3, 0.01 / 3) == 1
     assert wb.SimConfig(dt=1 / 24, substeps=1, gravity=(0.0, 0.0, 0.0)).substeps_for(0.01, 0.01, 3, 0.01 / 3) == 1
     assert cfg.substeps_for(0.2, 0.2, 1000) == 3 * wb.config.MAX_SUBSTEP_FACTOR

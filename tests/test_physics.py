@@ -554,9 +554,9 @@ def test_a_fold_strained_at_one_constraint_is_put_back_into_shape():
 def test_a_small_flier_at_a_long_substep_takes_the_substeps_that_hold_it():
     """At one substep of 1/24 s gravity moves paper 1.7 cm a substep: more than a whole 1 cm
     flier, five of its 3.3 mm cells. Hanging from one pin it was stretched to 11 % RMS (48 % at
-    one constraint) for good, whatever the sweeps (25). Its cells under twice gravity's move ask
-    for ceil(sqrt(17 mm / (0.5 x 3.3 mm))) = 4 substeps (SimConfig.fall_share), which hold it in
-    shape; an A4 flier beside it keeps the board's one."""
+    one constraint) for good, whatever the sweeps (25). Its cells ask for ceil(sqrt(17 mm /
+    (0.006 x 25 x 3.3 mm))) = 6 substeps (SimConfig.fall_share), which hold it in shape; an A4
+    flier beside it takes 2."""
 
     def hang(fall_share):
         cfg = wb.SimConfig(dt=1 / 24, substeps=1, iterations=25, fall_share=fall_share)
@@ -566,11 +566,45 @@ def test_a_small_flier_at_a_long_substep_takes_the_substeps_that_hold_it():
         board.step(48)
         return f._group.substeps, a4._group.substeps, wb.flier_stretch(board, f)["rms"]
 
-    substeps, a4_substeps, rms = hang(0.5)
-    assert (substeps, a4_substeps) == (4, 1)
+    substeps, a4_substeps, rms = hang(wb.SimConfig().fall_share)
+    assert (substeps, a4_substeps) == (6, 2)
     assert rms < 1e-3, rms
     substeps, _, rms = hang(0.0)
     assert substeps == 1 and rms > 0.05, rms
+
+
+def resting_small_fliers(fall_share):
+    """Small fliers at the default settings, two seconds after they were put on the board: a 2 cm
+    one of 7 x 7 (512 px) on the ledge and another on a pin, and a 1 cm one of 4 x 4 on the
+    ledge. Returns each one's substeps, RMS stretch and whether the shape restore ever ran on it."""
+    from warpboard.kernels.sleep import RESTORING
+
+    board = wb.Board(config=wb.SimConfig(fall_share=fall_share), device="cpu")
+    fliers = [board.add_flier((0.02, 0.02), (512, 512), center=(0.5, 0.011)),
+              board.add_flier((0.02, 0.02), (512, 512), center=(1.0, 0.6), pins=[(0.5, 1.0)]),
+              board.add_flier((0.01, 0.01), (0, 0), center=(1.5, 0.006))]
+    restored = [False] * len(fliers)
+    for _ in range(120):
+        board.step()
+        for k, f in enumerate(fliers):
+            restored[k] |= bool(f._group.active.numpy()[f._slot] == RESTORING)
+    return [(f._group.substeps, wb.flier_stretch(board, f)["rms"], r) for f, r in zip(fliers, restored)]
+
+
+def test_small_fliers_rest_in_their_shape_at_the_default_settings():
+    """Each substep gravity moves paper |g| h^2 (0.3 mm at the default 3 substeps of 1/60 s)
+    against what holds it, and the 4 sweeps leave a share of that move over a cell as the stretch
+    a resting flier keeps. At a 2 cm flier's 3.3 mm cells that was 6.3 % RMS on the ledge and
+    3.7 % on a pin, over the shape restore's peak limit: it was put back into its shape after it
+    landed, and strained again. Their cells ask for twice the substeps (SimConfig.fall_share): they rest
+    under 2 %, as an A4 flier does (0.6 %), and are never restored."""
+    kept = resting_small_fliers(wb.SimConfig().fall_share)
+    assert [s for s, _, _ in kept] == [6, 6, 6]
+    for substeps, rms, restored in kept:
+        assert rms < 0.02 and not restored, kept
+    loose = resting_small_fliers(0.0)
+    assert [s for s, _, _ in loose] == [3, 3, 3]
+    assert loose[0][1] > 0.04 and loose[0][2] and loose[1][2], loose
 
 
 def clamped_strip_drop(**config):
@@ -592,7 +626,7 @@ def test_a_slender_strip_takes_the_substeps_that_hold_it_level():
     drop, rms = clamped_strip_drop()
     assert drop < 0.015, drop
     assert rms < 0.003, rms
-    drop_off, rms_off = clamped_strip_drop(slender_aspect=0.0, fine_cells=0)
+    drop_off, rms_off = clamped_strip_drop(slender_aspect=0.0, fine_cells=0, fall_share=0.0)
     assert drop_off > 0.2, drop_off
     assert rms_off > 0.05, rms_off
 
@@ -614,7 +648,7 @@ def test_a_fine_flier_takes_the_substeps_that_keep_it_paper():
     """The sweeps carry a correction along a row of n cells in about n^2 of them: at the board's
     3 substeps an 18x18 flier on four pins in a breeze stretches by up to 125 % (its corners, at
     the pins). Its 17 cells give it 3 x 3 substeps: 27 % at most."""
-    coarse, coarse_substeps = fine_flier_stretch(fine_cells=0)
+    coarse, coarse_substeps = fine_flier_stretch(fine_cells=0, fall_share=0.0)
     fine, fine_substeps = fine_flier_stretch()
     assert (coarse_substeps, fine_substeps) == (3, 9)
     assert coarse > 0.8, coarse

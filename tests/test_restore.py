@@ -396,10 +396,10 @@ def peak_strain(board, f):
 def test_a_strip_swinging_through_its_shape_is_restored_once():
     """A 40 cm x 1.2 cm strip (2 x 12) clamped at one end by three pins is a cantilever in the
     board's plane that the default 3 x 4 sweeps cannot hold without the slender flier's extra
-    substeps (``slender_aspect=0, fine_cells=0``): it swings down, strained past the limit, and is
+    substeps (``slender_aspect=0, fine_cells=0, fall_share=0``): it swings down, strained past the limit, and is
     restored; on its way down again it passes under the limit, moving. That does not count as back
     in its shape (it was restored every 1.4 s, for ever): one restore in six seconds."""
-    board = wb.Board(size=(3.0, 2.0), config=wb.SimConfig(slender_aspect=0.0, fine_cells=0), device="cpu")
+    board = wb.Board(size=(3.0, 2.0), config=wb.SimConfig(slender_aspect=0.0, fine_cells=0, fall_share=0.0), device="cpu")
     f = board.add_flier((0.40, 0.0123), (58, 1), center=(1.5, 1.2), pins=[(0, 1), (0, 0), (0.15, 1)])
     assert f.shape == (2, 12)
     runs, last, worst = 0, None, 0.0

@@ -29,7 +29,8 @@ A4 = (0.210, 0.297)
 #: Reference solver: exact square root, 64 substeps of 20 Gauss-Seidel sweeps per frame, for
 #: every flier (no more for slender or fine ones).
 REFERENCE = dict(sqrt="exact", substeps=64, iterations=20, solver="gauss-seidel", relaxation=1.0,
-                 compliance=0.0, bending_compliance=0.0, long_range=False, slender_aspect=0.0, fine_cells=0)
+                 compliance=0.0, bending_compliance=0.0, long_range=False, slender_aspect=0.0, fine_cells=0,
+                 fall_share=0.0)
 
 
 def _com(board, f):

@@ -117,14 +117,20 @@ class SimConfig:
     #: fine grid stretches more at the same substeps (an 18x18 flier on four pins in a breeze:
     #: 125 % at most at 3 substeps, 48 % at 6). 0: off.
     fine_cells: int = 6
-    #: the most gravity may move a flier in a substep, as a share of its shortest cell: one whose
-    #: cells are shorter takes ``substeps x ceil(sqrt(|g| h^2 / (fall_share * cell)))`` substeps
-    #: (at most MAX_SUBSTEP_FACTOR times with ``slender_aspect`` and ``fine_cells``, whichever asks
-    #: most). Gravity's move past a cell in a substep crushes a resting flier against what holds
-    #: it (a 1 cm flier of 4 x 4 at one substep of 1/24 s is moved 1.7 cm a substep, five of its
-    #: cells, and kept 1.8 % RMS at rest; at 2 substeps 0.03 %). At the default 3 substeps of 1/60 s
-    #: gravity moves paper 0.3 mm a substep, so only cells under 0.6 mm take more. 0: off.
-    fall_share: float = 0.5
+    #: the most gravity may move a flier in a substep, as a share of its shortest cell, per sweep:
+    #: one whose cells are shorter takes ``substeps x ceil(sqrt(|g| h^2 / (fall_share *
+    #: iterations * cell)))`` substeps (at most MAX_SUBSTEP_FACTOR times with ``slender_aspect``
+    #: and ``fine_cells``, whichever asks most). Each substep gravity moves the free particles
+    #: |g| h^2 against what holds the flier, and the sweeps take that move back along its cells:
+    #: what they leave is the stretch a flier keeps at rest, about 200 x |g| h^2 / (cell x
+    #: iterations) (benchmarks/RESULTS.md, section 4). Small fliers keep the most: at the
+    #: default 3 x 4 a 2 cm flier of 7 x 7 rested on the ledge at 6.3 % RMS, 26 % at one
+    #: constraint, over the shape restore's limit, and was put back into its shape after it
+    #: landed; with the rule it takes 9 substeps and rests at 0.7 %. An A4 flier at the default
+    #: (0.2 % of a cell a sweep) or the seed's 1 x 15 (0.5 %) takes none more; at the default,
+    #: fliers of 7 x 7 under 7.5 cm do. A resting flier sleeps, so the substeps cost only while it
+    #: moves. 0: off.
+    fall_share: float = 0.006
     sqrt: str = "approx"  #: "approx" (Jakobsen 2001's first-order projection) or "exact"
     solver: str = "gauss-seidel"  #: "gauss-seidel" (grid order), "colored" (by colour groups) or "jacobi"
     relaxation: float = 1.0  #: Jacobi over-relaxation factor omega (1 = plain averaging)
@@ -258,7 +264,7 @@ class SimConfig:
         """Substeps per frame of a flier of ``width`` x ``height`` (m) with at most ``cells`` cells
         along a side and ``cell`` (m) its shortest cell side: ``substeps``, times ``ceil(aspect /
         slender_aspect)`` for a slender one, ``ceil(cells / fine_cells)`` for a fine one and
-        ``ceil(sqrt(|g| h^2 / (fall_share * cell)))`` for one of short cells, whichever is most
+        ``ceil(sqrt(|g| h^2 / (fall_share * iterations * cell)))`` for one of short cells, whichever is most
         (see each)."""
         return int(self.substep_counts(np.array([[width, height]], dtype=np.float64), np.array([cells]),
                                        np.array([cell], dtype=np.float64))[0])
@@ -274,8 +280,9 @@ class SimConfig:
             factor[slender] = np.ceil(np.minimum(ratio[slender], MAX_SUBSTEP_FACTOR) - 1e-9).astype(np.int64)
         if self.fine_cells > 0:
             factor = np.maximum(factor, -(-np.asarray(cells, dtype=np.int64) // self.fine_cells))
-        if self.fall_share > 0.0 and cell is not None:  # gravity's move a substep, in shares of a cell
-            fall = math.hypot(*self.gravity) * (self.dt / self.substeps) ** 2 / (self.fall_share * np.asarray(cell))
+        if self.fall_share > 0.0 and cell is not None:  # gravity's move a substep, in shares of a cell a sweep
+            fall = math.hypot(*self.gravity) * (self.dt / self.substeps) ** 2 / (
+                self.fall_share * self.iterations * np.asarray(cell))
             needed = np.ceil(np.sqrt(np.minimum(fall, float(MAX_SUBSTEP_FACTOR) ** 2)) - 1e-9).astype(np.int64)
             factor = np.maximum(factor, needed)
         return np.minimum(1000, self.substeps * np.minimum(MAX_SUBSTEP_FACTOR, factor))
