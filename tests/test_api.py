@@ -190,7 +190,8 @@ def test_a_flier_too_thin_or_too_many_particles_is_refused_and_changes_no_layer(
         board.add_flier((30.0, 1e-4), (0, 0), center=(20.0, 20.0))
     assert board.flier_count == 1
     assert board.add_flier((0.2, 0.2), (0, 0), center=(20.0, 20.0)).layer == first.layer + 1
-    assert board.add_flier((1e-4, 1e-4), (0, 0), center=(1.0, 1.0)).shape == (4, 4)  # the smallest is fine
+    # the smallest is fine: one cell (under grid.MIN_CELL a side, where the texture gives 4 x 4)
+    assert board.add_flier((1e-4, 1e-4), (0, 0), center=(1.0, 1.0)).shape == (2, 2)
 
 
 def test_bad_board_arguments():

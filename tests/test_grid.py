@@ -51,6 +51,37 @@ def test_mass_weights_sum_to_area():
     assert w.sum() == pytest.approx(6 * 4)
 
 
+@pytest.mark.parametrize("texture, size, shape", [
+    ((2048, 2048), (0.01, 0.01), (5, 5)),  # 18 x 18 by the texture: 0.6 mm cells
+    ((512, 512), (0.01, 0.01), (5, 5)),
+    ((512, 512), (0.015, 0.015), (7, 7)),  # 2.5 mm cells: the texture's own
+    ((100, 900), (0.01, 0.01), (5, 4)),  # 10 x 4 by the texture
+    ((8192, 8192), (0.02, 0.02), (9, 9)),
+    ((0, 0), (1e-4, 1e-4), (2, 2)),  # one cell
+    ((512, 512), (0.21, 0.297), (7, 7)),  # A4: the seed's rule
+])
+def test_no_cell_is_shorter_than_min_cell(texture, size, shape):
+    assert wb.grid_shape(texture, size) == shape
+
+
+def test_a_small_flier_of_a_fine_texture_keeps_its_shape(monkeypatch):
+    """A 1 cm flier of a 2048 px texture hanging from a pin: by the texture alone an 18 x 18 grid
+    of 0.6 mm cells, whose sweeps converge so slowly that it hangs at 2.9 % RMS (at 15 substeps,
+    fine_cells' and fall_share's); at cells of MIN_CELL it is 5 x 5 and hangs at 0.3 %."""
+
+    def hang():
+        board = wb.Board(device="cpu")
+        f = board.add_flier((0.01, 0.01), (2048, 2048), center=(1.0, 0.8), pins=[(0.5, 1.0)])
+        board.step(60)
+        return f.shape, wb.flier_stretch(board, f)["rms"]
+
+    shape, rms = hang()
+    assert shape == (5, 5) and rms < 0.005, rms
+    monkeypatch.setattr(grid, "MIN_CELL", 1e-9)  # the texture's grid
+    shape, rms = hang()
+    assert shape == (18, 18) and rms > 0.02, rms
+
+
 def test_board_flier_shape_and_masses():
     board = wb.Board(device="cpu")
     f = board.add_flier((0.21, 0.297), (1024, 512), center=(0.5, 0.5))

@@ -33,6 +33,8 @@ def particles_per_edge(px: int) -> int:
 
 
 MAX_CELL_ASPECT = 3.0  #: longest over shortest side of a grid cell (see grid_shapes)
+#: shortest side of a grid cell, m, where the texture would make it shorter (see grid_shapes)
+MIN_CELL = 0.0025
 
 
 def grid_shape(texture_size: tuple[int, int], size: tuple[float, float] | None = None) -> tuple[int, int]:
@@ -47,7 +49,12 @@ def grid_shape(texture_size: tuple[int, int], size: tuple[float, float] | None =
 def grid_shapes(texture_size: tuple[int, int], sizes: np.ndarray) -> np.ndarray:
     """``(ny, nx)`` rows, shape (k, 2), of fliers of ``sizes`` (k, 2) m showing one texture.
 
-    The texture sets the particles per edge (:func:`particles_per_edge`). Where that would give
+    The texture sets the particles per edge (:func:`particles_per_edge`), but no cell is made
+    shorter than ``MIN_CELL`` (2.5 mm) by it: a 1 cm flier has at most 5 particles a side, however
+    fine its texture. Paper bends over centimetres, and cells of a millimetre only make the sweeps
+    converge more slowly: at the default 3 x 4, 1 cm fliers of 10 x 4 particles on pins were still
+    creeping out of a crumple a second after a violent gesture, at 2-3 % RMS, where they now keep
+    their shape (benchmarks/RESULTS.md, section 4). Where the texture would give
     cells more than ``MAX_CELL_ASPECT`` times longer one way than the other (a square texture on
     a long strip), the fine direction is coarsened, down to 2 particles, and then, if the cells
     are still too long, the long direction is refined. Such cells make Gauss-Seidel with one or
@@ -60,6 +67,8 @@ def grid_shapes(texture_size: tuple[int, int], sizes: np.ndarray) -> np.ndarray:
     nx = np.full(k, nx0, dtype=np.int64)
     ny = np.full(k, ny0, dtype=np.int64)
     w, h = sizes[:, 0], sizes[:, 1]
+    nx = np.minimum(nx, np.maximum(2, np.floor(w / MIN_CELL * (1 + 1e-9)).astype(np.int64) + 1))
+    ny = np.minimum(ny, np.maximum(2, np.floor(h / MIN_CELL * (1 + 1e-9)).astype(np.int64) + 1))
     a = MAX_CELL_ASPECT
     for n_long, n_short, long, short in ((nx, ny, w, h), (ny, nx, h, w)):
         d_long = long / (n_long - 1)
