@@ -7,11 +7,14 @@ and replay it.
 A probe runs the property's body (``settles``: the one the suite asserts; ``strict``: the expected
 failure) on ``--examples`` Hypothesis examples drawn with ``--seed``, without shrinking. For
 each failure it writes ``fail_<seed>_<k>.npz`` (the solver settings, the fliers' specs and
-every flier's positions and previous positions when the property failed) and prints what each
-flier looked like: its stretch, the share of its particles on the board, its grid cells facing
-the viewer, away or crushed (as kernels/sleep.py counts them), its height and its fastest
-particle. A replay rebuilds that board (same settings, fliers and pins), writes the saved state
-back and steps it, printing each flier's stretch and kinetic energy every 0.5 s; ``--set`` changes
+every flier's positions, previous positions and slot state when the property failed: asleep or
+restoring, the restore's counts, its inverse masses with the pins the violence left, its carry)
+and prints what each flier looked like: its stretch, the share of its particles on the board,
+its grid cells facing the viewer, away or crushed (as kernels/sleep.py counts them), its height
+and its fastest particle. A replay rebuilds that board (same settings and fliers), writes the
+saved state back (``--awake``: the positions only, every flier awake with its restore counts
+afresh, as files kept before the slot state were) and steps it, printing each flier's stretch,
+kinetic energy and state every ``--every`` seconds (0.5); ``--set`` changes
 solver settings for the replay (``depth=2.0``, ``iterations=40``) to tell causes apart, and
 for a probe sets them over every drawn scene (``--set bending_compliance=0.1``).
 """
@@ -67,6 +70,53 @@ def describe(board) -> list[dict]:
     return rows
 
 
+#: per-flier slot state a probe keeps beside the positions, so that a replay goes on from where
+#: the property failed: the slot's state (kernels/sleep.py), its still frames, the restore's frame
+#: count and its over-the-limit count or mark (kernels/restore.py), the inverse masses (pins and
+#: all) and the compensated step's carry
+SLOT_ARRAYS = ("active", "rest_frames", "health", "strained")
+STATES = {1: "awake", 2: "asleep", 3: "held", 4: "restoring"}
+
+
+def slot_state(board) -> dict:
+    """Each flier's slot state (SLOT_ARRAYS), inverse masses and carry, as arrays to save."""
+    out = {}
+    for i, f in enumerate(board.fliers):
+        g = f._group
+        out[f"slot_{i}"] = np.array([int(getattr(g, name).numpy()[f._slot]) for name in SLOT_ARRAYS])
+        out[f"inv_mass_{i}"] = g.inv_mass.numpy()[:, f._slot]
+        if g.carried:
+            out[f"carry_{i}"] = g.carry.numpy()[:, f._slot]
+    return out
+
+
+def put_slot_state(board, saved) -> bool:
+    """Write a probe's kept slot state back into ``board`` (kept_board's rebuild of it); False
+    for a file kept before the probe kept it."""
+    if "slot_0" not in saved.files:
+        return False
+    for i, f in enumerate(board.fliers):
+        g = f._group
+        for name, value in zip(SLOT_ARRAYS, saved[f"slot_{i}"]):
+            a = getattr(g, name).numpy()
+            a[f._slot] = value
+            getattr(g, name).assign(a)
+        for name in ("inv_mass", "carry"):
+            if f"{name}_{i}" in saved.files and (name != "carry" or g.carried):
+                a = getattr(g, name).numpy()
+                a[:, f._slot] = saved[f"{name}_{i}"]
+                getattr(g, name).assign(a)
+    return True
+
+
+def state_label(board, f) -> str:
+    """``asleep``, ``restoring`` ... and the restore's mark (``marked``: restored, and not again
+    until a check finds it under the limit)."""
+    g = f._group
+    label = STATES.get(int(g.active.numpy()[f._slot]), "empty")
+    return label + (" marked" if int(g.strained.numpy()[f._slot]) < 0 else "")
+
+
 def parse_settings(items: list[str]) -> dict:
     """Each ``KEY=VALUE`` of ``items`` as a SimConfig field, parsed as that field's type."""
     fields = {}
@@ -116,6 +166,7 @@ def probe(args) -> int:
             buf = io.BytesIO()
             state = {f"pos_{i}": f._group.pos.numpy()[:, f._slot] for i, f in enumerate(board.fliers)}
             state.update({f"prev_{i}": f._group.prev.numpy()[:, f._slot] for i, f in enumerate(board.fliers)})
+            state.update(slot_state(board))
             np.savez(buf, config=config_to_json(board.config), fliers=json.dumps(scene[1]), **state)
             atomic_write_bytes(path, buf.getvalue())
             fails.append({"file": path, "error": str(e)[:300], "fliers": describe(board)})
@@ -138,17 +189,22 @@ def replay(args) -> int:
     import test_stress as T
 
     board = T.kept_board(args.replay, **parse_settings(args.set))
+    kept = put_slot_state(board, np.load(args.replay)) and not args.awake
+    if not kept:
+        board.wake()
     cfg = board.config
-    print(f"dt {cfg.dt:.4f} s, {cfg.substeps} x {cfg.iterations} sweeps, damping {cfg.damping}/s, depth {cfg.depth} m")
-    for row in describe(board):
-        print("   ", row)
-    for _ in range(max(1, round(args.seconds / 0.5))):
-        board.step(T.frames_for(board, 0.5))
+    print(f"dt {cfg.dt:.4f} s, {cfg.substeps} x {cfg.iterations} sweeps, damping {cfg.damping}/s, depth {cfg.depth} m; "
+          + ("each flier's slot state as kept" if kept else "every flier awake, its restore counts afresh"))
+    for row, f in zip(describe(board), board.fliers):
+        print("   ", row, state_label(board, f))
+    every = args.every
+    for _ in range(max(1, round(args.seconds / every))):
+        board.step(T.frames_for(board, every) if every >= 2 * cfg.dt else 1)
         cols = []
         for f in board.fliers:
             v = board.velocities(f).astype(np.float64)
             ke = 0.5 * float((board.masses(f) * (v ** 2).sum(-1)).sum())
-            cols.append(f"rms {wb.flier_stretch(board, f)['rms']:.4f} KE {ke:.2e} J{' asleep' if board.is_asleep(f) else ''}")
+            cols.append(f"rms {wb.flier_stretch(board, f)['rms']:.4f} KE {ke:.2e} J {state_label(board, f)}")
         print(f"t {board.time:6.2f} s | " + " | ".join(cols))
     return 0
 
@@ -161,6 +217,9 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default="stress_probe")
     ap.add_argument("--replay", default=None, help="a saved fail_*.npz to step again")
     ap.add_argument("--seconds", type=float, default=4.0)
+    ap.add_argument("--every", type=float, default=0.5, help="seconds between two lines of a replay")
+    ap.add_argument("--awake", action="store_true",
+                    help="replay with every flier awake and its restore counts afresh, not as kept")
     ap.add_argument("--set", action="append", default=[],
                     help="KEY=VALUE solver setting for the replay, or over every drawn scene of a probe")
     args = ap.parse_args(argv)

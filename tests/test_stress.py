@@ -440,7 +440,7 @@ def test_stretch_settles_within_a_second_after_violence(scene, data):
     assert after["rms"] <= max(1.5 * normal + 0.002, RESTING_RMS, swing * keeps + 0.002), (after, keeps, normal)
 
 
-@pytest.mark.xfail(strict=False, reason="open: 795 of 800 probe examples pass (seeds 3-22); the violence can "
+@pytest.mark.xfail(strict=False, reason="open: 794 of 800 probe examples pass (seeds 3-22); the violence can "
                    "leave paper folded or bent in an arc where its pins, the ledge and the glass hold it (1.5-2.2 %: "
                    "its rigid bending chords cannot follow without stretching it); benchmarks/RESULTS.md, section 4")
 @settings(phases=[Phase.explicit, Phase.reuse, Phase.generate])  # a known failure: no minutes of shrinking it
