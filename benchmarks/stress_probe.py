@@ -66,6 +66,7 @@ def describe(board) -> list[dict]:
             "cells_crushed": int((cells_on & crushed).sum()), "z_max_m": round(float(p[..., 2].max()), 4),
             "speed_max_m_s": round(float(np.linalg.norm(board.velocities(f), axis=-1).max()), 4),
             "asleep": board.is_asleep(f), "pins": sum(1 for q in board.pins if q.flier is f),
+            "state": state_label(board, f),
         })
     return rows
 
