@@ -196,8 +196,8 @@ def replay(args) -> int:
     cfg = board.config
     print(f"dt {cfg.dt:.4f} s, {cfg.substeps} x {cfg.iterations} sweeps, damping {cfg.damping}/s, depth {cfg.depth} m; "
           + ("each flier's slot state as kept" if kept else "every flier awake, its restore counts afresh"))
-    for row, f in zip(describe(board), board.fliers):
-        print("   ", row, state_label(board, f))
+    for row in describe(board):
+        print("   ", row)
     every = args.every
     for _ in range(max(1, round(args.seconds / every))):
         board.step(T.frames_for(board, every) if every >= 2 * cfg.dt else 1)
