@@ -190,7 +190,7 @@ def replay(args) -> int:
     import test_stress as T
 
     board = T.kept_board(args.replay, **parse_settings(args.set))
-    kept = put_slot_state(board, np.load(args.replay)) and not args.awake
+    kept = not args.awake and put_slot_state(board, np.load(args.replay))
     if not kept:
         board.wake()
     cfg = board.config
