@@ -59,7 +59,7 @@ import warp as wp
 
 wp.set_module_options({"enable_backward": False})  # no gradients: half the code to compile
 
-from .sleep import AWAKE, HELD, RESTORING
+from .sleep import AWAKE, HELD, RESTORING, largest_move_func
 from .types import vec_types
 
 #: seconds between two stretch checks of an awake flier
@@ -100,7 +100,7 @@ RESTORE_RATE = 20.0
 
 @functools.cache
 def restore_funcs(scalar):
-    """``(strains, fastest_move2, pinned, restore_flier)`` for ``scalar`` precision."""
+    """``(strains, pinned, restore_flier)`` for ``scalar`` precision."""
     vec2, vec3, _ = vec_types(scalar)
 
     @wp.func
@@ -135,14 +135,6 @@ def restore_funcs(scalar):
                         peak = wp.max(peak, wp.abs(e))
         count = (nx - 1) * ny + nx * (ny - 1) + 2 * (nx - 1) * (ny - 1)
         return wp.sqrt(s / scalar(count)), peak
-
-    @wp.func
-    def fastest_move2(f: int, n: int, pos: wp.array2d(dtype=vec3), prev: wp.array2d(dtype=vec3)):
-        """The largest squared move ``|x - x_prev|^2`` of flier ``f``'s particles in the last substep, m^2."""
-        m2 = scalar(0.0)
-        for p in range(n):
-            m2 = wp.max(m2, wp.length_sq(pos[p, f] - prev[p, f]))
-        return m2
 
     @wp.func
     def fit_weight(w: scalar, mass: scalar):
@@ -267,7 +259,7 @@ def restore_funcs(scalar):
                 pos[p, f] = y
                 prev[p, f] = y
 
-    return strains, fastest_move2, pinned, restore_flier
+    return strains, pinned, restore_flier
 
 
 @functools.cache
@@ -277,7 +269,8 @@ def restore_stage(scalar):
     ``scalar`` precision: run after the step, in the shape checks' kernel
     (kernels/shape_checks.py)."""
     _, vec3, _ = vec_types(scalar)
-    strains, fastest_move2, pinned, restore_flier = restore_funcs(scalar)
+    strains, pinned, restore_flier = restore_funcs(scalar)
+    largest_move2 = largest_move_func(scalar)
 
     @wp.func
     def check_restore(
@@ -336,7 +329,7 @@ def restore_stage(scalar):
         rms, peak = strains(f, nx, ny, rest, pos)
         fed = False  # turning at the cap, strained: the pass over the moves only where strained
         if rms > scalar(RESTORE_CAPPED) * limit:
-            fed = fastest_move2(f, nx * ny, pos, prev) >= cap_move2
+            fed = largest_move2(f, nx * ny, pos, prev) >= cap_move2
         if rms <= limit and peak <= scalar(RESTORE_PEAK) * limit and not fed:
             # a free flier's mark goes now (it falls from its restore and may land crushed); a
             # pinned one's once it has been still since the last check (swinging through its

@@ -71,20 +71,35 @@ def settle(state: int, rest: int, still: bool, sleep_frames: int):
 
 
 @functools.cache
+def largest_move_func(scalar):
+    """``largest_move2(f, n, pos, prev)`` for ``scalar`` precision: the largest squared move
+    ``|x - x_prev|^2`` of flier ``f``'s ``n`` particles in the last substep, m^2 (the sleep
+    stage's stillness, the restore's speed cap)."""
+    _, vec3, _ = vec_types(scalar)
+
+    @wp.func
+    def largest_move2(f: int, n: int, pos: wp.array2d(dtype=vec3), prev: wp.array2d(dtype=vec3)):
+        m2 = scalar(0.0)
+        for p in range(n):
+            m2 = wp.max(m2, wp.length_sq(pos[p, f] - prev[p, f]))
+        return m2
+
+    return largest_move2
+
+
+@functools.cache
 def sleep_stage(scalar):
     """``settle_flier(f, n, sleep_move2, sleep_frames, active, rest_frames, pos, prev)`` for
     ``scalar`` precision: the last stage of a frame of an AWAKE flier in memory."""
     _, vec3, _ = vec_types(scalar)
+    largest_move2 = largest_move_func(scalar)
 
     @wp.func
     def settle_flier(f: int, n: int, sleep_move2: scalar, sleep_frames: int, active: wp.array(dtype=int),
                      rest_frames: wp.array(dtype=int), pos: wp.array2d(dtype=vec3), prev: wp.array2d(dtype=vec3)):
         """Count a still frame of flier ``f`` (its largest move in the last substep under
         ``sqrt(sleep_move2)``); put it to sleep, at rest, after ``sleep_frames`` of them."""
-        m2 = scalar(0.0)
-        for p in range(n):
-            m2 = wp.max(m2, wp.length_sq(pos[p, f] - prev[p, f]))
-        new_state, count = settle(AWAKE, rest_frames[f], m2 < sleep_move2, sleep_frames)
+        new_state, count = settle(AWAKE, rest_frames[f], largest_move2(f, n, pos, prev) < sleep_move2, sleep_frames)
         rest_frames[f] = count
         if new_state == ASLEEP:
             active[f] = ASLEEP
