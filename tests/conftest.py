@@ -1,3 +1,6 @@
+import contextlib
+import math
+
 import numpy as np
 import pytest
 import warp as wp
@@ -8,6 +11,31 @@ wp.init()
 import warpboard as wb  # noqa: E402
 
 A4 = (0.210, 0.297)
+
+#: the substep rules that came after the boards kept in tests/data and by benchmarks/stress_probe.py:
+#: a kept board that names none of them replays at its recorded substeps with each of them off
+KEPT_RULES = ("slender_aspect", "fine_cells", "fall_share")
+
+
+def kept_rules(kept) -> dict:
+    """The substep rules of a kept board's settings ``kept`` (a mapping): its own where it has
+    them, 0 (off) where it was kept before them."""
+    return {k: (kept[k].item() if hasattr(kept[k], "item") else kept[k]) if k in kept else 0 for k in KEPT_RULES}
+
+
+@contextlib.contextmanager
+def kept_grids(max_cell=math.inf):
+    """Fliers added within take their grids with ``grid.MAX_CELL`` at ``max_cell`` (m): a kept
+    board's states are of the grids it was kept with, and the boards of tests/data and the
+    probe's files of before the rule (which record none) had no longest cell."""
+    from warpboard import grid
+
+    saved = grid.MAX_CELL
+    grid.MAX_CELL = float(max_cell)
+    try:
+        yield
+    finally:
+        grid.MAX_CELL = saved
 
 
 def devices():

@@ -82,6 +82,76 @@ def test_a_small_flier_of_a_fine_texture_keeps_its_shape(monkeypatch):
     assert shape == (18, 18) and rms > 0.02, rms
 
 
+@pytest.mark.parametrize("texture, size, shape", [
+    ((512, 512), (0.21, 0.297), (7, 7)),  # A4: the seed's rule, 3.5-5 cm cells
+    ((1024, 1024), (0.594, 0.841), (11, 11)),  # A1 at 1024 px: 6-8.4 cm cells, its own
+    ((512, 512), (0.841, 1.189), (13, 10)),  # A0 at 512 px: 7 x 7 by the texture
+    ((512, 512), (1.5, 1.0), (11, 16)),
+    ((574, 26), (1.5, 0.108), (4, 16)),  # 2 x 7 by the texture and the cell aspect
+    ((0, 0), (0.4, 0.4), (5, 5)),
+    ((64, 64), (20.0, 20.0), (128, 128)),  # at most MAX_CELL_PARTICLES a side: 16 cm cells
+])
+def test_no_cell_is_longer_than_max_cell(texture, size, shape):
+    assert wb.grid_shape(texture, size) == shape
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_no_cell_of_a_flier_up_to_12_m_is_longer_than_max_cell(seed):
+    """Over random sizes (1 cm to 12.7 m, where MAX_CELL_PARTICLES allows cells of MAX_CELL) and
+    textures (0 to 8192 px a side), after the cell aspect rule too."""
+    rng = np.random.default_rng(seed)
+    sizes = 10.0 ** rng.uniform(-2, np.log10(12.7), size=(200, 2))
+    for tex in rng.integers(0, 8193, size=(20, 2)):
+        shapes = grid.grid_shapes(tuple(int(t) for t in tex), sizes)
+        d = sizes / (shapes[:, ::-1] - 1)  # (dx, dy) per flier
+        assert (d.max(axis=1) <= grid.MAX_CELL * (1 + 1e-9)).all(), (tex, sizes[d.max(axis=1).argmax()])
+
+
+def test_an_arc_between_a_pin_the_ledge_and_the_glass_relaxes_on_cells_of_max_cell():
+    """The strict recovery probe's 1.5 m x 11 cm strip on a corner pin (seed 9, kept in
+    ``tests/data/arced_pinned_strip.npz``), bent in an arc between its pin, the ledge and the glass
+    and asleep: on the 2 x 7 grid of its texture (25 cm cells, bending constraints 50 cm long) it
+    keeps 1.6 % RMS, as a stretch the chords cannot give up; the same pose on the 4 x 16 grid of
+    cells of MAX_CELL (resampled from the kept one) relaxes to 0.2 % within half a second."""
+    import json
+    import os
+
+    from conftest import kept_rules, write_positions
+    from test_stress import build, frames_for, kept_board
+
+    path = os.path.join(os.path.dirname(__file__), "data", "arced_pinned_strip.npz")
+    coarse = kept_board(path)
+    f = coarse.fliers[0]
+    pose = coarse.positions(f).astype(np.float64)
+    coarse.step(frames_for(coarse, 1.0))
+    assert f.shape == (2, 7) and coarse.is_asleep(f) and wb.flier_stretch(coarse, f)["rms"] > 0.015
+
+    d = np.load(path)
+    kept = json.loads(str(d["config"]))
+    kept.update(kept_rules(kept))
+    fine = build(wb.SimConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in kept.items()}),
+                 [(tuple(s), tuple(t), [tuple(p) for p in pins], a) for s, t, pins, a in json.loads(str(d["fliers"]))])
+    g = fine.fliers[0]
+    assert g.shape == (4, 16)
+
+    def resample(xyz):  # bilinear in the kept grid
+        cy, cx = pose.shape[:2]
+        for r in range(xyz.shape[0]):
+            for c in range(xyz.shape[1]):
+                u, v = c / (xyz.shape[1] - 1) * (cx - 1), r / (xyz.shape[0] - 1) * (cy - 1)
+                c0, r0 = min(int(u), cx - 2), min(int(v), cy - 2)
+                a, b = u - c0, v - r0
+                xyz[r, c] = ((1 - a) * (1 - b) * pose[r0, c0] + a * (1 - b) * pose[r0, c0 + 1]
+                             + (1 - a) * b * pose[r0 + 1, c0] + a * b * pose[r0 + 1, c0 + 1])
+
+    write_positions(fine, g, resample)
+    g._group.prev.assign(g._group.pos)
+    assert wb.flier_stretch(fine, g)["rms"] > 0.015  # the same arc, as strained
+    fine.step(frames_for(fine, 0.5))
+    assert fine.positions(g)[..., 2].max() > 0.2  # still bent across the gap, against the glass
+    assert wb.flier_stretch(fine, g)["rms"] < 0.004
+
+
 def test_board_flier_shape_and_masses():
     board = wb.Board(device="cpu")
     f = board.add_flier((0.21, 0.297), (1024, 512), center=(0.5, 0.5))

@@ -9,7 +9,7 @@ import pytest
 import warp as wp
 
 import warpboard as wb
-from conftest import A4, hanging_board, write_positions
+from conftest import A4, hanging_board, kept_grids, kept_rules, write_positions
 from warpboard.kernels import shape_checks
 from warpboard.kernels.restore import RESTORE_PEAK
 from warpboard.kernels.sleep import AWAKE, FIRST_STILL, RESTORING
@@ -49,14 +49,14 @@ def saved_board(name, restore_strain, kernel="generic", center=None):
     """The board of one flier saved in ``tests/data/name``: its solver settings, the flier (its
     size, texture, angle and pins, centred on the board or at ``center``) and its state."""
     d = np.load(os.path.join(DATA, name))
-    # kept before slender, fine and short-celled fliers took more substeps: their state replays as recorded
     cfg = config(kernel, dt=float(d["dt"]), substeps=int(d["substeps"]), iterations=int(d["iterations"]),
                  damping=float(d["damping"]), sqrt=str(d["sqrt"]), restore_strain=restore_strain,
-                 **{k: d[k].item() if k in d.files else 0 for k in ("slender_aspect", "fine_cells", "fall_share")})
+                 **kept_rules({k: d[k] for k in d.files}))
     board = wb.Board(size=tuple(d["board_size"]), config=cfg, device="cpu")
     pins = [tuple(p) for p in d["pins"]] if "pins" in d.files else [tuple(d["pin"])] if "pin" in d.files else []
-    f = board.add_flier(tuple(d["size"]), tuple(int(v) for v in d["texture"]),
-                        center=center or (board.size[0] / 2, board.size[1] / 2), angle=float(d["angle"]), pins=pins)
+    with kept_grids():  # its state is of the grid it was kept with
+        f = board.add_flier(tuple(d["size"]), tuple(int(v) for v in d["texture"]),
+                            center=center or (board.size[0] / 2, board.size[1] / 2), angle=float(d["angle"]), pins=pins)
 
     def saved(xyz):
         xyz[...] = d["pos"].reshape(xyz.shape)
@@ -102,9 +102,10 @@ def test_a_tangled_spinning_sheet_is_put_back_into_its_shape_and_stops(kernel):
 def scrambled_sheet(kernel="generic", restore_strain=0.05):
     """A 10 x 5 sheet whose particles were shuffled among their own places (a seed that leaves
     a tangle that the solver cannot undo at 3 substeps: 9.8 % RMS at rest; the fine flier's 6
-    substeps undo this one, so ``fine_cells=0``)."""
+    substeps undo this one, so ``fine_cells=0``; the texture's grid, without ``grid.MAX_CELL``'s 13 x 12)."""
     board = wb.Board(size=(3.0, 2.5), config=config(kernel, restore_strain=restore_strain, fine_cells=0), device="cpu")
-    f = board.add_flier((1.09, 1.2), (253, 1012), center=(1.5, 1.25))
+    with kept_grids():
+        f = board.add_flier((1.09, 1.2), (253, 1012), center=(1.5, 1.25))
     rng = np.random.default_rng(1)
 
     def scramble(xyz):
@@ -220,9 +221,10 @@ def test_a_pinned_tangle_comes_back_through_its_pins():
     """The fit weighs each pin a million times the flier, so the shape comes back through its
     pins: in shape, pins included, the frame its restore ends. (Weighed as the flier, the shape
     came back between the pins and where the tangle hung, and a 1.8 m sheet on one pin met it
-    10 cm off and was flung at 12 m/s.)"""
+    10 cm off and was flung at 12 m/s.) The scrambled sheet's 10 x 5 grid (``kept_grids``)."""
     board = wb.Board(size=(3.0, 2.5), config=config(), device="cpu")
-    f = board.add_flier((1.09, 1.2), (253, 1012), center=(1.5, 1.25))
+    with kept_grids():
+        f = board.add_flier((1.09, 1.2), (253, 1012), center=(1.5, 1.25))
     board.pin(f, (0, 1))
     board.pin(f, (1, 1))
     pins = board.positions(f)[-1, [0, -1]].copy()

@@ -24,6 +24,7 @@ from hypothesis import strategies as st  # noqa: E402
 from hypothesis.stateful import RuleBasedStateMachine, initialize, invariant, precondition, rule  # noqa: E402
 
 import warpboard as wb  # noqa: E402
+from conftest import kept_grids, kept_rules  # noqa: E402
 from warpboard import grid  # noqa: E402
 
 WORK_BUDGET = 2e7  # constraint projections per simulated second, so that a CI example takes about a second
@@ -81,13 +82,13 @@ def kept_board(path, **settings):
     ``build`` with ``settings`` over the kept ones, its state written back and awake."""
     d = np.load(path)
     kept = json.loads(str(d["config"]))
-    for key in ("slender_aspect", "fine_cells", "fall_share"):  # kept before slender, fine and short-celled
-        kept.setdefault(key, 0)  # fliers took more substeps: their previous positions are of the recorded substep
+    kept.update(kept_rules(kept))  # kept before a rule: its previous positions are of the recorded substep
     if kept.get("wind") is not None:
         kept["wind"] = wb.Wind(**{k: tuple(v) if isinstance(v, list) else v for k, v in kept["wind"].items()})
     cfg = wb.SimConfig(**{**{k: tuple(v) if isinstance(v, list) else v for k, v in kept.items()}, **settings})
     fliers = [(tuple(s), tuple(t), [tuple(p) for p in pins], a) for s, t, pins, a in json.loads(str(d["fliers"]))]
-    board = build(cfg, fliers)
+    with kept_grids(d["max_cell"] if "max_cell" in d.files else math.inf):  # its states are of the grids it was kept with
+        board = build(cfg, fliers)
     for i, f in enumerate(board.fliers):
         g = f._group
         pos, prev = g.pos.numpy(), g.prev.numpy()
