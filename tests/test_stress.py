@@ -412,8 +412,9 @@ def test_stretch_settles_within_a_second_after_violence(scene, data):
     600 sweeps a second keep 9 %), there is no figure to come back to.
 
     The violence can leave paper in a pose that a sheet of distance constraints keeps strained,
-    where real paper would not: a coarse strip bent in an arc between its pin, the ledge and the
-    glass (1.6 % RMS: its bending constraints are as stiff as its stretch ones). Poses held only
+    where real paper would not: a strip creased where it lies (its bending constraints are as
+    stiff as its stretch ones; an arc of 25 cm cells between a pin, the ledge and the glass kept
+    1.6 % RMS, and cells are now at most 10 cm, grid.MAX_CELL, on which it relaxes). Poses held only
     by symmetry (paper turned over flat on the board) buckle out when they come to rest
     (kernels/sleep.py); paper tangled through itself or crushed, or folded through at a few cells
     of a long flier, is put back into its shape (kernels/restore.py). benchmarks/RESULTS.md,
@@ -441,9 +442,10 @@ def test_stretch_settles_within_a_second_after_violence(scene, data):
     assert after["rms"] <= max(1.5 * normal + 0.002, RESTING_RMS, swing * keeps + 0.002), (after, keeps, normal)
 
 
-@pytest.mark.xfail(strict=False, reason="open: 794 of 800 probe examples pass (seeds 3-22); the violence can "
-                   "leave paper folded or bent in an arc where its pins, the ledge and the glass hold it (1.5-2.2 %: "
-                   "its rigid bending chords cannot follow without stretching it); benchmarks/RESULTS.md, section 4")
+@pytest.mark.xfail(strict=False, reason="open: 798 of 800 probe examples pass (seeds 3-22); the violence can "
+                   "leave paper creased where its rigid bending chords cannot follow without stretching it (a 1 cm x 6 cm "
+                   "strip lying on the ledge at 1.3 %), or a 2 m sheet still tumbling at 1 s (1.4 %; 0.5-0.75 % from "
+                   "half a second on); benchmarks/RESULTS.md, section 4")
 @settings(phases=[Phase.explicit, Phase.reuse, Phase.generate])  # a known failure: no minutes of shrinking it
 @given(recovering_scenes(), st.data())
 def test_stretch_recovers_the_undisturbed_figure_within_a_second_after_violence(scene, data):
