@@ -113,11 +113,10 @@ def test_an_arc_between_a_pin_the_ledge_and_the_glass_relaxes_on_cells_of_max_ce
     and asleep: on the 2 x 7 grid of its texture (25 cm cells, bending constraints 50 cm long) it
     keeps 1.6 % RMS, as a stretch the chords cannot give up; the same pose on the 4 x 16 grid of
     cells of MAX_CELL (resampled from the kept one) relaxes to 0.2 % within half a second."""
-    import json
     import os
 
-    from conftest import kept_rules, write_positions
-    from test_stress import build, frames_for, kept_board
+    from conftest import write_positions
+    from test_stress import build, frames_for, kept_board, kept_scene
 
     path = os.path.join(os.path.dirname(__file__), "data", "arced_pinned_strip.npz")
     coarse = kept_board(path)
@@ -126,11 +125,7 @@ def test_an_arc_between_a_pin_the_ledge_and_the_glass_relaxes_on_cells_of_max_ce
     coarse.step(frames_for(coarse, 1.0))
     assert f.shape == (2, 7) and coarse.is_asleep(f) and wb.flier_stretch(coarse, f)["rms"] > 0.015
 
-    d = np.load(path)
-    kept = json.loads(str(d["config"]))
-    kept.update(kept_rules(kept))
-    fine = build(wb.SimConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in kept.items()}),
-                 [(tuple(s), tuple(t), [tuple(p) for p in pins], a) for s, t, pins, a in json.loads(str(d["fliers"]))])
+    fine = build(*kept_scene(path)[:2])  # on today's grid
     g = fine.fliers[0]
     assert g.shape == (4, 16)
 

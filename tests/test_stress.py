@@ -76,10 +76,10 @@ def build(cfg, fliers):
     return board
 
 
-def kept_board(path, **settings):
-    """The board that benchmarks/stress_probe.py kept in ``path`` (an .npz of its solver settings
-    as JSON, its fliers' specs and every flier's positions and previous positions), rebuilt by
-    ``build`` with ``settings`` over the kept ones, its state written back and awake."""
+def kept_scene(path, **settings):
+    """``(config, fliers, file)`` of the board that benchmarks/stress_probe.py kept in ``path`` (an
+    .npz of its solver settings as JSON, its fliers' specs and every flier's state): its settings
+    with ``settings`` over them, and its fliers' specs as ``build`` takes them."""
     d = np.load(path)
     kept = json.loads(str(d["config"]))
     kept.update(kept_rules(kept))  # kept before a rule: its previous positions are of the recorded substep
@@ -87,7 +87,14 @@ def kept_board(path, **settings):
         kept["wind"] = wb.Wind(**{k: tuple(v) if isinstance(v, list) else v for k, v in kept["wind"].items()})
     cfg = wb.SimConfig(**{**{k: tuple(v) if isinstance(v, list) else v for k, v in kept.items()}, **settings})
     fliers = [(tuple(s), tuple(t), [tuple(p) for p in pins], a) for s, t, pins, a in json.loads(str(d["fliers"]))]
-    with kept_grids(d["max_cell"] if "max_cell" in d.files else math.inf):  # its states are of the grids it was kept with
+    return cfg, fliers, d
+
+
+def kept_board(path, **settings):
+    """The board that benchmarks/stress_probe.py kept in ``path`` (``kept_scene``), rebuilt by
+    ``build`` on the grids it was kept with, its state written back and awake."""
+    cfg, fliers, d = kept_scene(path, **settings)
+    with kept_grids(d["max_cell"] if "max_cell" in d.files else math.inf):
         board = build(cfg, fliers)
     for i, f in enumerate(board.fliers):
         g = f._group
