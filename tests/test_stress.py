@@ -449,10 +449,11 @@ def test_stretch_settles_within_a_second_after_violence(scene, data):
     assert after["rms"] <= max(1.5 * normal + 0.002, RESTING_RMS, swing * keeps + 0.002), (after, keeps, normal)
 
 
-@pytest.mark.xfail(strict=False, reason="open: 798 of 800 probe examples pass (seeds 3-22); the violence can "
+@pytest.mark.xfail(strict=False, reason="open: 1,592 of 1,600 probe examples pass (seeds 3-42); the violence can "
                    "leave paper creased where its rigid bending chords cannot follow without stretching it (a 1 cm x 6 cm "
-                   "strip lying on the ledge at 1.3 %), or a 2 m sheet still tumbling at 1 s (1.4 %; 0.5-0.75 % from "
-                   "half a second on); benchmarks/RESULTS.md, section 4")
+                   "strip lying on the ledge at 1.3 %; a 1.5 m strip arcing on four pins against the glass at 1.6 %), or "
+                   "a 2 m sheet still tumbling at 1 s (1.4 %; 0.5-0.75 % from half a second on); "
+                   "benchmarks/RESULTS.md, section 4")
 @settings(phases=[Phase.explicit, Phase.reuse, Phase.generate])  # a known failure: no minutes of shrinking it
 @given(recovering_scenes(), st.data())
 def test_stretch_recovers_the_undisturbed_figure_within_a_second_after_violence(scene, data):
