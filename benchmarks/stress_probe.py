@@ -37,7 +37,6 @@ import warp as wp  # noqa: E402
 wp.config.quiet = True
 
 import warpboard as wb  # noqa: E402
-from warpboard import grid  # noqa: E402
 from warpboard._files import atomic_write_bytes  # noqa: E402
 from warpboard.kernels.sleep import CRUSHED_AREA, ON_BOARD  # noqa: E402
 
@@ -169,8 +168,7 @@ def probe(args) -> int:
             state = {f"pos_{i}": f._group.pos.numpy()[:, f._slot] for i, f in enumerate(board.fliers)}
             state.update({f"prev_{i}": f._group.prev.numpy()[:, f._slot] for i, f in enumerate(board.fliers)})
             state.update(slot_state(board))
-            np.savez(buf, config=config_to_json(board.config), fliers=json.dumps(scene[1]), max_cell=grid.MAX_CELL,
-                     **state)
+            np.savez(buf, config=config_to_json(board.config), fliers=json.dumps(scene[1]), **state)
             atomic_write_bytes(path, buf.getvalue())
             fails.append({"file": path, "error": str(e)[:300], "fliers": describe(board)})
 

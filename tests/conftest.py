@@ -1,6 +1,3 @@
-import contextlib
-import math
-
 import numpy as np
 import pytest
 import warp as wp
@@ -21,21 +18,6 @@ def kept_rules(kept) -> dict:
     """The substep rules of a kept board's settings ``kept`` (a mapping): its own where it has
     them, 0 (off) where it was kept before them."""
     return {k: (kept[k].item() if hasattr(kept[k], "item") else kept[k]) if k in kept else 0 for k in KEPT_RULES}
-
-
-@contextlib.contextmanager
-def kept_grids(max_cell=math.inf):
-    """Fliers added within take their grids with ``grid.MAX_CELL`` at ``max_cell`` (m): a kept
-    board's states are of the grids it was kept with, and the boards of tests/data and the
-    probe's files of before the rule (which record none) had no longest cell."""
-    from warpboard import grid
-
-    saved = grid.MAX_CELL
-    grid.MAX_CELL = float(max_cell)
-    try:
-        yield
-    finally:
-        grid.MAX_CELL = saved
 
 
 def devices():

@@ -9,7 +9,7 @@ import pytest
 import warp as wp
 
 import warpboard as wb
-from conftest import A4, hanging_board, kept_grids, kept_rules, write_positions
+from conftest import A4, hanging_board, kept_rules, write_positions
 from warpboard.kernels import shape_checks
 from warpboard.kernels.restore import RESTORE_PEAK
 from warpboard.kernels.sleep import AWAKE, FIRST_STILL, RESTORING
@@ -54,9 +54,8 @@ def saved_board(name, restore_strain, kernel="generic", center=None):
                  **kept_rules({k: d[k] for k in d.files}))
     board = wb.Board(size=tuple(d["board_size"]), config=cfg, device="cpu")
     pins = [tuple(p) for p in d["pins"]] if "pins" in d.files else [tuple(d["pin"])] if "pin" in d.files else []
-    with kept_grids():  # its state is of the grid it was kept with
-        f = board.add_flier(tuple(d["size"]), tuple(int(v) for v in d["texture"]),
-                            center=center or (board.size[0] / 2, board.size[1] / 2), angle=float(d["angle"]), pins=pins)
+    f = board.add_flier(tuple(d["size"]), tuple(int(v) for v in d["texture"]),
+                        center=center or (board.size[0] / 2, board.size[1] / 2), angle=float(d["angle"]), pins=pins)
 
     def saved(xyz):
         xyz[...] = d["pos"].reshape(xyz.shape)
@@ -102,10 +101,9 @@ def test_a_tangled_spinning_sheet_is_put_back_into_its_shape_and_stops(kernel):
 def scrambled_sheet(kernel="generic", restore_strain=0.05):
     """A 10 x 5 sheet whose particles were shuffled among their own places (a seed that leaves
     a tangle that the solver cannot undo at 3 substeps: 9.8 % RMS at rest; the fine flier's 6
-    substeps undo this one, so ``fine_cells=0``; the texture's grid, without ``grid.MAX_CELL``'s 13 x 12)."""
+    substeps undo this one, so ``fine_cells=0``)."""
     board = wb.Board(size=(3.0, 2.5), config=config(kernel, restore_strain=restore_strain, fine_cells=0), device="cpu")
-    with kept_grids():
-        f = board.add_flier((1.09, 1.2), (253, 1012), center=(1.5, 1.25))
+    f = board.add_flier((1.09, 1.2), (253, 1012), center=(1.5, 1.25))
     rng = np.random.default_rng(1)
 
     def scramble(xyz):
@@ -221,10 +219,9 @@ def test_a_pinned_tangle_comes_back_through_its_pins():
     """The fit weighs each pin a million times the flier, so the shape comes back through its
     pins: in shape, pins included, the frame its restore ends. (Weighed as the flier, the shape
     came back between the pins and where the tangle hung, and a 1.8 m sheet on one pin met it
-    10 cm off and was flung at 12 m/s.) The scrambled sheet's 10 x 5 grid (``kept_grids``)."""
+    10 cm off and was flung at 12 m/s.)"""
     board = wb.Board(size=(3.0, 2.5), config=config(), device="cpu")
-    with kept_grids():
-        f = board.add_flier((1.09, 1.2), (253, 1012), center=(1.5, 1.25))
+    f = board.add_flier((1.09, 1.2), (253, 1012), center=(1.5, 1.25))
     board.pin(f, (0, 1))
     board.pin(f, (1, 1))
     pins = board.positions(f)[-1, [0, -1]].copy()

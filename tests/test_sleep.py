@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import warpboard as wb
-from conftest import A4, hanging_board, kept_grids, write_positions
+from conftest import A4, hanging_board, write_positions
 
 KERNELS = ["generic", "unrolled"]
 
@@ -85,13 +85,11 @@ def test_a_woken_flier_moves_as_one_that_never_slept(kernel):
 def turned_over_strip(kernel):
     """A 1.03 m x 4 cm strip (2 x 10 particles) on two pins at its top edge, lying flat on the
     board with its lower five rows turned over about its long axis, at rest: an equilibrium only
-    by symmetry about the board's plane (found by the stress tests, benchmarks/RESULTS.md s. 4;
-    the grid it was found with, without ``grid.MAX_CELL``'s 2 x 12)."""
+    by symmetry about the board's plane (found by the stress tests, benchmarks/RESULTS.md s. 4)."""
     solver = "colored" if kernel in ("tiled", "split") else "gauss-seidel"
     board = wb.Board(config=wb.SimConfig(dt=1 / 34, substeps=11, iterations=15, kernel=kernel, solver=solver),
                      device="cpu")
-    with kept_grids():
-        f = board.add_flier((0.04, 1.03), (512, 512), center=(1.0, 0.6), pins=[(0, 1), (1, 1)])
+    f = board.add_flier((0.04, 1.03), (512, 512), center=(1.0, 0.6), pins=[(0, 1), (1, 1)])
 
     def turn(xyz):
         axis = xyz[..., 0].mean()

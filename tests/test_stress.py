@@ -24,7 +24,7 @@ from hypothesis import strategies as st  # noqa: E402
 from hypothesis.stateful import RuleBasedStateMachine, initialize, invariant, precondition, rule  # noqa: E402
 
 import warpboard as wb  # noqa: E402
-from conftest import kept_grids, kept_rules  # noqa: E402
+from conftest import kept_rules  # noqa: E402
 from warpboard import grid  # noqa: E402
 
 WORK_BUDGET = 2e7  # constraint projections per simulated second, so that a CI example takes about a second
@@ -92,10 +92,9 @@ def kept_scene(path, **settings):
 
 def kept_board(path, **settings):
     """The board that benchmarks/stress_probe.py kept in ``path`` (``kept_scene``), rebuilt by
-    ``build`` on the grids it was kept with, its state written back and awake."""
+    ``build``, its state written back and awake."""
     cfg, fliers, d = kept_scene(path, **settings)
-    with kept_grids(d["max_cell"] if "max_cell" in d.files else math.inf):
-        board = build(cfg, fliers)
+    board = build(cfg, fliers)
     for i, f in enumerate(board.fliers):
         g = f._group
         pos, prev = g.pos.numpy(), g.prev.numpy()
@@ -419,9 +418,8 @@ def test_stretch_settles_within_a_second_after_violence(scene, data):
     600 sweeps a second keep 9 %), there is no figure to come back to.
 
     The violence can leave paper in a pose that a sheet of distance constraints keeps strained,
-    where real paper would not: a strip creased where it lies (its bending constraints are as
-    stiff as its stretch ones; an arc of 25 cm cells between a pin, the ledge and the glass kept
-    1.6 % RMS, and cells are now at most 10 cm, grid.MAX_CELL, on which it relaxes). Poses held only
+    where real paper would not: a coarse strip bent in an arc between its pin, the ledge and the
+    glass (1.6 % RMS: its bending constraints are as stiff as its stretch ones). Poses held only
     by symmetry (paper turned over flat on the board) buckle out when they come to rest
     (kernels/sleep.py); paper tangled through itself or crushed, or folded through at a few cells
     of a long flier, is put back into its shape (kernels/restore.py). benchmarks/RESULTS.md,
@@ -449,11 +447,10 @@ def test_stretch_settles_within_a_second_after_violence(scene, data):
     assert after["rms"] <= max(1.5 * normal + 0.002, RESTING_RMS, swing * keeps + 0.002), (after, keeps, normal)
 
 
-@pytest.mark.xfail(strict=False, reason="open: 1,592 of 1,600 probe examples pass (seeds 3-42); the violence can "
-                   "leave paper creased where its rigid bending chords cannot follow without stretching it (a 1 cm x 6 cm "
-                   "strip lying on the ledge at 1.3 %; a 1.5 m strip arcing on four pins against the glass at 1.6 %), or "
-                   "a 2 m sheet still tumbling at 1 s (1.4 %; 0.5-0.75 % from half a second on); "
-                   "benchmarks/RESULTS.md, section 4")
+@pytest.mark.xfail(strict=False, reason="open: 1,589 of 1,600 probe examples pass (seeds 3-42); the violence can "
+                   "leave paper folded or bent in an arc where its pins, the ledge and the glass hold it (1.5-2.2 %: "
+                   "its rigid bending chords cannot follow without stretching it), or narrow strips of fine cells "
+                   "still moving at 1 s; benchmarks/RESULTS.md, section 4")
 @settings(phases=[Phase.explicit, Phase.reuse, Phase.generate])  # a known failure: no minutes of shrinking it
 @given(recovering_scenes(), st.data())
 def test_stretch_recovers_the_undisturbed_figure_within_a_second_after_violence(scene, data):

@@ -35,10 +35,6 @@ def particles_per_edge(px: int) -> int:
 MAX_CELL_ASPECT = 3.0  #: longest over shortest side of a grid cell (see grid_shapes)
 #: shortest side of a grid cell, m, where the texture would make it shorter (see grid_shapes)
 MIN_CELL = 0.0025
-#: longest side of a grid cell, m, where the texture would make it longer (see grid_shapes),
-#: up to MAX_CELL_PARTICLES particles a side
-MAX_CELL = 0.10
-MAX_CELL_PARTICLES = 128
 
 
 def grid_shape(texture_size: tuple[int, int], size: tuple[float, float] | None = None) -> tuple[int, int]:
@@ -58,14 +54,7 @@ def grid_shapes(texture_size: tuple[int, int], sizes: np.ndarray) -> np.ndarray:
     fine its texture. Paper bends over centimetres, and cells of a millimetre only make the sweeps
     converge more slowly: at the default 3 x 4, 1 cm fliers of 10 x 4 particles on pins were still
     creeping out of a crumple a second after a violent gesture, at 2-3 % RMS, where they now keep
-    their shape (benchmarks/RESULTS.md, section 4). Nor is a cell made longer than ``MAX_CELL``
-    (10 cm) by it, up to ``MAX_CELL_PARTICLES`` a side: paper of 80 g/m^2 bends under its own
-    weight over about 7.5 cm ((D / (rho g))^(1/3), D = 3.3e-4 N m), and a sheet of longer cells,
-    whose bending constraints are two cells long, can neither sag like paper nor fold between
-    the board and the glass 25 cm in front of it without stretching (a 1.5 m strip of 25 cm cells
-    bent in an arc kept 1.6 % RMS; a 2.8 m sheet of 56 cm cells jammed folded against the glass,
-    4 %). A4 at 512 px (3.5 cm cells) keeps the seed's 7 x 7; a 1.5 m x 1 m poster at 512 px is 16
-    x 11 instead of 7 x 7, and takes more substeps (``SimConfig.fine_cells``). Where the texture would give
+    their shape (benchmarks/RESULTS.md, section 4). Where the texture would give
     cells more than ``MAX_CELL_ASPECT`` times longer one way than the other (a square texture on
     a long strip), the fine direction is coarsened, down to 2 particles, and then, if the cells
     are still too long, the long direction is refined. Such cells make Gauss-Seidel with one or
@@ -80,9 +69,6 @@ def grid_shapes(texture_size: tuple[int, int], sizes: np.ndarray) -> np.ndarray:
     w, h = sizes[:, 0], sizes[:, 1]
     nx = np.minimum(nx, np.maximum(2, np.floor(w / MIN_CELL * (1 + 1e-9)).astype(np.int64) + 1))
     ny = np.minimum(ny, np.maximum(2, np.floor(h / MIN_CELL * (1 + 1e-9)).astype(np.int64) + 1))
-    most = MAX_CELL_PARTICLES
-    nx = np.maximum(nx, np.minimum(most, np.ceil(w / MAX_CELL * (1 - 1e-9)).astype(np.int64) + 1))
-    ny = np.maximum(ny, np.minimum(most, np.ceil(h / MAX_CELL * (1 - 1e-9)).astype(np.int64) + 1))
     a = MAX_CELL_ASPECT
     for n_long, n_short, long, short in ((nx, ny, w, h), (ny, nx, h, w)):
         d_long = long / (n_long - 1)

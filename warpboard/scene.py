@@ -516,9 +516,8 @@ class Board:
         Args:
             size: (width, height), m (A4 is (0.210, 0.297)), each at least MIN_FLIER_SIZE (0.1 mm).
             texture_size: (width, height) of its content, px; sets its particle grid, with
-                ``size`` keeping the cells near square and, where the texture would go past them,
-                between 2.5 mm and 10 cm long (see :func:`warpboard.grid.grid_shapes`), of at most
-                MAX_FLIER_PARTICLES particles.
+                ``size`` keeping the cells near square (see :func:`warpboard.grid.grid_shapes`),
+                of at most MAX_FLIER_PARTICLES particles.
             center: (x, y) of its centre on the board, m. The whole flier must lie on the board.
             angle: rotation counter-clockwise, rad.
             pins: texture coordinates (u, v) at which to pin it (see :meth:`pin`).
@@ -577,7 +576,7 @@ class Board:
             raise ValueError(f"a flier of size {_floats(size[i])} with texture {tex} would be a grid of "
                              f"{shapes[i, 1]} x {shapes[i, 0]} particles, over MAX_FLIER_PARTICLES="
                              f"{MAX_FLIER_PARTICLES} (its cells are kept at most {grid.MAX_CELL_ASPECT} times longer "
-                             f"than wide, and at most grid.MAX_CELL={grid.MAX_CELL} m long)")
+                             f"than wide)")
         if k == 0:
             return []
 
