@@ -136,7 +136,8 @@ def main(argv=None):
     ap.add_argument("--design-sizes", default="1000,10000,100000,1000000", help="flier counts of the designs part")
     ap.add_argument("--design-quality", default="seed,default", help="seed (1 x 15) and/or default (3 x 4) in the designs part")
     ap.add_argument("--default-sizes", default=None, help="flier counts of the designs part at the default quality")
-    ap.add_argument("--design-kernels", default="generic,unrolled,unrolled-colored,tiled,split", help="designs to time")
+    ap.add_argument("--design-kernels", default="generic,unrolled,unrolled-colored,tiled,tiled-grid,split",
+                    help="designs to time (tiled-grid: the tiled kernel in grid order)")
     ap.add_argument("--design-textures", default="512", help="texture sizes (px) of the designs part: 512 (7x7), 1024 (11x11), 2048 (18x18)")
     ap.add_argument("--restore-strain", type=float, default=None,
                     help="SimConfig.restore_strain of the designs and calm parts (0: the shape restore left "
@@ -240,6 +241,8 @@ def main(argv=None):
                     if "tiled" in which:
                         record(tex, n, wb.SimConfig(kernel="tiled", solver="colored", **kw), f"{qname}: tiled",
                                graphs=(True,) if n > 1000 else (True, False))
+                    if "tiled-grid" in which:  # the same kernel in grid order, by its dependency levels
+                        record(tex, n, wb.SimConfig(kernel="tiled", **kw), f"{qname}: tiled, grid order", graphs=(True,))
                     if "split" in which:
                         record(tex, n, wb.SimConfig(kernel="split", solver="colored", **kw), f"{qname}: split",
                                graphs=(True,))
@@ -248,7 +251,8 @@ def main(argv=None):
     # in colour order for the tiled one)
     if "agree" in sections:
         for name, kernel, solver in (("unrolled", "unrolled", "gauss-seidel"), ("unrolled-colored", "unrolled", "colored"),
-                                     ("tiled", "tiled", "colored"), ("split", "split", "colored")):
+                                     ("tiled", "tiled", "colored"), ("tiled-grid", "tiled", "gauss-seidel"),
+                                     ("split", "split", "colored")):
             if name not in args.design_kernels.split(","):
                 continue
             out = []

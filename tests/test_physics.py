@@ -334,10 +334,11 @@ def test_unrolled_kernel_matches_generic_kernel(tex, wind, sqrt, compliance, sub
     assert unrolled.tobytes() == generic.tobytes()  # same operations in the same order, on the CPU
 
 
-def _colour_order_scene(kernel, sqrt, device, settle=200, compliance=(0.0, 0.0), substeps=3):
-    """Three fliers (7x7 and 11x11, pinned and loose) in colour order: a grab, a gust, then
-    ``settle`` calm frames; the positions of the first and last flier and the sleeping count."""
-    cfg = wb.SimConfig(kernel=kernel, solver="colored", sqrt=sqrt, substeps=substeps, iterations=5,
+def _colour_order_scene(kernel, sqrt, device, settle=200, compliance=(0.0, 0.0), substeps=3, solver="colored"):
+    """Three fliers (7x7 and 11x11, pinned and loose) in colour order (or ``solver``'s): a grab,
+    a gust, then ``settle`` calm frames; the positions of the first and last flier and the
+    sleeping count."""
+    cfg = wb.SimConfig(kernel=kernel, solver=solver, sqrt=sqrt, substeps=substeps, iterations=5,
                        compliance=compliance[0], bending_compliance=compliance[1])
     board = wb.Board(config=cfg, device=device)
     f = board.add_flier(A4, (512, 512), center=(0.6, 0.7), angle=0.2, pins=[(0.0, 1.0)])
@@ -393,6 +394,30 @@ def test_tiled_kernel_with_a_thread_per_slot_matches_generic_kernel(cpu_blocks):
     assert asleep_t == asleep_g
 
 
+@pytest.mark.parametrize("sqrt, compliance, substeps", [("approx", (0.0, 0.0), 3), ("exact", (0.0, 0.0), 3),
+                                                        ("approx", (0.02, 0.1), 3), ("approx", (0.0, 0.0), 21)])
+def test_tiled_kernel_in_grid_order_matches_generic_kernel(cpu_blocks, sqrt, compliance, substeps):
+    """In grid order (the default solver) the tiled kernel's rows are the order's dependency
+    levels (step_tiled.grid_order_levels): each constraint in the row after the last one before
+    it that shares a particle. A lane per slot as CUDA runs it gives the generic kernel's grid
+    order bit for bit, windy frames, XPBD compliance and the compensated Verlet step of 21
+    substeps included, and the same fliers asleep; the levels are rows no two of whose
+    constraints share a particle, 22 of them for a 7x7 grid."""
+    from warpboard.kernels import step_tiled
+
+    (generic, asleep_g), (tiled, asleep_t) = (_colour_order_scene(k, sqrt, "cpu", settle=40, solver="gauss-seidel",
+                                                                  compliance=compliance, substeps=substeps)
+                                              for k in ("generic", "tiled"))
+    assert tiled.tobytes() == generic.tobytes()
+    assert asleep_t == asleep_g
+    rows = step_tiled.slot_table(7, 7, step_tiled.lanes_for(7, 7), colored=False)
+    assert rows.shape[0] == 22 and (rows >= 0).sum() == 226
+    for row in rows:
+        live = row[row >= 0]
+        ends = np.concatenate([live & 1023, (live >> 10) & 1023])
+        assert len(np.unique(ends)) == len(ends)  # no particle twice in a row
+
+
 @pytest.mark.parametrize("design", ["tiled", "split"])
 @pytest.mark.parametrize("compliance", [(0.0, 0.1), (0.02, 0.1)])
 def test_colour_order_designs_run_xpbd_as_the_generic_kernel(cpu_blocks, compliance, design):
@@ -430,7 +455,8 @@ def test_auto_kernel_picks_the_fastest_design_for_the_solver_and_board(monkeypat
     assert pick(7, True, solver="colored") == (True, True, False)  # tiled while few, then unrolled
     assert pick(7, True) == (True, False, False)  # grid-order Gauss-Seidel: unrolled only
     assert pick(11, True, solver="colored") == (False, True, True)  # 121 particles: tiled at any count
-    assert pick(11, True) == (False, False, False)  # generic
+    assert pick(11, True) == (False, False, False)  # generic (grid order tiles when asked for)
+    assert pick(11, True, kernel="tiled") == (False, True, True)
     assert pick(7, True, solver="colored", long_range=True) == (False, False, False)
     assert pick(7, True, bending_compliance=0.1) == (True, False, False)  # XPBD: unrolled in grid order
     assert pick(7, True, solver="colored", compliance=0.01) == (True, True, False)  # and in colour order
@@ -438,6 +464,7 @@ def test_auto_kernel_picks_the_fastest_design_for_the_solver_and_board(monkeypat
     assert pick(32, True, solver="colored", compliance=0.01) == (False, False, False)  # over 48 KB: generic
     assert pick(7, False, solver="colored") == (False, False, False)  # CPU: generic
     assert pick(7, False, solver="colored", kernel="tiled") == (False, True, True)
+    assert pick(7, False, kernel="tiled") == (False, True, True)  # grid order, asked for
     assert pick(7, True, solver="colored", kernel="unrolled") == (True, False, False)
 
     monkeypatch.setattr(scene, "AUTO_TILED_MAX_FLIERS", 2)

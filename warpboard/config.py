@@ -147,8 +147,8 @@ class SimConfig:
     #: else the register-resident one generated per grid shape (grids of up to 64 particles,
     #: float32 Gauss-Seidel without long-range attachments), else the generic one; on the CPU the
     #: generic kernel. "unrolled" asks for the generated kernel on any device wherever it applies;
-    #: "generic" never; "tiled": one thread block per flier, its particles in shared memory (needs
-    #: solver="colored");
+    #: "generic" never; "tiled": one thread block per flier, its particles in shared memory (not
+    #: with solver="jacobi");
     #: "split": a launch per stage and colour group, thread per particle or constraint (needs
     #: solver="colored"; the benchmark's third design, slower: its launches grow with the sweeps).
     kernel: str = "auto"
@@ -201,9 +201,12 @@ class SimConfig:
             raise ValueError(f"kernel must be one of {KERNELS}, got {self.kernel!r}")
         if self.solver not in SOLVERS:
             raise ValueError(f"solver must be one of {SOLVERS}, got {self.solver!r}")
-        if self.kernel in ("tiled", "split") and self.solver != "colored":
-            raise ValueError(f"kernel={self.kernel!r} projects colour groups in parallel and needs solver='colored', "
+        if self.kernel == "split" and self.solver != "colored":
+            raise ValueError(f"kernel='split' projects colour groups in parallel and needs solver='colored', "
                              f"got solver={self.solver!r}")
+        if self.kernel == "tiled" and self.solver == "jacobi":
+            raise ValueError("kernel='tiled' projects Gauss-Seidel rows in parallel and needs solver='gauss-seidel' "
+                             "or 'colored', got solver='jacobi'")
         object.__setattr__(self, "relaxation", check_real("relaxation", self.relaxation, low=0.0, low_open=True, high=2.0))
         # over 1000 m/N a constraint holds nothing at any substep (paper of springs of 1 mN/m)
         object.__setattr__(self, "compliance", check_real("compliance", self.compliance, low=0.0, high=1e3))

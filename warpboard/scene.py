@@ -51,11 +51,13 @@ def _designs(nx: int, ny: int, config: SimConfig, cuda: bool, carried: bool = Fa
     """Which step kernels a group of ``nx * ny`` fliers (``carried``: with the compensated Verlet
     step) may run: ``(unrolled, tiled, always tiled)``. ``kernel="auto"`` picks on CUDA only: the
     tiled kernel where the solver allows it (``solver="colored"``; always, where the unrolled
-    kernel does not apply), else the unrolled one, else the generic one. On the CPU, "auto" is
-    the generic kernel."""
+    kernel does not apply), else the unrolled one, else the generic one. (The tiled kernel runs
+    grid order too, asked for with ``kernel="tiled"``: not yet timed on a card.) On the CPU,
+    "auto" is the generic kernel."""
     auto = config.kernel == "auto" and cuda
     unrolled = (config.kernel == "unrolled" or auto) and step_unrolled.supports(nx, ny, config)
-    tiled = (config.kernel == "tiled" or auto) and step_tiled.supports(nx, ny, config, carried)
+    tiled = ((config.kernel == "tiled" or (auto and config.solver == "colored"))
+             and step_tiled.supports(nx, ny, config, carried))
     return unrolled, tiled, tiled and (config.kernel == "tiled" or not unrolled)
 
 
@@ -178,7 +180,8 @@ class _FlierGroup:
             self.colour_groups = [(int(a), int(c)) for a, c in zip(np.cumsum(counts) - counts, counts)]
         if self.can_tile:
             self.lanes = step_tiled.lanes_for(nx, ny)
-            self.slot_rows = wp.array(step_tiled.slot_table(nx, ny, self.lanes), dtype=int, device=device)
+            self.slot_rows = wp.array(step_tiled.slot_table(nx, ny, self.lanes, config.solver == "colored"), dtype=int,
+                                      device=device)
         self.n_con = len(ci)
         self.scalar = scalar_type(config.precision)
         self.vec2, self.vec3, self.vec4 = vec_types(self.scalar)
@@ -1081,7 +1084,8 @@ class Board:
                 n_pad = step_tiled.padded(group.n)
                 wp.launch_tiled(
                     step_tiled.tiled_step_kernel(n_pad, flags.exact_sqrt, flags.sleeping,
-                                                 step_tiled.lam_capacity(group.nx, group.ny) if flags.xpbd else 0,
+                                                 step_tiled.lam_capacity(group.nx, group.ny, cfg.solver == "colored")
+                                                 if flags.xpbd else 0,
                                                  group.carried),
                     dim=[group.capacity],
                     block_dim=group.lanes,

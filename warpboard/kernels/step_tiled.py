@@ -4,14 +4,17 @@
 # A sweep is the colour-ordered constraint list cut into rows of at most one constraint per
 # thread, no two of a row sharing a particle (slot_table): each thread projects its slot of a
 # row, then the block synchronises, so the rows in order give the generic kernel's Gauss-Seidel
-# in colour order bit for bit (the "colored" solver). 12 rows a sweep for a 7x7 flier.
+# in colour order bit for bit (the "colored" solver). 12 rows a sweep for a 7x7 flier. Grid
+# order (the "gauss-seidel" solver, the default) is cut into rows too, by its dependency levels
+# (grid_order_levels): each constraint in the row after the last one before it that shares a
+# particle, which gives the generic kernel's grid order bit for bit, in 22 rows for a 7x7 flier.
 #
 # It is the design for boards of few fliers: a 7x7 flier gives the card 32 threads instead of
 # one, so 1,000 fliers fill more of it. It covers float32 Gauss-Seidel by colour without
 # long-range attachments (XPBD compliance too: a slot's multiplier in a shared tile, where it fits
 # in a block's 48 KB); the frame's wind impulse is a thread-per-particle launch before it
 # (wind.wind_particles, the fused kernels' own wind functions). A scene asks for it with
-# ``SimConfig(kernel="tiled", solver="colored")``.
+# ``SimConfig(kernel="tiled")``; ``kernel="auto"`` takes it on CUDA (scene._designs).
 # On the CPU a block runs as one lane (Warp's CPU tile semantics), which loops over every slot;
 # with wp.config.enable_cpu_blocks it runs a lane per slot as CUDA does, fibers that switch at each
 # barrier (a test runs it so, which proves the barriers).
@@ -66,13 +69,30 @@ def lanes_for(nx: int, ny: int) -> int:
     return grid.colour_capacity(nx, ny)
 
 
-def slot_table(nx: int, ny: int, lanes: int) -> np.ndarray:
-    """The constraints in colour order as rows of at most ``lanes`` constraints of one colour,
-    shape ``(rows, lanes)`` (int32): ``i | j << 10 | kind << 20``, -1 for an empty slot. No two
-    constraints of a row share a particle, so a row is projected in parallel, one per thread, and
-    the rows in order give Gauss-Seidel in colour order bit for bit."""
+def grid_order_levels(nx: int, ny: int) -> np.ndarray:
+    """A level per constraint (in build order, which is grid order): one more than the highest
+    level of the constraints before it that share a particle with it. No two constraints of a
+    level share a particle, and each particle's constraints come in build order level by level,
+    so projecting the levels in turn, each in parallel, reads and writes what Gauss-Seidel in grid
+    order does, bit for bit: its dependency chain, 22 levels for a 7x7 grid (34 for 11x11, 55
+    for 18x18) against colour order's 12-16 rows."""
+    ci, cj, _ = grid.build_constraints(nx, ny)
+    last = np.full(nx * ny, -1, dtype=np.int64)
+    levels = np.empty(len(ci), dtype=np.int64)
+    for c, (i, j) in enumerate(zip(ci.tolist(), cj.tolist())):
+        levels[c] = level = max(last[i], last[j]) + 1
+        last[i] = last[j] = level
+    return levels
+
+
+def slot_table(nx: int, ny: int, lanes: int, colored: bool = True) -> np.ndarray:
+    """The constraints in colour order (``colored``; else in grid order, by ``grid_order_levels``)
+    as rows of at most ``lanes`` constraints of one colour (or level), shape ``(rows, lanes)``
+    (int32): ``i | j << 10 | kind << 20``, -1 for an empty slot. No two constraints of a row
+    share a particle, so a row is projected in parallel, one per thread, and the rows in order
+    give Gauss-Seidel in that order bit for bit."""
     ci, cj, ck = grid.build_constraints(nx, ny)
-    colours = grid.constraint_colors(nx, ny)
+    colours = grid.constraint_colors(nx, ny) if colored else grid_order_levels(nx, ny)
     rows = []
     for colour in range(int(colours.max()) + 1):
         members = np.flatnonzero(colours == colour)  # build order within a colour, as colored_order
@@ -90,10 +110,10 @@ def padded(n: int) -> int:
 
 
 @functools.cache
-def lam_capacity(nx: int, ny: int) -> int:
+def lam_capacity(nx: int, ny: int, colored: bool = True) -> int:
     """Slots of the XPBD multipliers' shared tile: one per slot of the slot table (a slot keeps
     its multiplier, only its own thread reads and writes it), padded to a power of two."""
-    rows = slot_table(nx, ny, lanes_for(nx, ny)).shape[0]
+    rows = slot_table(nx, ny, lanes_for(nx, ny), colored).shape[0]
     return padded(rows * lanes_for(nx, ny))
 
 
@@ -289,11 +309,11 @@ def supports(nx: int, ny: int, config, carried: bool = False) -> bool:
     """Whether a group of ``nx * ny`` fliers under ``config`` can use the tiled kernel (the wind's
     impulse, when there is wind, is a thread-per-particle launch before it: wind.wind_particles);
     ``carried``: with the compensated Verlet step's tile of carries as well."""
-    if not (nx * ny <= MAX_PARTICLES and config.precision == "float32" and config.solver == "colored"
+    if not (nx * ny <= MAX_PARTICLES and config.precision == "float32" and config.solver in ("colored", "gauss-seidel")
             and not config.long_range):
         return False
     if config.xpbd or carried:  # the multipliers' and carries' tiles beside the flier's (positions,
         # previous ones, masses) and the block's two reductions, a lane each
-        lam = 4 * lam_capacity(nx, ny) if config.xpbd else 0
+        lam = 4 * lam_capacity(nx, ny, config.solver == "colored") if config.xpbd else 0
         return padded(nx * ny) * (40 if carried else 28) + lam + 20 * lanes_for(nx, ny) + 64 <= SHARED_BYTES
     return True
