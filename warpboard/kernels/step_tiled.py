@@ -10,11 +10,12 @@
 # particle, which gives the generic kernel's grid order bit for bit, in 22 rows for a 7x7 flier.
 #
 # It is the design for boards of few fliers: a 7x7 flier gives the card 32 threads instead of
-# one, so 1,000 fliers fill more of it. It covers float32 Gauss-Seidel by colour without
+# one, so 1,000 fliers fill more of it. It covers float32 Gauss-Seidel in either order without
 # long-range attachments (XPBD compliance too: a slot's multiplier in a shared tile, where it fits
 # in a block's 48 KB); the frame's wind impulse is a thread-per-particle launch before it
 # (wind.wind_particles, the fused kernels' own wind functions). A scene asks for it with
-# ``SimConfig(kernel="tiled")``; ``kernel="auto"`` takes it on CUDA (scene._designs).
+# ``SimConfig(kernel="tiled")``; ``kernel="auto"`` takes it on CUDA in colour order only
+# (scene._designs: grid order has not been timed on a card).
 # On the CPU a block runs as one lane (Warp's CPU tile semantics), which loops over every slot;
 # with wp.config.enable_cpu_blocks it runs a lane per slot as CUDA does, fibers that switch at each
 # barrier (a test runs it so, which proves the barriers).
