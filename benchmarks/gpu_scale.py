@@ -247,8 +247,8 @@ def main(argv=None):
                         record(tex, n, wb.SimConfig(kernel="split", solver="colored", **kw), f"{qname}: split",
                                graphs=(True,))
     # the optimised kernels against the generic one on this device: largest position difference
-    # after 60 windy frames with grabs (same order: generic in grid order for the unrolled kernel,
-    # in colour order for the tiled one)
+    # after 60 windy frames with grabs, each against the generic kernel in its own order (grid or
+    # colour order)
     if "agree" in sections:
         for name, kernel, solver in (("unrolled", "unrolled", "gauss-seidel"), ("unrolled-colored", "unrolled", "colored"),
                                      ("tiled", "tiled", "colored"), ("tiled-grid", "tiled", "gauss-seidel"),

@@ -190,9 +190,7 @@ def replay(args) -> int:
     import test_stress as T
 
     board = T.kept_board(args.replay, **parse_settings(args.set))
-    kept = not args.awake and put_slot_state(board, np.load(args.replay))
-    if not kept:
-        board.wake()
+    kept = not args.awake and put_slot_state(board, np.load(args.replay))  # kept_board woke every flier
     cfg = board.config
     print(f"dt {cfg.dt:.4f} s, {cfg.substeps} x {cfg.iterations} sweeps, damping {cfg.damping}/s, depth {cfg.depth} m; "
           + ("each flier's slot state as kept" if kept else "every flier awake, its restore counts afresh"))
