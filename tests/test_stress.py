@@ -447,10 +447,11 @@ def test_stretch_settles_within_a_second_after_violence(scene, data):
     assert after["rms"] <= max(1.5 * normal + 0.002, RESTING_RMS, swing * keeps + 0.002), (after, keeps, normal)
 
 
-@pytest.mark.xfail(strict=False, reason="open: 1,589 of 1,600 probe examples pass (seeds 3-42); the violence can "
-                   "leave paper folded or bent in an arc where its pins, the ledge and the glass hold it (1.5-2.2 %: "
-                   "its rigid bending chords cannot follow without stretching it), or narrow strips of fine cells "
-                   "still moving at 1 s; benchmarks/RESULTS.md, section 4")
+@pytest.mark.xfail(strict=False, reason="a limit of the seed's model: 1,589 of 1,600 probe examples pass at random "
+                   "solvers and 1,570 of 1,600 at the default one (seeds 3-42); the violence can leave paper folded, "
+                   "twisted or bent in an arc where its pins, the ledge and the glass hold it (1.5-3 %: its rigid "
+                   "bending chords cannot follow without stretching it), or narrow strips of fine cells still moving "
+                   "at 1 s; benchmarks/RESULTS.md, section 4")
 @settings(phases=[Phase.explicit, Phase.reuse, Phase.generate])  # a known failure: no minutes of shrinking it
 @given(recovering_scenes(), st.data())
 def test_stretch_recovers_the_undisturbed_figure_within_a_second_after_violence(scene, data):
