@@ -169,7 +169,8 @@ class _FlierGroup:
         self.n = nx * ny
         self.device = device
         ci, cj, ck = grid.build_constraints(nx, ny)
-        order = grid.colored_order(nx, ny) if config.solver == "colored" else np.arange(len(ci))
+        self.colored = config.solver == "colored"  #: constraints in colour order (else grid order)
+        order = grid.colored_order(nx, ny) if self.colored else np.arange(len(ci))
         ci, cj, ck = ci[order], cj[order], ck[order]
         self.order = tuple(int(o) for o in order)
         self.unrolled, self.can_tile, self.always_tiled = _designs(nx, ny, config, wp.get_device(device).is_cuda,
@@ -180,7 +181,7 @@ class _FlierGroup:
             self.colour_groups = [(int(a), int(c)) for a, c in zip(np.cumsum(counts) - counts, counts)]
         if self.can_tile:
             self.lanes = step_tiled.lanes_for(nx, ny)
-            self.slot_rows = wp.array(step_tiled.slot_table(nx, ny, self.lanes, config.solver == "colored"), dtype=int,
+            self.slot_rows = wp.array(step_tiled.slot_table(nx, ny, self.lanes, self.colored), dtype=int,
                                       device=device)
         self.n_con = len(ci)
         self.scalar = scalar_type(config.precision)
@@ -1084,7 +1085,7 @@ class Board:
                 n_pad = step_tiled.padded(group.n)
                 wp.launch_tiled(
                     step_tiled.tiled_step_kernel(n_pad, flags.exact_sqrt, flags.sleeping,
-                                                 step_tiled.lam_capacity(group.nx, group.ny, cfg.solver == "colored")
+                                                 step_tiled.lam_capacity(group.nx, group.ny, group.colored)
                                                  if flags.xpbd else 0,
                                                  group.carried),
                     dim=[group.capacity],
