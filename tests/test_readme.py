@@ -16,9 +16,10 @@ def readme_python_blocks() -> list[str]:
 
 
 def test_the_readme_example_runs_and_the_flier_swings_back_under_its_pins(capsys):
-    """The example of "Using it": the grab finds the A4 flier, the positions come back as (ny, nx, 3) with row
-    ny - 1 the top edge (v = 1), so the pinned top corners sit where the flier's spec put them,
-    and two seconds after the release the flier hangs back under its pins, paper-like."""
+    """The example of "Using it": the grab finds the A4 flier, the positions come back as
+    (ny, nx, 3) with row ny - 1 the top edge (v = 1), so the pinned top corners sit where the
+    flier's spec put them, and two seconds after the release the flier hangs back under its
+    pins, paper-like."""
     ns = {}
     exec(compile(readme_python_blocks()[0], README, "exec"), ns)
     board, a4, g, xyz = ns["board"], ns["a4"], ns["g"], ns["xyz"]
