@@ -25,6 +25,10 @@
 #   without it, per design, at CARRY_SIZES fliers (benchmarks/carry_cost.py).
 #   profile (SECTIONS=profile): each kernel's GPU time in a frame of the unrolled and tiled designs
 #   at 1k and 10k fliers (benchmarks/frame_profile.py).
+#   paper (SECTIONS=paper, about 7 minutes with compiles): the paper model (the default) against the
+#   seed's scheme: benchmarks/default_cost.py at 1,000 and 100,000 fliers; every design at 512, 1024
+#   and 2048 px (1,000 fliers) at both qualities, with what kernel="auto" picks; 1M fliers of 7x7 at
+#   the defaults with wind and four grabs.
 set -u
 OUT=${OUT:-benchmarks/results}
 SECTIONS=${SECTIONS:-collisions}
@@ -35,6 +39,21 @@ if [[ $SECTIONS == *collisions* ]]; then
         --json "$OUT/collisions_gpu.json" > "$OUT/collisions_gpu.log" 2>&1
     echo "collisions rc $?"
     tail -10 "$OUT/collisions_gpu.log"
+fi
+if [[ $SECTIONS == *paper* ]]; then
+    timeout ${COST_LIMIT:-170} python3 benchmarks/default_cost.py --device cuda:0 --fliers ${COST_SIZES:-1000,100000} \
+        > "$OUT/default_cost.log" 2>&1
+    echo "default_cost rc $?"
+    tail -12 "$OUT/default_cost.log"
+    timeout ${PX_LIMIT:-230} python3 benchmarks/gpu_scale.py --device cuda:0 --frames 50 --sections designs \
+        --design-sizes 1000 --design-quality default,seed --design-textures 512,1024,2048 \
+        --design-kernels generic,unrolled,tiled,tiled-grid,auto --out "$OUT/px" > "$OUT/px.log" 2>&1
+    echo "px rc $?"
+    tail -32 "$OUT/px.log"
+    timeout ${MILLION_LIMIT:-170} python3 benchmarks/gpu_scale.py --device cuda:0 --frames 50 --sections designs \
+        --design-sizes 1000000 --design-quality default --design-kernels auto --out "$OUT/million" > "$OUT/million.log" 2>&1
+    echo "million rc $?"
+    tail -3 "$OUT/million.log"
 fi
 if [[ $SECTIONS == *crossover* ]]; then
     timeout 250 python3 benchmarks/gpu_scale.py --device cuda:0 --frames 50 --sections designs \

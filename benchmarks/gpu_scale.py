@@ -137,7 +137,7 @@ def main(argv=None):
     ap.add_argument("--design-quality", default="seed,default", help="seed (the chords at 1 x 15), default (the paper model, 7 x 2) and/or chords (3 x 4) in the designs part")
     ap.add_argument("--default-sizes", default=None, help="flier counts of the designs part at the default quality")
     ap.add_argument("--design-kernels", default="generic,unrolled,unrolled-colored,tiled,tiled-grid",
-                    help="designs to time (tiled-grid: the tiled kernel in grid order)")
+                    help="designs to time (tiled-grid: the tiled kernel in grid order; auto: the default's pick)")
     ap.add_argument("--design-textures", default="512", help="texture sizes (px) of the designs part: 512 (7x7), 1024 (11x11), 2048 (18x18)")
     ap.add_argument("--restore-strain", type=float, default=None,
                     help="SimConfig.restore_strain of the designs and calm parts (0: the shape restore left "
@@ -233,16 +233,22 @@ def main(argv=None):
                         kw["bending_compliance"] = args.bending_compliance
                         qname = f"{qname.split(' ')[0]} (bend {args.bending_compliance:g})"
                     which = args.design_kernels.split(",")
+                    # colour order: the seed's scheme spelled out (solver="seed" is its own grid order)
+                    ckw = dict(kw, solver="colored")
+                    if kw.get("solver") == "seed":
+                        ckw.update(model="chords", iterations=15, substeps=1, sqrt="approx")
                     if n <= 100000 and "generic" in which:  # (1M fliers in memory take 60-70 ms a frame: measured before)
                         record(tex, n, wb.SimConfig(kernel="generic", **kw), f"{qname}: generic", graphs=(True,))
                     if "unrolled" in which:
                         record(tex, n, wb.SimConfig(kernel="unrolled", **kw), f"{qname}: unrolled", graphs=(True,))
                     if "unrolled-colored" in which:  # the same generated kernel, in colour order (independent neighbours)
-                        record(tex, n, wb.SimConfig(kernel="unrolled", solver="colored", **kw),
+                        record(tex, n, wb.SimConfig(kernel="unrolled", **ckw),
                                f"{qname}: unrolled, colour order", graphs=(True,))
                     if "tiled" in which:
-                        record(tex, n, wb.SimConfig(kernel="tiled", solver="colored", **kw), f"{qname}: tiled",
+                        record(tex, n, wb.SimConfig(kernel="tiled", **ckw), f"{qname}: tiled",
                                graphs=(True,) if n > 1000 else (True, False))
+                    if "auto" in which:  # what kernel="auto" (the default) picks for this grid and count
+                        record(tex, n, wb.SimConfig(**kw), f"{qname}: auto", graphs=(True,))
                     if "tiled-grid" in which:  # the same kernel in grid order, by its dependency levels
                         record(tex, n, wb.SimConfig(kernel="tiled", **kw), f"{qname}: tiled, grid order", graphs=(True,))
     # the optimised kernels against the generic one on this device: largest position difference
@@ -272,9 +278,9 @@ def main(argv=None):
     os.makedirs(args.out, exist_ok=True)
     path = os.path.join(args.out, f"gpu_scale_{str(device).replace(':', '')}.json")
     atomic_write_bytes(path, json.dumps(res, indent=1).encode())
-    print(f"\nwrote {path}\n{'label':30s} {'grid':6s} {'fliers':>8s} {'asleep':>8s} {'graph':5s} {'ms/frame':>9s} {'M fs/s':>8s} {'floor ms':>8s} {'floor/achieved':>14s}")
+    print(f"\nwrote {path}\n{'label':30s} {'kernel':9s} {'grid':6s} {'fliers':>8s} {'asleep':>8s} {'graph':5s} {'ms/frame':>9s} {'M fs/s':>8s} {'floor ms':>8s} {'floor/achieved':>14s}")
     for r in rows:
-        print(f"{r['label'][:30]:30s} {r['grid']:6s} {r['fliers']:8d} {r['asleep']:8d} {r['graph']!s:5s} {r['ms_per_frame_batch']:9.3f} "
+        print(f"{r['label'][:30]:30s} {r['kernel'][:9]:9s} {r['grid']:6s} {r['fliers']:8d} {r['asleep']:8d} {r['graph']!s:5s} {r['ms_per_frame_batch']:9.3f} "
               f"{r['flier_steps_per_s'] / 1e6:8.2f} {r.get('floor_ms', float('nan')):8.3f} {r.get('achieved_over_floor', float('nan')):14.3f}")
     awake_ms = {r["fliers"]: r["ms_per_frame_batch"] for r in rows if r["label"].startswith("no wind, awake")}
     for r in rows:
