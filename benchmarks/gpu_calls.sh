@@ -45,15 +45,15 @@ if [[ $SECTIONS == *paper* ]]; then
         > "$OUT/default_cost.log" 2>&1
     echo "default_cost rc $?"
     tail -12 "$OUT/default_cost.log"
-    timeout ${PX_LIMIT:-230} python3 benchmarks/gpu_scale.py --device cuda:0 --frames 50 --sections designs \
-        --design-sizes 1000 --design-quality default,seed --design-textures 512,1024,2048 \
-        --design-kernels generic,unrolled,tiled,tiled-grid,auto --out "$OUT/px" > "$OUT/px.log" 2>&1
-    echo "px rc $?"
-    tail -32 "$OUT/px.log"
     timeout ${MILLION_LIMIT:-170} python3 benchmarks/gpu_scale.py --device cuda:0 --frames 50 --sections designs \
         --design-sizes 1000000 --design-quality default --design-kernels auto --out "$OUT/million" > "$OUT/million.log" 2>&1
     echo "million rc $?"
     tail -3 "$OUT/million.log"
+    timeout ${PX_LIMIT:-230} python3 benchmarks/gpu_scale.py --device cuda:0 --frames 50 --sections designs \
+        --design-sizes 1000 --design-quality default,seed --design-textures ${PX_TEXTURES:-512,1024,2048} \
+        --design-kernels ${PX_KERNELS:-generic,unrolled,tiled,tiled-grid,auto} --out "$OUT/px" > "$OUT/px.log" 2>&1
+    echo "px rc $?"
+    tail -32 "$OUT/px.log"
 fi
 if [[ $SECTIONS == *crossover* ]]; then
     timeout 250 python3 benchmarks/gpu_scale.py --device cuda:0 --frames 50 --sections designs \

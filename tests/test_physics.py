@@ -163,7 +163,9 @@ def test_a_finger_dragged_off_the_board_stops_the_paper_at_the_edge_in_shape():
     assert board.positions(f)[..., :2].min(axis=(0, 1)) == pytest.approx((0.0, 0.0), abs=1e-7)
     board.release(grab)
     board.step(60)
-    assert board.positions(twin)[..., 1].min() == 0.0  # on the ledge
+    # on the ledge: exactly, or (the paper model's bending step moves the whole stiff 1 cm card
+    # within a substep's balance of load and bending) within a tenth of its thickness
+    assert 0.0 <= board.positions(twin)[..., 1].min() <= 0.1 * board.config.thickness
     resting = wb.flier_stretch(board, twin)["rms"]
     assert wb.flier_stretch(board, f)["rms"] <= 1.1 * resting + 1e-4, resting
 

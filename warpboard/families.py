@@ -29,7 +29,7 @@ import functools
 import numpy as np
 
 from . import grid
-from .kernels.constraints import curvature_projection, distance_projection, shake_projection, twist_projection
+from .kernels.constraints import distance_projection, shake_projection
 from .model import ConstraintFamily
 
 
@@ -43,6 +43,18 @@ def _rows(nx: int, ny: int, kinds: tuple[int, ...]) -> np.ndarray:
     _, _, k = grid.build_constraints(nx, ny)
     k = k[np.isin(k, kinds)]
     return np.searchsorted(np.asarray(kinds), k)
+
+
+def _top_down(build):
+    """``build(nx, ny, kinds)`` in reverse: the paper's stretch families from the top row down,
+    so that a Gauss-Seidel sweep carries the hold of pins at a flier's top (where a board's
+    pins are) through the whole sheet at once, rather than a row a sweep."""
+
+    def reversed_build(nx: int, ny: int, kinds: tuple[int, ...]) -> np.ndarray:
+        return build(nx, ny, kinds)[::-1].copy()
+
+    reversed_build.__name__ = f"{build.__name__}_top_down"
+    return reversed_build
 
 
 def _lengths(kinds: tuple[int, ...]):
@@ -148,18 +160,20 @@ def paper_families(bending_stiffness: float, sweeps: int) -> tuple[ConstraintFam
     both, one_way = (shake_both, shake_stretch) if sweeps > 1 else (shake_both_plain, shake_stretch_plain)
     out = [
         ConstraintFamily("structural", 2, both,
-                         indices=functools.partial(_pairs, kinds=structural), rest=_lengths(structural),
-                         rest_rows=functools.partial(_rows, kinds=structural), stretch=True, reads_start=True),
+                         indices=functools.partial(_top_down(_pairs), kinds=structural), rest=_lengths(structural),
+                         rest_rows=functools.partial(_top_down(_rows), kinds=structural), stretch=True, reads_start=True),
         ConstraintFamily("shear", 2, one_way,
-                         indices=functools.partial(_pairs, kinds=grid.SHEAR_KINDS), rest=_lengths(grid.SHEAR_KINDS),
+                         indices=functools.partial(_top_down(_pairs), kinds=grid.SHEAR_KINDS),
+                         rest=_lengths(grid.SHEAR_KINDS),
+                         rest_rows=functools.partial(_top_down(_rows), kinds=grid.SHEAR_KINDS),
                          stretch=True, reads_start=True, unilateral=True),
     ]
     if bending_stiffness > 0.0:
-        out.append(ConstraintFamily("curvature", 3, curvature_projection, indices=curvature_stencils,
+        out.append(ConstraintFamily("curvature", 3, None, indices=curvature_stencils,
                                     rest=curvature_rest, rest_rows=curvature_rows,
-                                    compliance=float(sweeps) / bending_stiffness, multiplier=False))
-        out.append(ConstraintFamily("twist", 4, twist_projection, indices=twist_cells, rest=twist_rest,
-                                    compliance=float(sweeps) / bending_stiffness, multiplier=False))
+                                    compliance=1.0 / bending_stiffness, coefficients=(1.0, -2.0, 1.0)))
+        out.append(ConstraintFamily("twist", 4, None, indices=twist_cells, rest=twist_rest,
+                                    compliance=1.0 / bending_stiffness, coefficients=(1.0, -1.0, -1.0, 1.0)))
     return tuple(out)
 
 

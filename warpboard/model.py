@@ -69,6 +69,11 @@ class ConstraintFamily:
         stretch: whether its constraints are the paper's in-plane ones, whose strain
             :func:`warpboard.stretch` measures and whose compression on the board lifts paper
             turned over flat (pairs only).
+        coefficients: for a linear family, the weights ``b`` of its particles in ``C = sum_a b_a
+            x_a``, a quadratic energy ``k/2 |C|^2`` with ``k = 1 / (rest * compliance)`` (N/m):
+            the designs solve the group's linear families together in primal form once a
+            substep, before the sweeps (kernels/bending.py), and ``project`` is not used (it may
+            be None); None: the family is projected in the sweeps.
     """
 
     name: str
@@ -82,6 +87,7 @@ class ConstraintFamily:
     multiplier: bool = True
     reads_start: bool = False
     unilateral: bool = False
+    coefficients: tuple[float, ...] | None = None
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not self.name:
@@ -93,27 +99,45 @@ class ConstraintFamily:
                 raise TypeError(f"family {self.name!r}: {field} must be callable, got {getattr(self, field)!r}")
         if self.rest_rows is not None and not callable(self.rest_rows):
             raise TypeError(f"family {self.name!r}: rest_rows must be callable or None, got {self.rest_rows!r}")
-        if not (isinstance(self.project, wp.Function) or callable(self.project)):
-            raise TypeError(f"family {self.name!r}: project must be a wp.func, got {self.project!r}")
+        if not (isinstance(self.project, wp.Function) or callable(self.project)
+                or (self.project is None and self.coefficients is not None)):
+            raise TypeError(f"family {self.name!r}: project must be a wp.func (None only for a linear family), "
+                            f"got {self.project!r}")
         c = self.compliance
         if isinstance(c, bool) or not isinstance(c, (int, float)) or not math.isfinite(c) or not 0.0 <= c <= 1e12:
             raise ValueError(f"family {self.name!r}: compliance must be a number in [0, 1e12] m/N, got {c!r}")
         for field in ("multiplier", "reads_start", "stretch", "unilateral"):
             if not isinstance(getattr(self, field), bool):
                 raise TypeError(f"family {self.name!r}: {field} must be a bool, got {getattr(self, field)!r}")
+        b = self.coefficients
+        if b is not None:
+            if (not isinstance(b, tuple) or len(b) != self.arity
+                    or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in b)):
+                raise ValueError(f"family {self.name!r}: coefficients must be a tuple of {self.arity} finite numbers, "
+                                 f"got {b!r}")
+            if not self.compliance > 0.0:
+                raise ValueError(f"family {self.name!r}: a linear family needs a compliance > 0 (k = 1 / (rest "
+                                 f"compliance)), got {self.compliance!r}")
+            if self.stretch or self.unilateral or self.reads_start:
+                raise ValueError(f"family {self.name!r}: a linear family is neither stretch, unilateral nor reads_start")
         if self.stretch and self.arity != 2:
             raise ValueError(f"family {self.name!r}: only pairs can be stretch constraints, got arity {self.arity}")
 
     def projection(self, scalar=wp.float32):
-        """The projection ``wp.func`` for ``scalar`` precision."""
-        if isinstance(self.project, wp.Function):
+        """The projection ``wp.func`` for ``scalar`` precision (None for a linear family without one)."""
+        if self.project is None or isinstance(self.project, wp.Function):
             return self.project
         return self.project(scalar)
 
     @property
+    def linear(self) -> bool:
+        """Whether the family is a linear one, solved in primal form rather than projected."""
+        return self.coefficients is not None
+
+    @property
     def keeps_multiplier(self) -> bool:
         """Whether the designs keep an XPBD multiplier per constraint of this family."""
-        return self.compliance > 0.0 and self.multiplier
+        return self.compliance > 0.0 and self.multiplier and not self.linear
 
     def rest_count(self) -> int:
         """R: how many rest values each flier keeps for this family."""

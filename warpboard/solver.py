@@ -79,6 +79,7 @@ class _GroupPlan:
             sleeping=solver.sleeping(control),
             precision=cfg.precision,
             carried=gs.carried,
+            primal=any(f.linear for f in topo.families),
         )
         self.families = projections(topo.families, sc)
         self.glide = cfg.model == "paper"  # fingers lead the paper over the substeps (grab.glide_particles)
@@ -95,21 +96,28 @@ class _GroupPlan:
         p.alpha = wp.array(np.asarray(alpha or [0.0], dtype=gm.np_dtype), dtype=sc, device=gm.device)
         p.sleep_move2 = (cfg.sleep_speed * h) ** 2
         p.sleep_frames = cfg.sleep_frames
+        self.unrolled, can_tile, always_tiled = designs(gm.nx, gm.ny, cfg, gm.device.is_cuda, gs.carried,
+                                                        topo.families)
+        self.tiled = can_tile and (always_tiled or gm.count <= AUTO_TILED_MAX_FLIERS)
         cap, d = gm.capacity, gm.device
-        p.delta = wp.zeros((gm.n, cap) if self.flags.jacobi else (1, 1), dtype=vec3, device=d)
+        # the bending's scratch in memory: the generic and tiled designs' (the unrolled one keeps
+        # it in registers)
+        scratch = self.flags.primal and (self.tiled or not self.unrolled)
+        p.delta = wp.zeros((gm.n, cap) if self.flags.jacobi or scratch else (1, 1), dtype=vec3, device=d)
+        p.target = wp.zeros((gm.n + 1, cap) if scratch else (1, 1), dtype=vec3, device=d)
+        p.diag = wp.zeros((gm.n, cap) if scratch else (1, 1), dtype=sc, device=d)
+        p.bend_lin, p.bend_inc = step_tiled.bending_tables(topo, d)
         p.lam = wp.zeros((max(topo.constraint_count, 1), cap) if self.flags.xpbd else (1, 1), dtype=sc, device=d)
         self.params = p
         self.m = gm.struct(model.bounds)
         self.s = gs.struct(state.clock, sc)
         self.c = control.struct(key, sc)
-        self.unrolled, can_tile, always_tiled = designs(gm.nx, gm.ny, cfg, gm.device.is_cuda, gs.carried,
-                                                        topo.families)
-        self.tiled = can_tile and (always_tiled or gm.count <= AUTO_TILED_MAX_FLIERS)
         if self.tiled:
             self.slots = step_tiled.slot_tables(topo, self.tiled_lanes(), gm.device)
             self.kernel = step_tiled.tiled_step_kernel(step_tiled.padded(gm.n), self.flags, self.families,
                                                        step_tiled.lam_capacity(topo) if self.flags.xpbd else 0,
-                                                       topo.rest_row_count, step_tiled.family_rows(topo))
+                                                       topo.rest_row_count, step_tiled.family_rows(topo),
+                                                       step_tiled.linear_rows(topo))
         elif self.unrolled:
             self.kernel = step_unrolled.unrolled_step_kernel(topo, self.flags)
         else:

@@ -17,6 +17,7 @@ SUBSTEP = (
     ("verlet", None),  # position Verlet under gravity, the push and damping (integrate.py)
     ("frame_impact", None),  # a flier flying into the frame stops whole (board_contact.py)
     ("reset_multipliers", "xpbd"),  # XPBD multipliers start from zero each substep (constraints.py)
+    ("bending", "primal"),  # the linear families' implicit step, in primal form (bending.py)
 )
 SWEEP = (
     ("constraints", None),  # every family's projection, Gauss-Seidel or Jacobi (constraints.py)
@@ -40,6 +41,7 @@ class StepFlags:
     sleeping: bool = False
     precision: str = "float32"
     carried: bool = False  #: compensated Verlet (integrate.carries): a group's own flag
+    primal: bool = False  #: the topology has linear families (kernels/bending.py)
 
 
 def stages(section, flags: StepFlags) -> tuple[str, ...]:

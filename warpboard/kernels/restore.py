@@ -99,8 +99,10 @@ RESTORE_RATE = 20.0
 
 
 @functools.cache
-def restore_funcs(scalar):
-    """``(strains, pinned, restore_flier)`` for ``scalar`` precision."""
+def restore_funcs(scalar, one_way_shear: bool = False):
+    """``(strains, pinned, restore_flier)`` for ``scalar`` precision; ``one_way_shear``: the
+    diagonals count their stretch only (the paper model's, which shorten where the sheet bends
+    across them: a strip bent or twisted across was restored as if crushed)."""
     vec2, vec3, _ = vec_types(scalar)
 
     @wp.func
@@ -128,9 +130,13 @@ def restore_funcs(scalar):
                     peak = wp.max(peak, wp.abs(e))
                     if c + 1 < nx:  # the cell's two diagonals
                         e = wp.length(pos[p + nx + 1, f] - x) / dd - scalar(1.0)
+                        if wp.static(one_way_shear):
+                            e = wp.max(e, scalar(0.0))
                         s += e * e
                         peak = wp.max(peak, wp.abs(e))
                         e = wp.length(pos[p + nx, f] - pos[p + 1, f]) / dd - scalar(1.0)
+                        if wp.static(one_way_shear):
+                            e = wp.max(e, scalar(0.0))
                         s += e * e
                         peak = wp.max(peak, wp.abs(e))
         count = (nx - 1) * ny + nx * (ny - 1) + 2 * (nx - 1) * (ny - 1)
@@ -263,13 +269,13 @@ def restore_funcs(scalar):
 
 
 @functools.cache
-def restore_stage(scalar):
+def restore_stage(scalar, one_way_shear: bool = False):
     """``check_restore(f, nx, ny, cell, z_floor, bounds, limit, cap_move2, check_frames, restore_frames,
     beta, active, rest_frames, health, strained, inv_mass, pos, prev)`` for
     ``scalar`` precision: run after the step, in the shape checks' kernel
-    (kernels/shape_checks.py)."""
+    (kernels/shape_checks.py); ``one_way_shear`` as :func:`restore_funcs`."""
     _, vec3, _ = vec_types(scalar)
-    strains, pinned, restore_flier = restore_funcs(scalar)
+    strains, pinned, restore_flier = restore_funcs(scalar, one_way_shear)
     largest_move2 = largest_move_func(scalar)
 
     @wp.func

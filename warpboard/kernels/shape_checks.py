@@ -19,12 +19,13 @@ from .types import group_structs
 
 
 @functools.cache
-def shape_check_kernel(scalar, restoring: bool, buckling: bool):
+def shape_check_kernel(scalar, restoring: bool, buckling: bool, one_way_shear: bool = False):
     """``check_shapes`` for ``scalar`` precision with the restore and the buckle compiled in or
-    out (cached)."""
+    out (cached); ``one_way_shear``: the restore's strain counts the diagonals' stretch only (the
+    paper model's, restore.restore_funcs)."""
     if not (restoring or buckling):
         raise ValueError("a shape check kernel needs the restore, the buckle or both")
-    check_restore = restore_stage(scalar)
+    check_restore = restore_stage(scalar, one_way_shear)
     buckle_flier = buckle_stage(scalar)
     GroupModel, GroupState, _, _ = group_structs(scalar)
 
@@ -58,6 +59,7 @@ def launch_shape_checks(m, s, model, config, restoring: bool, buckling: bool) ->
         return
     check_frames, restore_frames, beta = config.restore_schedule
     sc = model.scalar
-    wp.launch(shape_check_kernel(sc, restoring, buckling), dim=model.capacity, device=model.device,
+    one_way = any(f.unilateral for f in model.topology.families)
+    wp.launch(shape_check_kernel(sc, restoring, buckling, one_way), dim=model.capacity, device=model.device,
               inputs=[m, s, sc(config.restore_strain), sc((CAP_SHARE * config.max_speed * model.h) ** 2), check_frames,
                       restore_frames, sc(beta)])

@@ -20,6 +20,7 @@ import warp as wp
 
 wp.set_module_options({"enable_backward": False})  # no gradients: half the code to compile
 
+from .bending import BEND_OMEGA, bending_funcs, linear_combination
 from .board_contact import IMPACT_DEPTH, board_contact_func, frame_impact_funcs, frame_impact_stage
 from .constraints import attacher
 from .frame import FRAME_END, FRAME_START, SUBSTEP, SWEEP, StepFlags, stages
@@ -31,9 +32,10 @@ from .wind import wind_stage
 
 def projections(families, scalar) -> tuple:
     """What a step kernel compiles of each family: ``(projection, arity, compliant, keeps a
-    multiplier, reads the substep's start)``."""
-    return tuple((f.projection(scalar), f.arity, f.compliance > 0.0, f.keeps_multiplier, f.reads_start)
-                 for f in families)
+    multiplier, reads the substep's start, coefficients)`` (coefficients: None, or a linear
+    family's, solved by the bending stage and not projected)."""
+    return tuple((f.projection(scalar), f.arity, f.compliance > 0.0, f.keeps_multiplier, f.reads_start,
+                  f.coefficients) for f in families)
 
 
 @functools.cache
@@ -69,7 +71,7 @@ def generic_stages(scalar, flags: StepFlags, families: tuple):
         for k in range(m.con_rest.shape[0]):
             p.lam[k, f] = scalar(0.0)
 
-    def family_sweep(k: int, project, arity: int, compliant: bool, keeps: bool, start: bool):
+    def family_sweep(k: int, project, arity: int, compliant: bool, keeps: bool, start: bool, coefficients=None):
         """Gauss-Seidel (or, with flags.jacobi, the accumulation of Jacobi's corrections) over
         family ``k``'s constraints (``compliant``: it reads alpha; ``keeps``: its multipliers;
         ``start``: its projection takes the substep's start positions too)."""
@@ -145,8 +147,9 @@ def generic_stages(scalar, flags: StepFlags, families: tuple):
 
         return sweep
 
-    project_families = sequence([family_sweep(k, *fam) for k, fam in enumerate(families)],
-                                (GroupModel, GroupState, GroupControl, StepParams))
+    types = (GroupModel, GroupState, GroupControl, StepParams)
+    project_families = sequence([family_sweep(k, *fam) for k, fam in enumerate(families) if fam[5] is None], types)
+    bending = bending_stage(scalar, families, types)
 
     @wp.func
     def constraints(f: int, m: GroupModel, s: GroupState, c: GroupControl, p: StepParams):
@@ -180,8 +183,133 @@ def generic_stages(scalar, flags: StepFlags, families: tuple):
                                     s.prev)
 
     return {"wind": wind_stage(scalar), "verlet": verlet, "frame_impact": frame_impact,
-            "reset_multipliers": reset_multipliers, "constraints": constraints, "long_range": long_range,
+            "reset_multipliers": reset_multipliers, "bending": bending, "constraints": constraints, "long_range": long_range,
             "board_contact": contact, "sleep": sleep}
+
+
+def bending_stage(scalar, families: tuple, types):
+    """The generic design's bending stage (kernels/bending.py) over the linear ones of
+    ``families`` (:func:`projections`), for flier ``f`` in memory: the substep's prediction kept
+    in ``p.target``, h^2 K x and z in ``p.delta``, h^2 K_ii in ``p.diag``."""
+    _, vec3, _ = vec_types(scalar)
+    stiffness_h2, descent_direction, descent_terms, descent_step, relax, _ = bending_funcs(scalar)
+    zero3 = vec3(scalar(0.0), scalar(0.0), scalar(0.0))
+    linear = [(k, fam[1], fam[5]) for k, fam in enumerate(families) if fam[5] is not None]
+    GroupModel, GroupState, GroupControl, StepParams = types
+    if not linear:
+        return sequence([], types)
+
+    def family_pass(k: int, arity: int, b: tuple, mode: str):
+        """One pass over linear family ``k``'s constraints: "grad" adds each one's b_a h^2 k C to
+        ``p.delta`` at its particles (and "diag" h^2 k b_a^2 to ``p.diag``); "curv" returns the
+        family's terms of z.(h^2 K) z, z read from ``p.delta``."""
+        combine = linear_combination(b, scalar)
+        bb = tuple(b) + (0.0,) * (4 - arity)
+        b0, b1, b2, b3 = (scalar(v) for v in bb)
+        s0, s1, s2, s3 = (scalar(v * v) for v in bb)
+        src_pos = mode != "curv"
+
+        @wp.func
+        def run(f: int, m: Any, s: Any, p: Any):
+            span = m.families[k]
+            acc = zero3
+            for q in range(span[1]):
+                con = span[0] + q
+                e = span[2] + q * wp.static(arity)
+                i0 = m.con_index[e]
+                i1 = m.con_index[e + 1]
+                if wp.static(src_pos):
+                    x0 = s.pos[i0, f]
+                    x1 = s.pos[i1, f]
+                else:
+                    x0 = p.delta[i0, f]
+                    x1 = p.delta[i1, f]
+                if wp.static(arity >= 3):
+                    i2 = m.con_index[e + 2]
+                    if wp.static(src_pos):
+                        x2 = s.pos[i2, f]
+                    else:
+                        x2 = p.delta[i2, f]
+                if wp.static(arity >= 4):
+                    i3 = m.con_index[e + 3]
+                    if wp.static(src_pos):
+                        x3 = s.pos[i3, f]
+                    else:
+                        x3 = p.delta[i3, f]
+                if wp.static(arity == 2):
+                    cv = wp.static(combine)(x0, x1)
+                if wp.static(arity == 3):
+                    cv = wp.static(combine)(x0, x1, x2)
+                if wp.static(arity == 4):
+                    cv = wp.static(combine)(x0, x1, x2, x3)
+                row = m.con_rest[con]
+                kh2 = wp.static(stiffness_h2)(m.rest[row, f], p.alpha[row])
+                if wp.static(mode == "curv"):
+                    acc = acc + wp.static(descent_terms)(cv, kh2)
+                else:
+                    g = cv * kh2
+                    p.delta[i0, f] = p.delta[i0, f] + g * wp.static(b0)
+                    p.delta[i1, f] = p.delta[i1, f] + g * wp.static(b1)
+                    if wp.static(arity >= 3):
+                        p.delta[i2, f] = p.delta[i2, f] + g * wp.static(b2)
+                    if wp.static(arity >= 4):
+                        p.delta[i3, f] = p.delta[i3, f] + g * wp.static(b3)
+                    if wp.static(mode == "diag"):
+                        p.diag[i0, f] = p.diag[i0, f] + kh2 * wp.static(s0)
+                        p.diag[i1, f] = p.diag[i1, f] + kh2 * wp.static(s1)
+                        if wp.static(arity >= 3):
+                            p.diag[i2, f] = p.diag[i2, f] + kh2 * wp.static(s2)
+                        if wp.static(arity >= 4):
+                            p.diag[i3, f] = p.diag[i3, f] + kh2 * wp.static(s3)
+            return acc
+
+        return run
+
+    def chain(mode: str):
+        """Every linear family's pass of ``mode`` in turn; the sum of what they return."""
+        passes = [family_pass(k, arity, b, mode) for k, arity, b in linear]
+
+        def link(i):
+            if i == len(passes) - 1:
+                return passes[i]
+            head, tail = passes[i], link(i + 1)
+
+            @wp.func
+            def both(f: int, m: Any, s: Any, p: Any):
+                a = wp.static(head)(f, m, s, p)
+                return a + wp.static(tail)(f, m, s, p)
+
+            return both
+
+        return link(0)
+
+    grad_diag, grad, curv = chain("diag"), chain("grad"), chain("curv")
+
+    @wp.func
+    def bending(f: int, m: GroupModel, s: GroupState, c: GroupControl, p: StepParams):
+        n = m.nx * m.ny
+        for q in range(n):  # 1. the prediction kept; the iteration starts without the load
+            x = s.pos[q, f]
+            p.target[q, f] = x
+            s.pos[q, f] = wp.where(m.inv_mass[q, f] > scalar(0.0), x - p.accel_h2, x)
+            p.delta[q, f] = zero3
+            p.diag[q, f] = scalar(0.0)
+        wp.static(grad_diag)(f, m, s, p)
+        num = zero3
+        for q in range(n):  # 2. steepest descent, preconditioned by M
+            z, t = wp.static(descent_direction)(m.inv_mass[q, f], p.delta[q, f], p.accel_h2)
+            p.delta[q, f] = z
+            num = num + t
+        step = wp.static(descent_step)(num, num + wp.static(curv)(f, m, s, p))
+        for q in range(n):
+            s.pos[q, f] = s.pos[q, f] + wp.cw_mul(step, p.delta[q, f])
+            p.delta[q, f] = zero3
+        wp.static(grad)(f, m, s, p)
+        for q in range(n):  # 3. a damped Jacobi sweep
+            s.pos[q, f] = wp.static(relax)(s.pos[q, f], p.target[q, f], m.inv_mass[q, f], p.delta[q, f],
+                                           p.diag[q, f], scalar(BEND_OMEGA))
+
+    return bending
 
 
 def sequence(funcs, types):

@@ -32,6 +32,7 @@ from .frame import FRAME_END, SUBSTEP, SWEEP, StepFlags, stages
 from .integrate import carried_sum, verlet_move
 from .sleep import ASLEEP, AWAKE, HELD, settle
 from .types import group_structs
+from .bending import BEND_OMEGA, bending_funcs, linear_combination
 
 MAX_PARTICLES = 1024  # particle indices are packed in 10 bits (see slot_tables)
 INDEX_BITS = 10
@@ -72,13 +73,19 @@ def _rows(topo) -> list[np.ndarray]:
     if topo.colored:
         groups = []
         start = 0
-        for colours in topo.colours:
-            for colour in range(int(colours.max()) + 1 if colours.size else 0):
+        for fam, colours in zip(topo.families, topo.colours):
+            for colour in range(int(colours.max()) + 1 if colours.size and not fam.linear else 0):
                 groups.append(start + np.flatnonzero(colours == colour))
             start += len(colours)
-    else:
-        levels = topo.levels()
-        groups = [np.flatnonzero(levels == level) for level in range(int(levels.max()) + 1 if levels.size else 0)]
+    else:  # the levels of the projected families (the linear ones are the bending stage's)
+        from ..model import dependency_levels
+
+        projected = np.concatenate([np.full(len(i), not f.linear) for f, i in zip(topo.families, topo.index)]
+                                   or [np.zeros(0, dtype=bool)])
+        which = np.flatnonzero(projected)
+        rows = topo.ordered_rows()
+        levels = dependency_levels([rows[c] for c in which], topo.n)
+        groups = [which[levels == level] for level in range(int(levels.max()) + 1 if levels.size else 0)]
     return [members[r:r + lanes] for members in groups for r in range(0, len(members), lanes)]
 
 
@@ -117,6 +124,43 @@ def slot_tables(topo, lanes: int, device) -> tuple:
     return _TABLES[key][1:]
 
 
+def bending_table(topo) -> tuple[np.ndarray, np.ndarray]:
+    """The linear families' constraints for the bending stage: ``(lin, inc)``, int32: ``lin``
+    (C, 2), each constraint packed as the slot table's two words (its rest row tells its family),
+    families in order; ``inc`` (n, k): each particle's constraints in that order, ``index | slot
+    << 16`` (slot: its place in the constraint), -1 past its last."""
+    lin, per = [], [[] for _ in range(topo.n)]
+    for fam, index, rows in zip(topo.families, topo.index, topo.rest_rows):
+        if not fam.linear:
+            continue
+        for parts, row in zip(index.tolist(), rows.tolist()):
+            for a, q in enumerate(parts):
+                per[q].append(len(lin) | a << 16)
+            parts = parts + [0] * (4 - len(parts))
+            lin.append((parts[0] | parts[1] << INDEX_BITS | int(row) << (2 * INDEX_BITS), parts[2] | parts[3] << INDEX_BITS))
+    width = max([len(v) for v in per] + [1])
+    inc = np.full((topo.n, width), -1, dtype=np.int64)
+    for q, v in enumerate(per):
+        inc[q, :len(v)] = v
+    return np.asarray(lin or [(0, 0)], dtype=np.int32).reshape(-1, 2), inc.astype(np.int32)
+
+
+_BENDING: dict = {}
+
+
+def bending_tables(topo, device) -> tuple:
+    """:func:`bending_table` on ``device`` (made once per topology and device); (1, 2) and (1, 1)
+    stand-ins without linear families."""
+    key = (id(topo), str(device))
+    if key not in _BENDING:
+        if any(f.linear for f in topo.families):
+            lin, inc = bending_table(topo)
+        else:
+            lin, inc = np.zeros((1, 2), dtype=np.int32), np.full((1, 1), -1, dtype=np.int32)
+        _BENDING[key] = (topo, wp.array(lin, dtype=int, device=device), wp.array(inc, dtype=int, device=device))
+    return _BENDING[key][1:]
+
+
 def padded(n: int) -> int:
     """Slots of a shared tile of ``n`` entries: a power of two, at least a warp's 32."""
     return max(32, 1 << (n - 1).bit_length())
@@ -134,10 +178,18 @@ def family_rows(topo) -> tuple:
     projection function and arity share a branch."""
     groups: dict = {}
     for k, fam in enumerate(topo.families):
+        if fam.linear:  # the bending stage's (linear_rows)
+            continue
         key = (fam.projection(wp.float32), fam.arity, fam.compliance > 0.0, fam.keeps_multiplier, fam.reads_start)
         start = topo.rest_offset[k]
         groups.setdefault(key, (k, []))[1].append((start, start + fam.rest_count()))
     return tuple((k, tuple(spans)) for k, spans in groups.values())
+
+
+def linear_rows(topo) -> tuple:
+    """The linear families for the bending stage: ``((family index, first rest row, end), ...)``."""
+    return tuple((k, topo.rest_offset[k], topo.rest_offset[k] + fam.rest_count())
+                 for k, fam in enumerate(topo.families) if fam.linear)
 
 
 #: shared memory the XPBD variant may take a block. Warp opts a tile kernel in to more dynamic
@@ -148,12 +200,14 @@ SHARED_BYTES = 48 * 1024
 
 
 @functools.cache
-def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: int, rest_rows: int, dispatch: tuple):
+def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: int, rest_rows: int, dispatch: tuple,
+                      linear: tuple = ()):
     """The block-per-flier step kernel for grids of at most ``n_pad`` particles (cached):
     ``families`` (step.projections), ``rest_rows`` rest values a flier, ``dispatch``
     (:func:`family_rows`); with ``flags.xpbd``, a shared tile of ``lam_pad`` multipliers
     (:func:`lam_capacity`); with ``flags.carried``, the compensated Verlet step's carries in a
-    shared tile."""
+    shared tile; ``linear`` (:func:`linear_rows`), the bending stage's families (its scratch in
+    the step parameters' arrays, its tables :func:`bending_tables`)."""
     xpbd, carried = flags.xpbd, flags.carried
     r_pad = padded(max(rest_rows, 1))
     l_pad = max(lam_pad, 1) if xpbd else 1
@@ -260,7 +314,7 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
         if not groups:
             return no_family
         k, spans = groups[0]
-        project, arity, compliant, keeps, start = families[k]
+        project, arity, compliant, keeps, start, _ = families[k]
         inside = in_spans(spans)
         others = project_slot(groups[1:])
         last = len(groups) == 1
@@ -438,7 +492,159 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
                 _store_vec3(tx, q_, x, ok)  # a thread's own particles
             wp.tile_scatter_masked(tx, 0, wp.vec3(0.0), False)  # the barrier
 
-    impl = {"verlet": verlet, "frame_impact": frame_impact, "reset_multipliers": reset_multipliers,
+    stiffness_h2, descent_direction, descent_terms, descent_step, relax, mass_terms = bending_funcs(wp.float32)
+
+    def linear_term(groups):
+        """``term(e, p, src, tr) -> (b_a h^2 k C, h^2 k b_a^2)`` of incidence ``e`` (constraint
+        index | slot << 16 of bending_table), C of the positions in tile ``src``: the branch of
+        its family among ``groups`` (:func:`linear_rows`), by its rest row."""
+        k, lo, hi = groups[0]
+        arity, b = families[k][1], families[k][5]
+        combine = linear_combination(b, wp.float32)
+        bb = tuple(float(v) for v in b) + (0.0,) * (4 - arity)
+        sq = tuple(v * v for v in bb)
+        last = len(groups) == 1
+        others = None if last else linear_term(groups[1:])
+
+        @wp.func
+        def term(e: int, p: StepParams, src: TileX, tr: TileR):
+            c = e & 0xFFFF
+            a = e >> 16
+            c0 = p.bend_lin[c, 0]
+            row = c0 >> wp.static(2 * INDEX_BITS)
+            gy = wp.vec3(0.0)
+            gd = float(0.0)
+            if row >= wp.static(lo) and row < wp.static(hi):
+                c1 = p.bend_lin[c, 1]
+                x0 = src[c0 & wp.static(_MASK)]
+                x1 = src[(c0 >> wp.static(INDEX_BITS)) & wp.static(_MASK)]
+                if wp.static(arity == 2):
+                    cv = wp.static(combine)(x0, x1)
+                if wp.static(arity == 3):
+                    cv = wp.static(combine)(x0, x1, src[c1 & wp.static(_MASK)])
+                if wp.static(arity == 4):
+                    cv = wp.static(combine)(x0, x1, src[c1 & wp.static(_MASK)],
+                                            src[(c1 >> wp.static(INDEX_BITS)) & wp.static(_MASK)])
+                kh2 = stiffness_h2(tr[row], p.alpha[row])
+                bs = wp.where(a == 0, wp.static(bb[0]), wp.where(a == 1, wp.static(bb[1]),
+                              wp.where(a == 2, wp.static(bb[2]), wp.static(bb[3]))))
+                ss = wp.where(a == 0, wp.static(sq[0]), wp.where(a == 1, wp.static(sq[1]),
+                              wp.where(a == 2, wp.static(sq[2]), wp.static(sq[3]))))
+                gy = (cv * kh2) * float(bs)
+                gd = kh2 * float(ss)
+            else:
+                if wp.static(not last):
+                    gy, gd = wp.static(others)(e, p, src, tr)
+            return gy, gd
+
+        return term
+
+    def linear_curv(groups):
+        """``curv(f, p, tr, count)``: each family's terms of z.(h^2 K) z in turn, z in
+        ``p.delta``, summed as step.bending_stage's chain sums them."""
+        k, lo, hi = groups[0]
+        arity, b = families[k][1], families[k][5]
+        combine = linear_combination(b, wp.float32)
+        last = len(groups) == 1
+        others = None if last else linear_curv(groups[1:])
+
+        @wp.func
+        def curv(f: int, p: StepParams, tr: TileR, count: int):
+            acc = wp.vec3(0.0)
+            for c in range(count):
+                c0 = p.bend_lin[c, 0]
+                row = c0 >> wp.static(2 * INDEX_BITS)
+                if row >= wp.static(lo) and row < wp.static(hi):
+                    c1 = p.bend_lin[c, 1]
+                    z0 = p.delta[c0 & wp.static(_MASK), f]
+                    z1 = p.delta[(c0 >> wp.static(INDEX_BITS)) & wp.static(_MASK), f]
+                    if wp.static(arity == 2):
+                        cz = wp.static(combine)(z0, z1)
+                    if wp.static(arity == 3):
+                        cz = wp.static(combine)(z0, z1, p.delta[c1 & wp.static(_MASK), f])
+                    if wp.static(arity == 4):
+                        cz = wp.static(combine)(z0, z1, p.delta[c1 & wp.static(_MASK), f],
+                                                p.delta[(c1 >> wp.static(INDEX_BITS)) & wp.static(_MASK), f])
+                    acc = acc + descent_terms(cz, stiffness_h2(tr[row], p.alpha[row]))
+            if wp.static(not last):
+                acc = acc + wp.static(others)(f, p, tr, count)
+            return acc
+
+        return curv
+
+    if linear:
+        gather_term, curv_terms = linear_term(linear), linear_curv(linear)
+
+        @wp.func
+        def gathered(q_: int, p: StepParams, src: TileX, tr: TileR):
+            """A particle's h^2 (K x)_i and h^2 K_ii, its constraints in order."""
+            y = wp.vec3(0.0)
+            dg = float(0.0)
+            for j in range(p.bend_inc.shape[1]):
+                e = p.bend_inc[q_, j]
+                if e >= 0:
+                    gy, gd = gather_term(e, p, src, tr)
+                    y = y + gy
+                    dg = dg + gd
+            return y, dg
+
+        @wp.func
+        def bending(f: int, lane: int, bd: int, m: GroupModel, s: GroupState, c: GroupControl, p: StepParams,
+                    slots0: wp.array2d(dtype=int), slots1: wp.array2d(dtype=int), tx: TileX, tq: TileX, tw: TileW,
+                    tr: TileR, tl: TileL, tc: TileC):
+            # step.bending_stage's, a thread's own particles at a time; the scratch in memory
+            n = s.pos.shape[0]
+            for r in range(0, n, bd):  # 1. the prediction kept; the iteration starts without the load
+                q_ = r + lane
+                ok = q_ < n
+                x = wp.vec3(0.0)
+                if ok:
+                    x = tx[q_]
+                    p.target[q_, f] = x
+                    x = wp.where(tw[q_] > 0.0, x - p.accel_h2, x)
+                _store_vec3(tx, q_, x, ok)
+            wp.tile_scatter_masked(tx, 0, wp.vec3(0.0), False)  # the barrier
+            for r in range(0, n, bd):  # 2. steepest descent: z, and h^2 K_ii
+                q_ = r + lane
+                if q_ < n:
+                    y, dg = gathered(q_, p, tx, tr)
+                    z, _t = descent_direction(tw[q_], y, p.accel_h2)
+                    p.delta[q_, f] = z
+                    p.diag[q_, f] = dg
+            wp.tile_scatter_masked(tx, 0, wp.vec3(0.0), False)
+            if lane == 0:  # the two sums in the generic order
+                num = wp.vec3(0.0)
+                for q_ in range(n):
+                    num = num + mass_terms(p.delta[q_, f], tw[q_])
+                p.target[n, f] = descent_step(num, num + curv_terms(f, p, tr, p.bend_lin.shape[0]))
+            wp.tile_scatter_masked(tx, 0, wp.vec3(0.0), False)
+            step = p.target[n, f]
+            for r in range(0, n, bd):
+                q_ = r + lane
+                ok = q_ < n
+                x = wp.vec3(0.0)
+                if ok:
+                    x = tx[q_] + wp.cw_mul(step, p.delta[q_, f])
+                _store_vec3(tx, q_, x, ok)
+            wp.tile_scatter_masked(tx, 0, wp.vec3(0.0), False)
+            for r in range(0, n, bd):  # 3. a damped Jacobi sweep, from every position before it
+                q_ = r + lane
+                if q_ < n:
+                    y, dg = gathered(q_, p, tx, tr)
+                    p.delta[q_, f] = relax(tx[q_], p.target[q_, f], tw[q_], y, p.diag[q_, f], float(BEND_OMEGA))
+            wp.tile_scatter_masked(tx, 0, wp.vec3(0.0), False)
+            for r in range(0, n, bd):
+                q_ = r + lane
+                ok = q_ < n
+                x = wp.vec3(0.0)
+                if ok:
+                    x = p.delta[q_, f]
+                _store_vec3(tx, q_, x, ok)
+            wp.tile_scatter_masked(tx, 0, wp.vec3(0.0), False)
+    else:
+        bending = reset_multipliers  # not staged without linear families (StepFlags.primal)
+
+    impl = {"verlet": verlet, "frame_impact": frame_impact, "reset_multipliers": reset_multipliers, "bending": bending,
             "constraints": constraints, "long_range": long_range, "board_contact": contact, "sleep": sleep}
 
     def sequence(funcs):

@@ -29,6 +29,7 @@ import os
 import sys
 import tempfile
 
+from .bending import linear_combination
 from .board_contact import IMPACT_DEPTH
 from .constraints import ATTACH_SLACK, MAX_ATTACH
 from .frame import FRAME_END, FRAME_START, SUBSTEP, SWEEP, StepFlags, stages
@@ -113,9 +114,59 @@ class _Emit:
                     self.out(d, f"l{c} = float(0.0)")
                 c += 1
 
+    def _linear_pass(self, d: int, mode: str) -> None:
+        """step.bending_stage's pass over the linear families, into registers: "diag" and "grad"
+        add each constraint's b_a h^2 k C to y{p} (and "diag" h^2 k b_a^2 to g{p}); "curv" sums
+        each family's terms of z.(h^2 K) z into acc{k}, z in y{p}."""
+        src = "y" if mode == "curv" else "x"
+        for k, (fam, index, rows) in enumerate(zip(self.topo.families, self.topo.index, self.topo.rest_rows)):
+            if not fam.linear:
+                continue
+            if mode == "curv":
+                self.out(d, f"acc{k} = wp.vec3(0.0)")
+            for parts, row in zip(index.tolist(), rows.tolist()):
+                self.out(d, f"cv = COMBINE{k}({', '.join(f'{src}{p}' for p in parts)})")
+                self.out(d, f"kh2 = F.stiffness_h2(r{row}, alpha{k})")
+                if mode == "curv":
+                    self.out(d, f"acc{k} = acc{k} + F.descent_terms(cv, kh2)")
+                    continue
+                self.out(d, "g = cv * kh2")
+                for b, p in zip(fam.coefficients, parts):
+                    self.out(d, f"y{p} = y{p} + g * float({float(b)!r})")
+                    if mode == "diag":
+                        self.out(d, f"g{p} = g{p} + kh2 * float({float(b) * float(b)!r})")
+
+    def bending(self, d: int) -> None:  # step.bending_stage, the prediction xt{p}, h^2 K x and z y{p}, h^2 K_ii g{p}
+        n = self.n
+        for p in range(n):
+            self.out(d, f"xt{p} = x{p}")
+            self.out(d, f"x{p} = wp.where(w{p} > 0.0, x{p} - accel_h2, x{p})")
+            self.out(d, f"y{p} = wp.vec3(0.0)")
+            self.out(d, f"g{p} = float(0.0)")
+        self._linear_pass(d, "diag")
+        self.out(d, "num = wp.vec3(0.0)")
+        for p in range(n):
+            self.out(d, f"y{p}, tt = F.descent_direction(w{p}, y{p}, accel_h2)")
+            self.out(d, "num = num + tt")
+        self._linear_pass(d, "curv")
+        linear = [k for k, fam in enumerate(self.topo.families) if fam.linear]
+        total = f"acc{linear[-1]}"
+        for k in reversed(linear[:-1]):  # right-nested, as step.bending_stage's chain sums
+            total = f"(acc{k} + {total})"
+        self.out(d, f"step = F.descent_step(num, num + {total})")
+        for p in range(n):
+            self.out(d, f"x{p} = x{p} + wp.cw_mul(step, y{p})")
+            self.out(d, f"y{p} = wp.vec3(0.0)")
+        self._linear_pass(d, "grad")
+        for p in range(n):
+            self.out(d, f"x{p} = F.relax(x{p}, xt{p}, w{p}, y{p}, g{p}, float(F.BEND_OMEGA))")
+
     def constraints(self, d: int) -> None:  # every family in order, each constraint a call of its projection
         c = 0
         for k, (fam, index, rows) in enumerate(zip(self.topo.families, self.topo.index, self.topo.rest_rows)):
+            if fam.linear:  # solved by the bending stage
+                c += len(index)
+                continue
             a = fam.arity
             outs = ", ".join(f"d{i}" for i in range(a))
             alpha = f"alpha{k}" if self.compliant[k] else "0.0"
@@ -199,7 +250,7 @@ class _Emit:
             for k in range(MAX_ATTACH):
                 self.out(1, f"anc{k} = c.attach[{k}, f]")
         for k, off in enumerate(topo.rest_offset):
-            if self.compliant[k]:
+            if self.compliant[k] or topo.families[k].linear:
                 self.out(1, f"alpha{k} = p.alpha[{off}]")
         for p in range(n):
             self.out(1, f"x{p} = s.pos[{p}, f]")
@@ -259,7 +310,7 @@ def unrolled_step_kernel(topo, flags: StepFlags):
 
     src = source(topo, flags)
     projections = [f.projection(wp.float32) for f in topo.families]
-    names = "".join(f"{projection_id(f)}|" for f in topo.families)  # a module per set of projections
+    names = "".join(f"{projection_id(f)}{f.coefficients}|" for f in topo.families)  # a module per set of projections
     digest = hashlib.sha1((src + names).encode()).hexdigest()[:12]
     tag = ("w" if flags.has_wind else "n") + ("s" if flags.sleeping else "") + ("x" if flags.xpbd else "")
     tag += "k" if flags.carried else ""
@@ -274,6 +325,8 @@ def unrolled_step_kernel(topo, flags: StepFlags):
     module = importlib.util.module_from_spec(spec)
     for k, proj in enumerate(projections):
         setattr(module, f"FAMILY{k}", proj)
+        if topo.families[k].linear:
+            setattr(module, f"COMBINE{k}", linear_combination(topo.families[k].coefficients, wp.float32))
     sys.modules[name] = module
     spec.loader.exec_module(module)
     return module.step_fliers_unrolled

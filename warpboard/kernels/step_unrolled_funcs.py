@@ -2,6 +2,7 @@
 # files' own value-level functions, taken at float32, so that the formulas exist once.
 import warp as wp
 
+from .bending import BEND_OMEGA, bending_funcs  # noqa: F401 (BEND_OMEGA: used by generated code)
 from .board_contact import board_contact_func, frame_impact_funcs
 from .constraints import MAX_ATTACH, attacher  # noqa: F401 (MAX_ATTACH: used by generated code)
 from .integrate import carried_sum, verlet_move
@@ -19,6 +20,7 @@ _move = verlet_move(wp.float32)
 carried = carried_sum(wp.float32)
 _, _, grid_distance, pair_slack, attach_paper = attacher(wp.float32, True)
 attach_chords = attacher(wp.float32, False)[4]
+stiffness_h2, descent_direction, descent_terms, descent_step, relax, _ = bending_funcs(wp.float32)
 step_move = _move  # the Verlet move alone: the impact takes its reach before the step (step_unrolled.py)
 
 

@@ -1,0 +1,105 @@
+# Stage: bending, in primal form, once a substep before the sweeps. The paper model's bending
+# families are linear (model.ConstraintFamily.coefficients): each constraint's C = sum_a b_a x_a
+# (a curvature stencil's x_0 - 2 x_1 + x_2, a cell's twist x_00 - x_10 - x_01 + x_11) with the
+# quadratic energy k/2 |C|^2, k = 1 / (rest * compliance), together E = 1/2 x^T K x with a constant
+# K (Bergou et al. 2006, "A Quadratic Bending Model for Inextensible Surfaces"). The substep's
+# implicit step of it minimises
+#     1/2 |x - x_t|^2_M + h^2/2 x^T K x,   i.e.  H x = M x_t,  H = M + h^2 K,
+# over the free particles (x_t: the Verlet prediction). Each substep runs (per coordinate, since K
+# acts alike on x, y and z):
+#   1. the start: x_t is kept, and the iteration starts from it without the substep's load
+#      a h^2 (gravity and the push), so that paper at rest under its load is a fixed point however
+#      few iterations run (from x_t the load sits in the smooth modes that local sweeps barely
+#      move: a compliant projection from there left short strips 20 times too soft);
+#   2. one steepest-descent step preconditioned by M: r = M x_t - H x, z = M^-1 r,
+#      x += (r.z / z.Hz) z, which is exact for a load in the rigid and affine modes (K z = 0:
+#      free fall, a swing);
+#   3. one damped Jacobi sweep, x_i -= omega (m_i (x_i - x_t,i) + h^2 (K x)_i) / (m_i + h^2 K_ii),
+#      for the rough modes.
+# Then the sweeps hold the stretch. Every design runs these value-level functions in the same
+# order: the designs' bits agree on the CPU.
+import functools
+
+import warp as wp
+
+wp.set_module_options({"enable_backward": False})  # no gradients: half the code to compile
+
+from .types import vec_types
+
+#: the Jacobi sweep's damping: its iteration matrix's spectrum reaches about 2.7 for the
+#: curvature's (1, -4, 6, -4, 1) rows, so omega under 0.74 converges; 0.5 damps the rough modes
+#: fastest
+BEND_OMEGA = 0.5
+
+
+@functools.cache
+def linear_combination(coefficients: tuple, scalar):
+    """``combine(x_0, ..., x_{k-1}) -> sum_a b_a x_a`` (vec3) of a linear family's
+    ``coefficients`` b, in ``scalar`` precision."""
+    _, vec3, _ = vec_types(scalar)
+    b = tuple(float(v) for v in coefficients)
+    if len(b) == 2:
+        @wp.func
+        def combine2(x0: vec3, x1: vec3):
+            return x0 * scalar(wp.static(b[0])) + x1 * scalar(wp.static(b[1]))
+
+        return combine2
+    if len(b) == 3:
+        @wp.func
+        def combine3(x0: vec3, x1: vec3, x2: vec3):
+            return x0 * scalar(wp.static(b[0])) + x1 * scalar(wp.static(b[1])) + x2 * scalar(wp.static(b[2]))
+
+        return combine3
+
+    @wp.func
+    def combine4(x0: vec3, x1: vec3, x2: vec3, x3: vec3):
+        return (x0 * scalar(wp.static(b[0])) + x1 * scalar(wp.static(b[1])) + x2 * scalar(wp.static(b[2]))
+                + x3 * scalar(wp.static(b[3])))
+
+    return combine4
+
+
+@functools.cache
+def bending_funcs(scalar):
+    """The stage's value-level functions for ``scalar`` precision:
+    ``(stiffness_h2, descent_direction, descent_terms, descent_step, relax, mass_terms)``."""
+    _, vec3, _ = vec_types(scalar)
+    zero3 = vec3(scalar(0.0), scalar(0.0), scalar(0.0))
+
+    @wp.func
+    def stiffness_h2(rest: scalar, alpha: scalar):
+        """h^2 k = 1 / (rest alpha) of a constraint (alpha = compliance / h^2), kg."""
+        return scalar(1.0) / (rest * alpha)
+
+    @wp.func
+    def mass_terms(z: vec3, w: scalar):
+        """A particle's terms of r.z = m z.z, per coordinate (0 for a held one)."""
+        held = w <= scalar(0.0)
+        return wp.where(held, zero3, wp.cw_mul(z, z) / wp.where(held, scalar(1.0), w))
+
+    @wp.func
+    def descent_direction(w: scalar, y: vec3, load: vec3):
+        """``(z, m z.z)``: the preconditioned residual z = M^-1 (M x_t - H x) = load - w h^2 (K x)
+        of a particle of inverse mass ``w`` (``y`` = h^2 (K x)_i; the start left out the load,
+        so x_t - x = load), and its terms of r.z, per coordinate; zero for a held particle."""
+        z = wp.where(w <= scalar(0.0), zero3, load - w * y)
+        return z, mass_terms(z, w)
+
+    @wp.func
+    def descent_terms(cz: vec3, k_h2: scalar):
+        """A constraint's terms of z.(h^2 K) z, per coordinate (cz = its C of z)."""
+        return wp.cw_mul(cz, cz) * k_h2
+
+    @wp.func
+    def descent_step(num: vec3, den: vec3):
+        """The step length of each coordinate, r.z / z.Hz (den = r.z + z.(h^2 K) z >= r.z >= 0:
+        0 where z is 0)."""
+        tiny = scalar(1.0e-30)
+        return wp.cw_div(num, wp.max(den, vec3(tiny, tiny, tiny)))
+
+    @wp.func
+    def relax(x: vec3, xt: vec3, w: scalar, y: vec3, diag: scalar, omega: scalar):
+        """A particle's damped Jacobi update (``y`` = h^2 (K x)_i, ``diag`` = h^2 K_ii, kg)."""
+        return wp.where(w > scalar(0.0), x - ((x - xt) + w * y) * (omega / (scalar(1.0) + w * diag)), x)
+
+    return stiffness_h2, descent_direction, descent_terms, descent_step, relax, mass_terms
