@@ -106,8 +106,8 @@ class SimConfig:
 
     dt: float = 1.0 / 60.0  #: time of one frame, s
     #: the flier's constraints: "paper" (inextensible stretch solved along each substep's start
-    #: directions, shear that resists only stretch, and curvature bending of ``bending_stiffness``;
-    #: warpboard/families.py) or "chords" (the seed's Provot distance constraints, structural,
+    #: directions, shear that resists only stretch, and curvature and twist bending of
+    #: ``bending_stiffness``, solved in primal form once a substep; warpboard/families.py) or "chords" (the seed's Provot distance constraints, structural,
     #: shear and two-cell bending chords, with ``sqrt``, ``compliance`` and ``bending_compliance``).
     #: ``solver="seed"`` is the chords at the seed's 1 x 15 sweeps and approximate square root.
     model: str = "paper"

@@ -4,7 +4,8 @@ the two models (``SimConfig.model``).
 "paper" (:func:`paper_families`, the default): paper is inextensible and bends.
 
 - structural: grid neighbours along rows, then along columns, projected both ways along the
-  pair's direction at the substep's start (SHAKE, over-relaxed: kernels/constraints.py);
+  pair's direction at the substep's start (SHAKE, over-relaxed: kernels/constraints.py), from
+  the top row down (a board's pins hold fliers at their tops);
 - shear: both diagonals of each cell, the same projection but against stretch only: a sheet
   sheared in its plane buckles out of it, and rigid diagonals would make the grid's cells stiff
   against the bending that buckling is (the seed's shear held paper bent in an arc 1.5-3 % over
@@ -14,12 +15,16 @@ the two models (``SimConfig.model``).
   D = 0;
 - twist: each cell's four corners, the plate's twist term with the same D (none for D = 0).
 
+Curvature and twist are linear families, solved together in primal form once a substep
+(kernels/bending.py) rather than projected in the sweeps.
+
 "chords" (:func:`chord_families`: the seed's, Provot 1995): distance constraints only.
 
 - structural and shear as above, projected along the current direction, both ways;
 - bending: two apart along rows, then along columns (rest: twice the cell's width, height).
 
-Projected in that order they are the seed's Gauss-Seidel grid order (grid.build_constraints).
+Projected in that order they are the seed's Gauss-Seidel grid order (grid.build_constraints);
+the paper model's stretch families run in the reverse order.
 """
 
 from __future__ import annotations
@@ -153,9 +158,9 @@ def twist_rest(dx, dy):
 
 @functools.cache
 def paper_families(bending_stiffness: float, sweeps: int) -> tuple[ConstraintFamily, ...]:
-    """The paper model's structural, shear and curvature families for a bending stiffness D
-    (N m; no curvature family for 0) and ``sweeps`` constraint sweeps a substep (each takes a
-    share of the bending's step; one sweep is not over-relaxed). Made once per settings."""
+    """The paper model's structural, shear, curvature and twist families for a bending
+    stiffness D (N m; no bending family for 0) and ``sweeps`` constraint sweeps a substep (one
+    sweep is not over-relaxed). Made once per settings."""
     structural = grid.STRUCTURAL_KINDS
     both, one_way = (shake_both, shake_stretch) if sweeps > 1 else (shake_both_plain, shake_stretch_plain)
     out = [
