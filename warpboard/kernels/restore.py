@@ -10,7 +10,8 @@
 # state too (a landing no longer crushes it: board_contact.frame_impact_funcs).
 #
 # So every RESTORE_CHECK seconds each awake flier that no finger holds has its RMS stretch
-# (structural and shear constraints) measured, and its largest. After RESTORE_CHECKS checks in a
+# (structural and shear constraints; of the paper model's diagonals, which resist stretch only,
+# their stretch alone: a strip bent or twisted across shortens them) measured, and its largest. After RESTORE_CHECKS checks in a
 # row over SimConfig.restore_strain (paper-like, 5 %, by default), or one constraint over
 # RESTORE_PEAK times it, or over RESTORE_CAPPED times it while moving at the speed cap, the
 # flier is RESTORING for RESTORE_TIME:
