@@ -6,11 +6,11 @@ the clock. Designs (``SimConfig.kernel``):
 
 - ``generic`` (kernels/step.py): a thread per flier in memory; every scene; the CPU's design.
 - ``unrolled`` (kernels/step_unrolled.py): a thread per flier in registers, generated per grid
-  shape (grids of up to 64 particles, float32 Gauss-Seidel; the paper model and its long-range
-  attachments too).
+  shape (grids of up to 64 particles, float32 Gauss-Seidel; the paper model, its bending solve
+  and long-range attachments too).
 - ``tiled`` (kernels/step_tiled.py): a block per flier in shared memory (float32 Gauss-Seidel,
-  grids of up to 1024 particles, long-range attachments too); the air's impulse is a
-  thread-per-particle launch before it.
+  grids of up to 1024 particles, the bending solve and long-range attachments too); the air's
+  impulse is a thread-per-particle launch before it.
 - ``auto``: on CUDA the fastest that applies, by the figures in benchmarks/RESULTS.md: with
   ``solver="colored"``, tiled for groups of at most AUTO_TILED_MAX_FLIERS fliers (any number for
   grids over 64 particles), else unrolled where it applies, else generic; on the CPU, generic.

@@ -27,8 +27,9 @@ wp.set_module_options({"enable_backward": False})  # no gradients: half the code
 from .types import vec_types
 
 #: the Jacobi sweep's damping: its iteration matrix's spectrum reaches about 2.7 for the
-#: curvature's (1, -4, 6, -4, 1) rows, so omega under 0.74 converges; 0.5 damps the rough modes
-#: fastest
+#: curvature's (1, -4, 6, -4, 1) rows, so omega under 0.74 converges. 0.5 lies between what the
+#: 10 cm cantilever liked best (0.7: -1.9 %, 0.3: -5.9 %) and the held fold (0.3: 0.16 % RMS,
+#: 0.7: 0.24 %), CPU, 2026-12-20 (accuracy.py's scenes, sweeps still bottom-up)
 BEND_OMEGA = 0.5
 
 

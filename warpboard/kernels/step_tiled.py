@@ -10,7 +10,9 @@
 # before it that shares a particle, 22 rows a sweep for a 7x7 flier of the paper's families.
 #
 # It is the design for boards of few fliers: a 7x7 flier gives the card 32 threads instead of
-# one, so 1,000 fliers fill more of it. It covers float32 Gauss-Seidel, long-range attachments
+# one, so 1,000 fliers fill more of it. It covers float32 Gauss-Seidel, the bending solve (its
+# scratch in the step parameters' arrays in memory, its two sums in one lane, in the generic
+# kernel's order), long-range attachments
 # (a thread's own particles against the anchors in the tile) and XPBD compliance too (a slot's
 # multiplier in a shared tile, where it fits in a block's 48 KB); the frame's wind impulse is a thread-per-particle launch before it
 # (wind.wind_particles_kernel, the fused kernels' own wind functions). A scene asks for it with
