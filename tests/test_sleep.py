@@ -12,7 +12,7 @@ KERNELS = ["generic", "unrolled"]
 
 def settled(kernel, **kw):
     """A pinned flier and a loose one on the ledge, run until both are still (5 s: the loose one
-    lands on its short edge and topples onto its long one)."""
+    sleeps about 4 s after it is dropped)."""
     board, pinned = hanging_board(config=wb.SimConfig(kernel=kernel, **kw))
     loose = board.add_flier(A4, (512, 512), center=(0.4, 0.6))
     board.step(300)
