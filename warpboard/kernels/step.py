@@ -200,17 +200,16 @@ def bending_stage(scalar, families: tuple, types):
         return sequence([], types)
 
     def family_pass(k: int, arity: int, b: tuple, mode: str):
-        """One pass over linear family ``k``'s constraints: "grad" adds each one's b_a h^2 k C to
-        ``p.delta`` at its particles (and "diag" h^2 k b_a^2 to ``p.diag``); "curv" returns the
-        family's terms of z.(h^2 K) z, z read from ``p.delta``."""
+        """One pass over linear family ``k``'s constraints, C of the vectors in ``src``: "grad"
+        adds each one's b_a h^2 k C to ``p.delta`` at its particles (and "diag" h^2 k b_a^2 to
+        ``p.diag``); "curv" returns the family's terms of z.(h^2 K) z (``src``: z)."""
         combine = linear_combination(b, scalar)
         bb = tuple(b) + (0.0,) * (4 - arity)
         b0, b1, b2, b3 = (scalar(v) for v in bb)
         s0, s1, s2, s3 = (scalar(v * v) for v in bb)
-        src_pos = mode != "curv"
 
         @wp.func
-        def run(f: int, m: Any, s: Any, p: Any):
+        def run(f: int, m: Any, src: Any, p: Any):
             span = m.families[k]
             acc = zero3
             for q in range(span[1]):
@@ -218,24 +217,14 @@ def bending_stage(scalar, families: tuple, types):
                 e = span[2] + q * wp.static(arity)
                 i0 = m.con_index[e]
                 i1 = m.con_index[e + 1]
-                if wp.static(src_pos):
-                    x0 = s.pos[i0, f]
-                    x1 = s.pos[i1, f]
-                else:
-                    x0 = p.delta[i0, f]
-                    x1 = p.delta[i1, f]
+                x0 = src[i0, f]
+                x1 = src[i1, f]
                 if wp.static(arity >= 3):
                     i2 = m.con_index[e + 2]
-                    if wp.static(src_pos):
-                        x2 = s.pos[i2, f]
-                    else:
-                        x2 = p.delta[i2, f]
+                    x2 = src[i2, f]
                 if wp.static(arity >= 4):
                     i3 = m.con_index[e + 3]
-                    if wp.static(src_pos):
-                        x3 = s.pos[i3, f]
-                    else:
-                        x3 = p.delta[i3, f]
+                    x3 = src[i3, f]
                 if wp.static(arity == 2):
                     cv = wp.static(combine)(x0, x1)
                 if wp.static(arity == 3):
@@ -275,9 +264,9 @@ def bending_stage(scalar, families: tuple, types):
             head, tail = passes[i], link(i + 1)
 
             @wp.func
-            def both(f: int, m: Any, s: Any, p: Any):
-                a = wp.static(head)(f, m, s, p)
-                return a + wp.static(tail)(f, m, s, p)
+            def both(f: int, m: Any, src: Any, p: Any):
+                a = wp.static(head)(f, m, src, p)
+                return a + wp.static(tail)(f, m, src, p)
 
             return both
 
@@ -294,17 +283,17 @@ def bending_stage(scalar, families: tuple, types):
             s.pos[q, f] = wp.where(m.inv_mass[q, f] > scalar(0.0), x - p.accel_h2, x)
             p.delta[q, f] = zero3
             p.diag[q, f] = scalar(0.0)
-        wp.static(grad_diag)(f, m, s, p)
+        wp.static(grad_diag)(f, m, s.pos, p)
         num = zero3
         for q in range(n):  # 2. steepest descent, preconditioned by M
             z, t = wp.static(descent_direction)(m.inv_mass[q, f], p.delta[q, f], p.accel_h2)
             p.delta[q, f] = z
             num = num + t
-        step = wp.static(descent_step)(num, num + wp.static(curv)(f, m, s, p))
+        step = wp.static(descent_step)(num, num + wp.static(curv)(f, m, p.delta, p))
         for q in range(n):
             s.pos[q, f] = s.pos[q, f] + wp.cw_mul(step, p.delta[q, f])
             p.delta[q, f] = zero3
-        wp.static(grad)(f, m, s, p)
+        wp.static(grad)(f, m, s.pos, p)
         for q in range(n):  # 3. a damped Jacobi sweep
             s.pos[q, f] = wp.static(relax)(s.pos[q, f], p.target[q, f], m.inv_mass[q, f], p.delta[q, f],
                                            p.diag[q, f], scalar(BEND_OMEGA))
