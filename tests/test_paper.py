@@ -41,32 +41,20 @@ def test_settings_of_the_other_model_are_refused_by_name(kwargs, name):
         wb.SimConfig(**kwargs)
 
 
-def _project(func, *args, arity=2):
-    """Run a value-level projection of ``arity`` particles (a pair reading the start positions, or
-    three) once on the CPU; returns its moves as NumPy."""
-    n_out = arity + 1
-    out = [wp.zeros(1, dtype=wp.vec3, device="cpu") for _ in range(n_out - 1)]
-
+def _project(func, *args):
+    """Run a value-level projection of a pair that reads the start positions once on the CPU;
+    returns its moves as NumPy."""
+    out = [wp.zeros(1, dtype=wp.vec3, device="cpu") for _ in range(2)]
     vec = [wp.vec3(*a) if isinstance(a, (tuple, list, np.ndarray)) else float(a) for a in args]
-    if n_out == 3:
-        @wp.kernel
-        def run2(o0: wp.array(dtype=wp.vec3), o1: wp.array(dtype=wp.vec3), xi: wp.vec3, xj: wp.vec3, qi: wp.vec3,
-                 qj: wp.vec3, wi: float, wj: float, rest: float, alpha: float, lam: float):
-            d0, d1, _ = func(xi, xj, qi, qj, wi, wj, rest, alpha, lam)
-            o0[0] = d0
-            o1[0] = d1
 
-        wp.launch(run2, dim=1, inputs=[*out, *vec], device="cpu")
-    else:
-        @wp.kernel
-        def run3(o0: wp.array(dtype=wp.vec3), o1: wp.array(dtype=wp.vec3), o2: wp.array(dtype=wp.vec3), x0: wp.vec3,
-                 x1: wp.vec3, x2: wp.vec3, w0: float, w1: float, w2: float, rest: float, alpha: float, lam: float):
-            d0, d1, d2, _ = func(x0, x1, x2, w0, w1, w2, rest, alpha, lam)
-            o0[0] = d0
-            o1[0] = d1
-            o2[0] = d2
+    @wp.kernel
+    def run2(o0: wp.array(dtype=wp.vec3), o1: wp.array(dtype=wp.vec3), xi: wp.vec3, xj: wp.vec3, qi: wp.vec3,
+             qj: wp.vec3, wi: float, wj: float, rest: float, alpha: float, lam: float):
+        d0, d1, _ = func(xi, xj, qi, qj, wi, wj, rest, alpha, lam)
+        o0[0] = d0
+        o1[0] = d1
 
-        wp.launch(run3, dim=1, inputs=[*out, *vec], device="cpu")
+    wp.launch(run2, dim=1, inputs=[*out, *vec], device="cpu")
     return [o.numpy()[0].astype(np.float64) for o in out]
 
 

@@ -577,18 +577,26 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
     if linear:
         gather_term, curv_terms = linear_term(linear), linear_curv(linear)
 
-        @wp.func
-        def gathered(q_: int, p: StepParams, src: TileX, tr: TileR):
-            """A particle's h^2 (K x)_i and h^2 K_ii, its constraints in order."""
-            y = wp.vec3(0.0)
-            dg = float(0.0)
-            for j in range(p.bend_inc.shape[1]):
-                e = p.bend_inc[q_, j]
-                if e >= 0:
-                    gy, gd = gather_term(e, p, src, tr)
-                    y = y + gy
-                    dg = dg + gd
-            return y, dg
+        def gather(diag: bool):
+            """``gathered(q_, p, src, tr)``: a particle's h^2 (K x)_i and (``diag``) h^2 K_ii, its
+            constraints in order."""
+
+            @wp.func
+            def gathered(q_: int, p: StepParams, src: TileX, tr: TileR):
+                y = wp.vec3(0.0)
+                dg = float(0.0)
+                for j in range(p.bend_inc.shape[1]):
+                    e = p.bend_inc[q_, j]
+                    if e >= 0:
+                        gy, gd = gather_term(e, p, src, tr)
+                        y = y + gy
+                        if wp.static(diag):
+                            dg = dg + gd
+                return y, dg
+
+            return gathered
+
+        gathered_diag, gathered = gather(True), gather(False)
 
         @wp.func
         def bending(f: int, lane: int, bd: int, m: GroupModel, s: GroupState, c: GroupControl, p: StepParams,
@@ -609,7 +617,7 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
             for r in range(0, n, bd):  # 2. steepest descent: z, and h^2 K_ii
                 q_ = r + lane
                 if q_ < n:
-                    y, dg = gathered(q_, p, tx, tr)
+                    y, dg = gathered_diag(q_, p, tx, tr)
                     z, _t = descent_direction(tw[q_], y, p.accel_h2)
                     p.delta[q_, f] = z
                     p.diag[q_, f] = dg
@@ -632,7 +640,7 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
             for r in range(0, n, bd):  # 3. a damped Jacobi sweep, from every position before it
                 q_ = r + lane
                 if q_ < n:
-                    y, dg = gathered(q_, p, tx, tr)
+                    y, _dg = gathered(q_, p, tx, tr)  # h^2 K_ii is step 2's, in p.diag
                     p.delta[q_, f] = relax(tx[q_], p.target[q_, f], tw[q_], y, p.diag[q_, f], float(BEND_OMEGA))
             wp.tile_scatter_masked(tx, 0, wp.vec3(0.0), False)
             for r in range(0, n, bd):
@@ -643,11 +651,10 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
                     x = p.delta[q_, f]
                 _store_vec3(tx, q_, x, ok)
             wp.tile_scatter_masked(tx, 0, wp.vec3(0.0), False)
-    else:
-        bending = reset_multipliers  # not staged without linear families (StepFlags.primal)
-
-    impl = {"verlet": verlet, "frame_impact": frame_impact, "reset_multipliers": reset_multipliers, "bending": bending,
+    impl = {"verlet": verlet, "frame_impact": frame_impact, "reset_multipliers": reset_multipliers,
             "constraints": constraints, "long_range": long_range, "board_contact": contact, "sleep": sleep}
+    if linear:  # staged only with linear families (StepFlags.primal)
+        impl["bending"] = bending
 
     def sequence(funcs):
         if not funcs:
