@@ -9,10 +9,6 @@ import numpy as np
 
 
 
-#: the paper model's bending families and the weights of their particles in C (families.py)
-BENDING_WEIGHTS = {"curvature": (1.0, -2.0, 1.0), "twist": (1.0, -1.0, -1.0, 1.0)}
-
-
 def constraint_strain(positions: np.ndarray, i: np.ndarray, j: np.ndarray, rest: np.ndarray) -> np.ndarray:
     """Relative length error ``(|x_j - x_i| - r) / r`` of each constraint.
 
@@ -101,9 +97,9 @@ def energy(board) -> dict[str, float]:
     inverse masses ``w_i``, ``w_j``: the kinetic energy that projecting the remaining error away
     in one substep would create. It is what a solver that does not converge stores in its
     constraints, like the elastic energy of a spring, and trades with the other two; a solver
-    that holds the paper keeps it small. ``"bending"`` is the paper model's elastic bending
-    energy, ``sum k / 2 |C|^2`` over its curvature stencils (C = x_0 - 2 x_1 + x_2) and twisted
-    cells (C = x_00 - x_10 - x_01 + x_11); 0 for the chords, whose bending chords count in
+    that holds the paper keeps it small. ``"bending"`` is the elastic energy of the linear
+    families, ``sum k / 2 |C|^2`` (the paper model's curvature stencils, C = x_0 - 2 x_1 + x_2,
+    and twisted cells, C = x_00 - x_10 - x_01 + x_11); 0 for the chords, whose bending chords count in
     ``"constraint"``. ``"total"`` is kinetic + potential + bending.
     """
     cfg = board.config
@@ -129,12 +125,11 @@ def energy(board) -> dict[str, float]:
         con += float(0.5 * np.sum(np.where(ok, c * c / (h * h * np.where(ok, w_sum, 1.0)), 0.0)))
         topo = group.topology
         for k, fam in enumerate(topo.families):
-            weights = BENDING_WEIGHTS.get(fam.name) if cfg.model == "paper" else None
-            if weights is not None:  # the rest values are D / k (families.curvature_rest, twist_rest)
+            if fam.linear:  # k/2 |C|^2 with C = sum_a b_a x_a and k = 1 / (rest compliance)
                 st = topo.index[k]
-                curv = sum(wgt * x[st[:, i]] for i, wgt in enumerate(weights))
+                curv = sum(wgt * x[st[:, i]] for i, wgt in enumerate(fam.coefficients))
                 rest = group.rest_host[topo.rest_rows[k]][:, slots].astype(np.float64)
-                bend += float(0.5 * np.sum(cfg.bending_stiffness / rest * np.sum(curv * curv, axis=-1)))
+                bend += float(0.5 * np.sum(np.sum(curv * curv, axis=-1) / (rest * fam.compliance)))
     return {"kinetic": kin, "potential": pot, "constraint": con, "bending": bend, "total": kin + pot + bend}
 
 
