@@ -8,7 +8,6 @@ from __future__ import annotations
 import numpy as np
 
 
-
 def constraint_strain(positions: np.ndarray, i: np.ndarray, j: np.ndarray, rest: np.ndarray) -> np.ndarray:
     """Relative length error ``(|x_j - x_i| - r) / r`` of each constraint.
 
