@@ -108,7 +108,8 @@ def time_variant(config, n, device, frames, wind=True):
 def errors_of(config, refs, device) -> dict:
     s = accuracy.scene_stretch(config, device=device)
     sw = accuracy.swing_error(config, device=device)
-    fold = accuracy.fold_recovery(config, device=device)
+    # the bending's elastic recovery: of paper that does not crease (a crease keeps a dog-ear)
+    fold = accuracy.fold_recovery(dataclasses.replace(config, crease_angle=0.0), device=device)
     return {
         "stretch_max": s["max"],
         "stretch_rms": s["rms"],

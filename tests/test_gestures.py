@@ -46,8 +46,8 @@ def test_pick_on_a_folded_sheet_returns_the_back_of_the_fold():
     assert _ray_down(pos, tris, uvs, 1.5, 0.5) is None
 
 
-def test_fold_a_corner_lifts_it_over_the_flier_and_it_flattens_after_release():
-    board, f = hanging_board()
+def test_fold_a_corner_lifts_it_over_the_flier_and_paper_that_does_not_crease_flattens_after_release():
+    board, f = hanging_board(crease_angle=0.0)  # creasing paper keeps a dog-ear (test_crease.py)
     p = board.positions(f)
     corner, centre = p[0, -1, :2].copy(), p[3, 3, :2].copy()
     script = G.fold_corner(corner, centre, fraction=0.8)

@@ -177,19 +177,21 @@ def test_a_stiffer_sheet_droops_less():
     assert abs(stiff["error"]) <= 0.1 and math.isfinite(stiff["droop"])
 
 
-def test_the_tiled_kernel_with_a_lane_per_slot_runs_the_paper_model_as_the_generic_one():
-    """The paper model's long-range attachments in the tiled kernel as CUDA runs it (a lane per
-    slot, fibers that switch at each barrier on the CPU): the golden board's bits, which the
-    generic kernel recorded (tests/golden.py)."""
+@pytest.mark.parametrize("scene", ["paper", "paper_calm"])
+def test_the_tiled_kernel_with_a_lane_per_slot_runs_the_paper_model_as_the_generic_one(scene):
+    """The paper model's long-range attachments, creases and (in calm air) sleep in the tiled
+    kernel as CUDA runs it (a lane per slot, fibers that switch at each barrier on the CPU): the
+    golden board's bits, which the generic kernel recorded (tests/golden.py). In calm air the
+    sleep stage's lanes once read the rest count after lane 0 had written it, and decided apart."""
     import golden
 
     saved = wp.config.enable_cpu_blocks
     wp.config.enable_cpu_blocks = True
     try:
-        got = golden.run("paper", "tiled")
+        got = golden.run(scene, "tiled")
     finally:
         wp.config.enable_cpu_blocks = saved
-    assert got.tobytes() == np.load(golden.PATH)["paper"].tobytes()
+    assert got.tobytes() == np.load(golden.PATH)[scene].tobytes()
 
 
 def test_a_pin_s_point_follows_its_paper_when_the_flier_is_placed_again():

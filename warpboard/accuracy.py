@@ -9,7 +9,7 @@ and returns plain floats, so that benchmarks and users compare settings with the
 - :func:`trajectory_error`: RMS particle distance over a few seconds against a converged
   reference run of the same scene (exact square root, many substeps).
 - :func:`fold_recovery`: a corner folded over and released: time until the flier is flat and
-  unfolded again, and the bending residual left.
+  unfolded again (paper that does not crease), the crease's set, and the bending residual left.
 - :func:`scene_stretch`: max and RMS stretch over time of a board of mixed fliers in wind.
 """
 
@@ -143,14 +143,17 @@ def trajectory_error(config: SimConfig, scene: str, *, reference: np.ndarray | N
 def fold_recovery(config: SimConfig, *, seconds: float = 3.0, device="cpu") -> dict:
     """A flier pinned at its top corners has its bottom-right corner folded over toward its
     centre, held, and released. Returns ``time_to_flat`` (s after release until every particle
-    is within 1 mm of its resting height and no triangle faces away; inf if never) and
-    ``bending_residual`` (RMS relative error of the bending constraints at the end)."""
+    is within 1 mm of its resting height and no triangle faces away; inf if never: paper that
+    creases, ``SimConfig.crease_angle``, keeps a dog-ear), ``set`` (how far the corner ends from
+    where it was before the fold, m: the crease's) and ``bending_residual`` (RMS relative error
+    of the bending constraints at the end; the chords')."""
     from . import grid
 
     board = Board(config=dataclasses.replace(config, wind=None), device=device)
     f = board.add_flier(A4, (512, 512), center=(1.0, 0.7), pins=[(0.0, 1.0), (1.0, 1.0)])
     p = board.positions(f)
     corner, centre = p[0, -1, :2].copy(), p[3, 3, :2].copy()
+    start = p[0, -1].astype(np.float64)
     g = board.grab(tuple(corner))
     for k in range(30):  # fold the corner over toward the centre in half a second
         board.move_grab(g, tuple(corner + (centre - corner) * 0.8 * (k + 1) / 30))
@@ -171,7 +174,8 @@ def fold_recovery(config: SimConfig, *, seconds: float = 3.0, device="cpu") -> d
             break
     board.step(max(frames - k - 1, 0))
     bend = stretch(board, families="bending")
-    return {"time_to_flat": flat_at, "bending_residual": bend["rms"]}
+    set_ = float(np.linalg.norm(board.positions(f)[0, -1].astype(np.float64) - start))
+    return {"time_to_flat": flat_at, "set": set_, "bending_residual": bend["rms"]}
 
 
 def scene_stretch(config: SimConfig, *, seconds: float = 2.0, device="cpu") -> dict:

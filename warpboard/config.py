@@ -16,6 +16,8 @@ DEFAULT_SWEEPS = {"paper": (7, 2), "chords": (3, 4), "seed": (1, 15)}
 #: bending stiffness of 80 g/m^2 office paper, N m: D = E t^3 / (12 (1 - nu^2)) with E = 2.92 GPa,
 #: t = 110 um, nu = 0.3 (printing paper, Sci. Rep. 4, 6275 (2014), table 2): 3.6e-4 N m
 PAPER_BENDING_STIFFNESS = 2.92e9 * 110e-6 ** 3 / (12.0 * (1.0 - 0.3 ** 2))
+#: the paper model's default crease angle, rad (SimConfig.crease_angle)
+CREASE_ANGLE = math.radians(40.0)
 PRECISIONS = ("float32", "float64")
 KERNELS = ("auto", "generic", "unrolled", "tiled")
 MAX_SUBSTEP_FACTOR = 16  #: the most a slender or fine flier's substeps are multiplied by (SimConfig.substeps_for)
@@ -119,6 +121,12 @@ class SimConfig:
     #: the paper's bending stiffness D, N m (the paper model): 80 g/m^2 office paper's, 3.6e-4
     #: (PAPER_BENDING_STIFFNESS); 0 bends freely
     bending_stiffness: float = PAPER_BENDING_STIFFNESS
+    #: the paper model's creases, rad: a hinge of the bending stencils (three particles along a
+    #: row or a column, or a cell's twist) bent this much past its rest angle takes a permanent
+    #: set, its rest angle following the bend (ideal plasticity), so that a folded corner stays
+    #: folded when let go (kernels/crease.py). A flier is checked while a finger holds it and
+    #: while it has a crease; others pay one read a frame. 0: paper never creases.
+    crease_angle: float = CREASE_ANGLE
     #: a flier longer than this many times its width takes ``substeps x ceil(aspect / slender_aspect)``
     #: substeps (at most MAX_SUBSTEP_FACTOR times, and 1000): the sweeps leave a strip's bending in
     #: its own plane an error that grows as (aspect / substeps)^2 (a 40 cm x 1.2 cm strip clamped
@@ -252,6 +260,7 @@ class SimConfig:
                                  f"{most} substeps) overflows float32")
         object.__setattr__(self, "bending_stiffness",
                            check_real("bending_stiffness", self.bending_stiffness, low=0.0, high=1e3))
+        object.__setattr__(self, "crease_angle", check_real("crease_angle", self.crease_angle, low=0.0, high=math.pi))
         if self.model == "paper":
             for name in ("compliance", "bending_compliance"):
                 if getattr(self, name):

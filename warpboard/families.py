@@ -16,7 +16,8 @@ the two models (``SimConfig.model``).
 - twist: each cell's four corners, the plate's twist term with the same D (none for D = 0).
 
 Curvature and twist are linear families, solved together in primal form once a substep
-(kernels/bending.py) rather than projected in the sweeps.
+(kernels/bending.py) rather than projected in the sweeps. Both crease (their ``hinge``
+lengths; ``SimConfig.crease_angle``, kernels/crease.py).
 
 "chords" (:func:`chord_families`: the seed's, Provot 1995): distance constraints only.
 
@@ -125,6 +126,14 @@ def curvature_rest(dx, dy):
     return np.stack([dx ** 3 / dy, dx ** 3 / (0.5 * dy), dy ** 3 / dx, dy ** 3 / (0.5 * dx)])
 
 
+def curvature_hinge(dx, dy):
+    """The hinge length of each rest row of :func:`curvature_rows` (m): a stencil along cells of
+    side s bent by theta at its middle has C = 2 s sin(theta / 2) along its normal, s theta for
+    a small one."""
+    dx, dy = np.asarray(dx, dtype=np.float64), np.asarray(dy, dtype=np.float64)
+    return np.stack([dx, dx, dy, dy])
+
+
 def shake_both(scalar):
     """The structural links' projection (``shake_projection``, both ways, over-relaxed)."""
     return shake_projection(scalar, False)
@@ -149,6 +158,14 @@ def twist_cells(nx: int, ny: int) -> np.ndarray:
     """(C, 4) particle indices of each cell's corners (x_00, x_10, x_01, x_11), row by row."""
     p = np.arange(nx * ny).reshape(ny, nx)
     return np.stack([p[:-1, :-1], p[:-1, 1:], p[1:, :-1], p[1:, 1:]], axis=-1).reshape(-1, 4).astype(np.int64)
+
+
+def twist_hinge(dx, dy):
+    """dx dy / sqrt(dx^2 + dy^2) (m): a cell folded by a small theta along its diagonal (a
+    corner folded over at 45 degrees) lifts the far corner by its distance from the diagonal
+    times theta, and C . n is that."""
+    dx, dy = np.asarray(dx, dtype=np.float64), np.asarray(dy, dtype=np.float64)
+    return (dx * dy / np.sqrt(dx * dx + dy * dy))[None]
 
 
 def twist_rest(dx, dy):
@@ -176,9 +193,11 @@ def paper_families(bending_stiffness: float, sweeps: int) -> tuple[ConstraintFam
     if bending_stiffness > 0.0:
         out.append(ConstraintFamily("curvature", 3, None, indices=curvature_stencils,
                                     rest=curvature_rest, rest_rows=curvature_rows,
-                                    compliance=1.0 / bending_stiffness, coefficients=(1.0, -2.0, 1.0)))
+                                    compliance=1.0 / bending_stiffness, coefficients=(1.0, -2.0, 1.0),
+                                    hinge=curvature_hinge))
         out.append(ConstraintFamily("twist", 4, None, indices=twist_cells, rest=twist_rest,
-                                    compliance=1.0 / bending_stiffness, coefficients=(1.0, -1.0, -1.0, 1.0)))
+                                    compliance=1.0 / bending_stiffness, coefficients=(1.0, -1.0, -1.0, 1.0),
+                                    hinge=twist_hinge))
     return tuple(out)
 
 

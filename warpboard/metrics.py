@@ -99,7 +99,8 @@ def energy(board) -> dict[str, float]:
     that holds the paper keeps it small. ``"bending"`` is the elastic energy of the linear
     families, ``sum k / 2 |C|^2`` (the paper model's curvature stencils, C = x_0 - 2 x_1 + x_2,
     and twisted cells, C = x_00 - x_10 - x_01 + x_11); 0 for the chords, whose bending chords count in
-    ``"constraint"``. ``"total"`` is kinetic + potential + bending.
+    ``"constraint"``. A creased flier's bending energy is that of its creased rest shape,
+    ``sum k / 2 |C - r|^2`` (kernels/crease.py). ``"total"`` is kinetic + potential + bending.
     """
     cfg = board.config
     g = np.array([cfg.gravity[0], cfg.gravity[1], cfg.gravity[2] - cfg.push])
@@ -129,7 +130,32 @@ def energy(board) -> dict[str, float]:
                 curv = sum(wgt * x[st[:, i]] for i, wgt in enumerate(fam.coefficients))
                 rest = group.rest_host[topo.rest_rows[k]][:, slots].astype(np.float64)
                 bend += float(0.5 * np.sum(np.sum(curv * curv, axis=-1) / (rest * fam.compliance)))
+        bend += _crease_energy(board.state.groups[group.key], group, slots, x)
     return {"kinetic": kin, "potential": pot, "constraint": con, "bending": bend, "total": kin + pot + bend}
+
+
+def _crease_energy(state, group, slots, x) -> float:
+    """What the creases (kernels/crease.py) change in the bending energy of a group's fliers in
+    ``slots`` at positions ``x`` (particles, k, 3), J: sum_j k_j / 2 |C_j - r_j|^2 less
+    sum_j k_j / 2 |C_j|^2 is -F . x + sum_j k_j / 2 |r_j|^2, |r_j| = |u0_j| L_j, with the force F
+    and the offsets u0 of the frame's end (a constraint folded flat through, whose offset adds no
+    force in that frame, is counted as if it did)."""
+    if not state.creasing:
+        return 0.0
+    from .state import creasing_families
+
+    topo = group.topology
+    force = state.crease_force.numpy()[:, slots].astype(np.float64)
+    offsets = state.creases.numpy()[:, slots].astype(np.float64)
+    hinge = group.hinge_data(group.cell_host[0, slots].astype(np.float64), group.cell_host[1, slots].astype(np.float64))
+    out, base = -float(np.sum(force * x)), 0
+    for k, _, _ in creasing_families(topo):
+        rows, fam = topo.rest_rows[k], topo.families[k]
+        u0 = offsets[base:base + len(rows)]
+        length = u0 * hinge[rows]
+        out += float(0.5 * np.sum(length * length / (group.rest_host[rows][:, slots] * fam.compliance)))
+        base += len(rows)
+    return out
 
 
 def compound_pendulum_period(masses: np.ndarray, points: np.ndarray, pivot, gravity: float = 9.81) -> float:

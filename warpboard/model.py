@@ -74,6 +74,9 @@ class ConstraintFamily:
             the designs solve the group's linear families together in primal form once a
             substep, before the sweeps (kernels/bending.py), and ``project`` is not used (it may
             be None); None: the family is projected in the sweeps.
+        hinge: for a linear family that creases (kernels/crease.py), ``hinge(dx, dy) -> (R, k)``
+            the length L of each rest row (m) such that a hinge of its constraint bent by a small
+            angle theta about the sheet's normal gives ``C . n = L theta``; None: it never creases.
     """
 
     name: str
@@ -88,6 +91,7 @@ class ConstraintFamily:
     reads_start: bool = False
     unilateral: bool = False
     coefficients: tuple[float, ...] | None = None
+    hinge: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not self.name:
@@ -120,6 +124,9 @@ class ConstraintFamily:
                                  f"compliance)), got {self.compliance!r}")
             if self.stretch or self.unilateral or self.reads_start:
                 raise ValueError(f"family {self.name!r}: a linear family is neither stretch, unilateral nor reads_start")
+        if self.hinge is not None and (not callable(self.hinge) or b is None):
+            raise TypeError(f"family {self.name!r}: hinge must be callable, and only for a linear family, "
+                            f"got {self.hinge!r}")
         if self.stretch and self.arity != 2:
             raise ValueError(f"family {self.name!r}: only pairs can be stretch constraints, got arity {self.arity}")
 
@@ -314,6 +321,8 @@ class GroupModel:
         topology: the group's :class:`Topology` (its families and their order).
         substeps: Verlet steps a frame; ``h``: the substep, s.
         capacity: slots; ``count``: fliers in them; ``slots``: the Flier in each (or None).
+        hinge: (rest rows, slots) each family's hinge lengths (:meth:`hinge_data`), m, for the
+            creases (kernels/crease.py).
         rest, cell, z_floor, inv_mass: device arrays (see ``GroupModel`` in kernels/types.py),
             with host copies ``rest_host`` and ``z_floor_host``, and ``base_inv_mass`` (the
             inverse masses that no pin or finger has zeroed, 1/kg).
@@ -337,6 +346,7 @@ class GroupModel:
         self.free: list[int] = []
         r = topo.rest_row_count
         self.rest = wp.zeros((max(r, 1), 0), dtype=self.scalar, device=device)
+        self.hinge = wp.zeros((max(r, 1), 0), dtype=self.scalar, device=device)
         self.cell = wp.zeros((3, 0), dtype=self.scalar, device=device)
         self.z_floor = wp.zeros(0, dtype=self.scalar, device=device)
         self.inv_mass = wp.zeros((self.n, 0), dtype=self.scalar, device=device)
@@ -351,7 +361,7 @@ class GroupModel:
         old = self.capacity
         if capacity <= old:
             return
-        for name in ("rest", "cell", "z_floor", "inv_mass"):
+        for name in ("rest", "hinge", "cell", "z_floor", "inv_mass"):
             setattr(self, name, _grown(getattr(self, name), capacity))
 
         def pad(a):
@@ -372,6 +382,14 @@ class GroupModel:
     def active_slots(self) -> np.ndarray:
         """The slots that hold a flier, in slot order."""
         return np.array([s for s, f in enumerate(self.slots) if f is not None], dtype=np.int64)
+
+    def hinge_data(self, dx: np.ndarray, dy: np.ndarray) -> np.ndarray:
+        """Every family's hinge lengths (ConstraintFamily.hinge, m; 0 for a family that never
+        creases) of fliers of cells ``dx`` x ``dy`` (m, (k,)): (rest rows, k)."""
+        rows = [np.zeros((f.rest_count(), len(dx))) if f.hinge is None
+                else np.asarray(f.hinge(dx, dy), dtype=np.float64).reshape(f.rest_count(), len(dx))
+                for f in self.topology.families]
+        return np.concatenate(rows) if rows else np.zeros((1, len(dx)))
 
     def rest_data(self, dx: np.ndarray, dy: np.ndarray) -> np.ndarray:
         """Every family's rest values of fliers of cells ``dx`` x ``dy`` (m, (k,)): (rest rows, k)."""

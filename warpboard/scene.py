@@ -33,7 +33,7 @@ from .kernels.integrate import carries
 from .kernels.types import scalar_type
 from .model import ConstraintFamily, Model
 from .solver import Solver
-from .state import State
+from .state import State, crease_count
 
 MAX_TEXTURE_PX = 16384
 #: the shortest side a flier may have, m (a 0.1 mm square of 80 g/m^2 paper is 8e-10 kg)
@@ -517,7 +517,8 @@ class Board:
         gm = self.model.groups.get(key)
         if gm is None:
             gm = self.model.add_group(key)
-            self.state.add_group(gm, carries(gm.h, max(self.size), self._config.precision))
+            self.state.add_group(gm, carries(gm.h, max(self.size), self._config.precision),
+                                 self._config.crease_angle > 0.0 and crease_count(gm.topology) > 0)
             self.control.add_group(gm, self._config.long_range)
         return gm
 
@@ -560,6 +561,14 @@ class Board:
                   outputs=[gs.pos, gs.prev, gm.inv_mass])
         if gs.carried:  # a slot reused: nothing of the last flier's rounding
             wp.launch(edit.fill_slots, dim=(gm.n, k), device=d, inputs=[slots_d, gm.vec3()], outputs=[gs.carry])
+        wp.launch(edit.write_columns, dim=k, device=d,
+                  inputs=[slots_d, wp.array(gm.hinge_data(dx, dy).astype(dt), dtype=gm.scalar, device=d)],
+                  outputs=[gm.hinge])
+        if gs.creasing:  # a slot reused: none of the last flier's creases
+            wp.launch(edit.fill_slots, dim=(gs.creases.shape[0], k), device=d, inputs=[slots_d, gm.scalar(0.0)],
+                      outputs=[gs.creases])
+            wp.launch(edit.fill_slots, dim=(gm.n, k), device=d, inputs=[slots_d, gm.vec3()], outputs=[gs.crease_force])
+            wp.launch(edit.fill_slot_values, dim=k, device=d, inputs=[slots_d, 0], outputs=[gs.creased])
         wp.launch(edit.write_flier_params, dim=k, device=d,
                   inputs=[slots_d, wp.array(rest_in, dtype=gm.scalar, device=d),
                           wp.array(cell_in, dtype=gm.scalar, device=d), wp.array(z0.astype(dt), dtype=gm.scalar, device=d),

@@ -28,6 +28,7 @@ import math
 import numpy as np
 import warp as wp
 
+from .kernels import crease
 from .kernels import grab as grab_kernels
 from .kernels import shape_checks, step_tiled, step_unrolled
 from .kernels.frame import StepFlags
@@ -35,6 +36,7 @@ from .kernels.integrate import carries
 from .kernels.step import advance_clock, projections, step_kernel
 from .kernels.types import group_structs, vec_types
 from .kernels.wind import wind_particles_kernel
+from .state import creasing_families
 
 #: On CUDA, ``kernel="auto"`` runs the tiled kernel for groups of at most this many fliers where
 #: the unrolled one applies too, and the unrolled one above. H100, 7x7 fliers in wind at the
@@ -80,6 +82,7 @@ class _GroupPlan:
             precision=cfg.precision,
             carried=gs.carried,
             primal=any(f.linear for f in topo.families),
+            creases=gs.creasing,
         )
         self.families = projections(topo.families, sc)
         self.glide = cfg.model == "paper"  # fingers lead the paper over the substeps (grab.glide_particles)
@@ -123,6 +126,9 @@ class _GroupPlan:
         else:
             self.kernel = step_kernel(self.flags, self.families)
         self.design = "tiled" if self.tiled else "unrolled" if self.unrolled else "generic"
+        if gs.creasing:
+            self.crease_kernel = crease.crease_kernel(sc, creasing_families(topo))
+            self.crease_yield = sc(2.0 * math.sin(0.5 * cfg.crease_angle))
 
     def tiled_lanes(self) -> int:
         return self.model.topology.lanes
@@ -142,6 +148,9 @@ class _GroupPlan:
             wp.launch(self.kernel, dim=gm.capacity, device=gm.device, inputs=args)
         if self.glide:
             grab_kernels.launch_land(self.control, self.state)
+        if self.flags.creases:
+            wp.launch(self.crease_kernel, dim=gm.capacity, device=gm.device,
+                      inputs=[self.m, self.s, self.params, gm.hinge, self.state.creases, self.crease_yield])
         shape_checks.launch_shape_checks(self.m, self.s, gm, solver.config, solver.restoring(),
                                          self.flags.sleeping)
 

@@ -16,6 +16,8 @@
 #      free fall, a swing);
 #   3. one damped Jacobi sweep, x_i -= omega (m_i (x_i - x_t,i) + h^2 (K x)_i) / (m_i + h^2 K_ii),
 #      for the rough modes.
+# A creased flier's rest offsets (kernels/crease.py) are a force F on its particles: it adds
+# w h^2 F to the prediction x_t and to the load of step 2.
 # Then the sweeps hold the stretch. Every design runs these value-level functions in the same
 # order: the designs' bits agree on the CPU.
 import functools
@@ -63,7 +65,7 @@ def linear_combination(coefficients: tuple, scalar):
 @functools.cache
 def bending_funcs(scalar):
     """The stage's value-level functions for ``scalar`` precision:
-    ``(stiffness_h2, descent_direction, descent_terms, descent_step, relax, mass_terms)``."""
+    ``(stiffness_h2, descent_direction, descent_terms, descent_step, relax, mass_terms, crease_load)``."""
     _, vec3, _ = vec_types(scalar)
     zero3 = vec3(scalar(0.0), scalar(0.0), scalar(0.0))
 
@@ -103,4 +105,10 @@ def bending_funcs(scalar):
         """A particle's damped Jacobi update (``y`` = h^2 (K x)_i, ``diag`` = h^2 K_ii, kg)."""
         return wp.where(w > scalar(0.0), x - ((x - xt) + w * y) * (omega / (scalar(1.0) + w * diag)), x)
 
-    return stiffness_h2, descent_direction, descent_terms, descent_step, relax, mass_terms
+    @wp.func
+    def crease_load(w: scalar, force: vec3, h: scalar):
+        """What the creases' force (N, kernels/crease.py) adds to a particle's prediction in a
+        substep of ``h`` s, w h^2 F (m; 0 for a held particle, w = 0)."""
+        return force * (w * (h * h))
+
+    return stiffness_h2, descent_direction, descent_terms, descent_step, relax, mass_terms, crease_load

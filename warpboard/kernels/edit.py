@@ -32,6 +32,12 @@ def fill_slots(slots: wp.array(dtype=int), value: Any, out: wp.array2d(dtype=Any
 
 
 @wp.kernel
+def fill_slot_values(slots: wp.array(dtype=int), value: Any, out: wp.array(dtype=Any)):
+    """``out[slots[k]] = value`` (a new flier's crease flag: none)."""
+    out[slots[wp.tid()]] = value
+
+
+@wp.kernel
 def write_flier_params(
     slots: wp.array(dtype=int),
     rest_in: wp.array2d(dtype=Any),
@@ -71,8 +77,8 @@ def gather_flier(slot: int, pos: wp.array2d(dtype=Any), out: wp.array(dtype=Any)
 
 
 @wp.kernel
-def write_columns(slots: wp.array(dtype=int), values: wp.array2d(dtype=int), out: wp.array2d(dtype=int)):
-    """``out[:, slots[k]] = values[:, k]`` for an int array of shape (rows, flier slots)."""
+def write_columns(slots: wp.array(dtype=int), values: wp.array2d(dtype=Any), out: wp.array2d(dtype=Any)):
+    """``out[:, slots[k]] = values[:, k]`` for an array of shape (rows, flier slots)."""
     k = wp.tid()
     f = slots[k]
     for r in range(values.shape[0]):

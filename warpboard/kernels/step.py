@@ -149,7 +149,7 @@ def generic_stages(scalar, flags: StepFlags, families: tuple):
 
     types = (GroupModel, GroupState, GroupControl, StepParams)
     project_families = sequence([family_sweep(k, *fam) for k, fam in enumerate(families) if fam[5] is None], types)
-    bending = bending_stage(scalar, families, types)
+    bending = bending_stage(scalar, families, types, flags.creases)
 
     @wp.func
     def constraints(f: int, m: GroupModel, s: GroupState, c: GroupControl, p: StepParams):
@@ -187,12 +187,13 @@ def generic_stages(scalar, flags: StepFlags, families: tuple):
             "board_contact": contact, "sleep": sleep}
 
 
-def bending_stage(scalar, families: tuple, types):
+def bending_stage(scalar, families: tuple, types, creases: bool = False):
     """The generic design's bending stage (kernels/bending.py) over the linear ones of
     ``families`` (:func:`projections`), for flier ``f`` in memory: the substep's prediction kept
-    in ``p.target``, h^2 K x and z in ``p.delta``, h^2 K_ii in ``p.diag``."""
+    in ``p.target``, h^2 K x and z in ``p.delta``, h^2 K_ii in ``p.diag``; ``creases``: with the
+    creases' force of a creased flier in its prediction (kernels/crease.py)."""
     _, vec3, _ = vec_types(scalar)
-    stiffness_h2, descent_direction, descent_terms, descent_step, relax, _ = bending_funcs(scalar)
+    stiffness_h2, descent_direction, descent_terms, descent_step, relax, _, crease_load = bending_funcs(scalar)
     zero3 = vec3(scalar(0.0), scalar(0.0), scalar(0.0))
     linear = [(k, fam[1], fam[5]) for k, fam in enumerate(families) if fam[5] is not None]
     GroupModel, GroupState, GroupControl, StepParams = types
@@ -277,16 +278,27 @@ def bending_stage(scalar, families: tuple, types):
     @wp.func
     def bending(f: int, m: GroupModel, s: GroupState, c: GroupControl, p: StepParams):
         n = m.nx * m.ny
+        creased = False
+        if wp.static(creases):
+            creased = s.creased[f] != 0
         for q in range(n):  # 1. the prediction kept; the iteration starts without the load
             x = s.pos[q, f]
-            p.target[q, f] = x
+            xt = x
+            if wp.static(creases):
+                if creased:
+                    xt = x + wp.static(crease_load)(m.inv_mass[q, f], s.crease_force[q, f], p.h)
+            p.target[q, f] = xt
             s.pos[q, f] = wp.where(m.inv_mass[q, f] > scalar(0.0), x - p.accel_h2, x)
             p.delta[q, f] = zero3
             p.diag[q, f] = scalar(0.0)
         wp.static(grad_diag)(f, m, s.pos, p)
         num = zero3
         for q in range(n):  # 2. steepest descent, preconditioned by M
-            z, t = wp.static(descent_direction)(m.inv_mass[q, f], p.delta[q, f], p.accel_h2)
+            load = p.accel_h2
+            if wp.static(creases):
+                if creased:
+                    load = load + wp.static(crease_load)(m.inv_mass[q, f], s.crease_force[q, f], p.h)
+            z, t = wp.static(descent_direction)(m.inv_mass[q, f], p.delta[q, f], load)
             p.delta[q, f] = z
             num = num + t
         step = wp.static(descent_step)(num, num + wp.static(curv)(f, m, p.delta, p))

@@ -437,7 +437,10 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
     @wp.func
     def sleep(f: int, lane: int, bd: int, m: GroupModel, s: GroupState, c: GroupControl, p: StepParams, slots0: wp.array2d(dtype=int),
               slots1: wp.array2d(dtype=int), tx: TileX, tq: TileX, tw: TileW, tr: TileR, tl: TileL, tc: TileC):
+        # every lane reads the state and the count before the reduction's barrier, after which
+        # lane 0 writes them (a lane reading the count lane 0 had written would decide apart)
         state = s.active[f]
+        rest = s.rest_frames[f]
         n = s.pos.shape[0]
         m2 = float(0.0)
         for r in range(0, n, bd):
@@ -446,7 +449,7 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
                 m2 = wp.max(m2, wp.length_sq(tx[q_] - tq[q_]))
         moved = wp.tile_max(wp.tile(m2))  # the block's largest move
         if state == AWAKE:
-            new_state, count = settle(state, s.rest_frames[f], moved[0] < p.sleep_move2, p.sleep_frames)
+            new_state, count = settle(state, rest, moved[0] < p.sleep_move2, p.sleep_frames)
             if lane == 0:
                 s.rest_frames[f] = count
                 if new_state == ASLEEP:
@@ -494,7 +497,7 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
                 _store_vec3(tx, q_, x, ok)  # a thread's own particles
             wp.tile_scatter_masked(tx, 0, wp.vec3(0.0), False)  # the barrier
 
-    stiffness_h2, descent_direction, descent_terms, descent_step, relax, mass_terms = bending_funcs(wp.float32)
+    stiffness_h2, descent_direction, descent_terms, descent_step, relax, mass_terms, crease_load = bending_funcs(wp.float32)
 
     def linear_term(groups):
         """``term(e, p, src, tr) -> (b_a h^2 k C, h^2 k b_a^2)`` of incidence ``e`` (constraint
@@ -604,13 +607,20 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
                     tr: TileR, tl: TileL, tc: TileC):
             # step.bending_stage's, a thread's own particles at a time; the scratch in memory
             n = s.pos.shape[0]
+            creased = False
+            if wp.static(flags.creases):
+                creased = s.creased[f] != 0
             for r in range(0, n, bd):  # 1. the prediction kept; the iteration starts without the load
                 q_ = r + lane
                 ok = q_ < n
                 x = wp.vec3(0.0)
                 if ok:
                     x = tx[q_]
-                    p.target[q_, f] = x
+                    xt = x
+                    if wp.static(flags.creases):
+                        if creased:
+                            xt = x + crease_load(tw[q_], s.crease_force[q_, f], p.h)
+                    p.target[q_, f] = xt
                     x = wp.where(tw[q_] > 0.0, x - p.accel_h2, x)
                 _store_vec3(tx, q_, x, ok)
             wp.tile_scatter_masked(tx, 0, wp.vec3(0.0), False)  # the barrier
@@ -618,7 +628,11 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
                 q_ = r + lane
                 if q_ < n:
                     y, dg = gathered_diag(q_, p, tx, tr)
-                    z, _t = descent_direction(tw[q_], y, p.accel_h2)
+                    load = p.accel_h2
+                    if wp.static(flags.creases):
+                        if creased:
+                            load = load + crease_load(tw[q_], s.crease_force[q_, f], p.h)
+                    z, _t = descent_direction(tw[q_], y, load)
                     p.delta[q_, f] = z
                     p.diag[q_, f] = dg
             wp.tile_scatter_masked(tx, 0, wp.vec3(0.0), False)

@@ -137,16 +137,23 @@ class _Emit:
                         self.out(d, f"g{p} = g{p} + kh2 * float({float(b) * float(b)!r})")
 
     def bending(self, d: int) -> None:  # step.bending_stage, the prediction xt{p}, h^2 K x and z y{p}, h^2 K_ii g{p}
-        n = self.n
+        n, creases = self.n, self.flags.creases
         for p in range(n):
             self.out(d, f"xt{p} = x{p}")
+            if creases:  # a creased flier's force (kernels/crease.py), read where it has one
+                self.out(d, "if creased:")
+                self.out(d + 1, f"xt{p} = x{p} + F.crease_load(w{p}, s.crease_force[{p}, f], h)")
             self.out(d, f"x{p} = wp.where(w{p} > 0.0, x{p} - accel_h2, x{p})")
             self.out(d, f"y{p} = wp.vec3(0.0)")
             self.out(d, f"g{p} = float(0.0)")
         self._linear_pass(d, "diag")
         self.out(d, "num = wp.vec3(0.0)")
         for p in range(n):
-            self.out(d, f"y{p}, tt = F.descent_direction(w{p}, y{p}, accel_h2)")
+            self.out(d, "load = accel_h2")
+            if creases:
+                self.out(d, "if creased:")
+                self.out(d + 1, f"load = load + F.crease_load(w{p}, s.crease_force[{p}, f], h)")
+            self.out(d, f"y{p}, tt = F.descent_direction(w{p}, y{p}, load)")
             self.out(d, "num = num + tt")
         self._linear_pass(d, "curv")
         linear = [k for k, fam in enumerate(self.topo.families) if fam.linear]
@@ -241,6 +248,8 @@ class _Emit:
                      "max_move = p.max_move", "friction = p.friction", "sleep_move2 = p.sleep_move2",
                      "sleep_frames = p.sleep_frames"):
             self.out(1, line)
+        if flags.creases:
+            self.out(1, "creased = s.creased[f] != 0")
         for r in range(topo.rest_row_count):
             self.out(1, f"r{r} = m.rest[{r}, f]")
         self.out(1, f"allow = float({IMPACT_DEPTH!r}) * wp.min(m.cell[0, f], m.cell[1, f])")

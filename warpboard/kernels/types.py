@@ -56,6 +56,10 @@ def group_structs(scalar):
         pos: wp.array2d(dtype=vec3)  #: (particles, slots) m
         prev: wp.array2d(dtype=vec3)  #: (particles, slots) positions a substep ago, m
         carry: wp.array2d(dtype=vec3)  #: what rounding left out of each last move, m (carried groups; else (1, 1))
+        #: (slots,) whether the flier has a crease (kernels/crease.py; else (1,))
+        creased: wp.array(dtype=int)
+        #: (particles, slots) the creases' rest offsets as a force, N (else (1, 1))
+        crease_force: wp.array2d(dtype=vec3)
 
     @wp.struct
     class GroupControl:
