@@ -126,6 +126,10 @@ def test_released_grab_and_unpinned_pin_are_stale_handles(scene):
         ({"fall_share": -0.5}, "fall_share"),
         ({"fall_share": NAN}, "nan"),
         ({"bending_compliance": 1.0, "dt": 1e-14}, "48 substeps"),
+        ({"tolerance": -0.1}, "tolerance"),
+        ({"tolerance": NAN}, "nan"),
+        ({"max_iterations": 2}, "max_iterations"),
+        ({"crease_angle": 5.0}, "crease_angle"),
     ],
 )
 def test_bad_config_is_refused(kwargs, text):

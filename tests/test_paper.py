@@ -16,6 +16,9 @@ from warpboard.families import curvature_rest, curvature_rows, curvature_stencil
 from warpboard.kernels.constraints import shake_projection
 
 A4 = accuracy.A4
+#: the pulled corner's worst stretch while the finger lifts it and pulls the taut sheet (5.9 % on
+#: 2026-12-20 at the defaults; 14.1 % at a fixed 2 sweeps a substep)
+PULL_MAX = 0.065
 
 
 def test_the_paper_model_is_the_default_and_the_seed_is_a_named_variant():
@@ -133,9 +136,9 @@ def test_a_finger_pulled_beyond_the_pins_reach_lags_and_the_paper_does_not_stret
     seed = accuracy.pull_beyond_reach(wb.SimConfig(solver="seed"))
     assert got["lag"] > 0.05  # the finger is 12 cm past the paper's reach: the grab holds the paper where it is taut
     assert seed["lag"] == 0.0 and seed["max"] > 1.0  # the seed's grab goes with the finger and stretches paper 100 %
-    # while the finger lifts the corner and pulls the taut sheet, before it buckles: 14 % at worst
-    # (issue 32 asks 2 %); once held where it is taut, the paper keeps within 2.5 %
-    assert got["max"] < 0.15
+    # while the finger lifts the corner and pulls the taut sheet, before it buckles: PULL_MAX at
+    # worst (issue 32 asks 2 %); once held where it is taut, the paper keeps within 2.5 %
+    assert got["max"] < PULL_MAX
     assert got["settled"] < 0.025
 
 
@@ -149,6 +152,17 @@ def test_a_dragged_corner_leads_the_paper_without_stretching_it_like_the_seed():
 def test_the_breeze_keeps_paper_within_a_fifth_of_a_percent_rms():
     got = accuracy.scene_stretch(wb.SimConfig(), seconds=1.0)  # 7x7, 11x11 and 18x18 fliers on pins in gusts
     assert got["rms"] <= 0.002
+
+
+def test_the_stretch_solve_sweeps_to_its_tolerance_and_holds_the_breeze_within_two_percent():
+    """7x7, 11x11 and 18x18 fliers on pins in gusts for 2 s: at the defaults (a substep sweeps on
+    while a sweep corrects a pair by over 0.5 % of its length) the worst constraint of any frame
+    keeps within 2 %, as issue 32 asks; a fixed 2 sweeps a substep lets it reach 7 %."""
+    got = accuracy.scene_stretch(wb.SimConfig())
+    fixed = accuracy.scene_stretch(wb.SimConfig(tolerance=0.0))
+    assert got["max"] <= 0.02
+    assert fixed["max"] > 2 * got["max"]
+    assert wb.SimConfig().tolerance == 0.005 and wb.SimConfig(solver="seed").tolerance == 0.0
 
 
 @pytest.mark.parametrize("pose", ["arc", "fold", "twist"])

@@ -13,6 +13,11 @@ SOLVERS = ("gauss-seidel", "colored", "jacobi", "seed")
 MODELS = ("paper", "chords")
 #: (substeps, iterations) when left out: the paper model's, and the seed's 1 x 15
 DEFAULT_SWEEPS = {"paper": (7, 2), "chords": (3, 4), "seed": (1, 15)}
+#: SimConfig.tolerance by model: the paper model sweeps on (up to 4 x 2 sweeps a substep) while a
+#: sweep still corrects a stretch pair by 0.5 % of its length. On the CPU (2026-12-20) that
+#: took the breeze's worst stretch from 6.97 % to 1.95 % and the demo's from 43 % to 20 % for
+#: 1.35x the time of 200 A4 fliers in wind (benchmarks/RESULTS.md, section 0)
+DEFAULT_TOLERANCE = {"paper": 0.005, "chords": 0.0, "seed": 0.0}
 #: bending stiffness of 80 g/m^2 office paper, N m: D = E t^3 / (12 (1 - nu^2)) with E = 2.92 GPa,
 #: t = 110 um, nu = 0.3 (printing paper, Sci. Rep. 4, 6275 (2014), table 2): 3.6e-4 N m
 PAPER_BENDING_STIFFNESS = 2.92e9 * 110e-6 ** 3 / (12.0 * (1.0 - 0.3 ** 2))
@@ -118,6 +123,13 @@ class SimConfig:
     #: sweeps), 3 for the chords (with 4), 1 for the seed (with 15): DEFAULT_SWEEPS.
     substeps: int | None = None
     iterations: int | None = None  #: constraint-relaxation sweeps per substep (None: see ``substeps``)
+    #: the stretch solve's tolerance: a flier's substep runs at least ``iterations`` sweeps, then
+    #: sweeps on, up to ``max_iterations``, until a sweep's largest stretch correction is under
+    #: ``tolerance`` times its constraint's rest length (over-relaxed: 1.5 times the stretch it
+    #: finds). 0: every substep runs ``iterations`` sweeps. None: DEFAULT_TOLERANCE (0.005 for
+    #: the paper model, 0 for the chords and the seed)
+    tolerance: float | None = None
+    max_iterations: int | None = None  #: the most sweeps a substep with a ``tolerance`` (None: 4 x ``iterations``)
     #: the paper's bending stiffness D, N m (the paper model): 80 g/m^2 office paper's, 3.6e-4
     #: (PAPER_BENDING_STIFFNESS); 0 bends freely
     bending_stiffness: float = PAPER_BENDING_STIFFNESS
@@ -234,6 +246,12 @@ class SimConfig:
         object.__setattr__(
             self, "iterations", check_real("iterations", self.iterations, low=1, high=10000, integer=True)
         )
+        if self.tolerance is None:
+            object.__setattr__(self, "tolerance", DEFAULT_TOLERANCE["seed" if self.solver == "seed" else self.model])
+        object.__setattr__(self, "tolerance", check_real("tolerance", self.tolerance, low=0.0, high=1.0))
+        if self.max_iterations is not None:
+            object.__setattr__(self, "max_iterations", check_real("max_iterations", self.max_iterations,
+                                                                  low=self.iterations, high=10000, integer=True))
         if self.sqrt not in SQRT_MODES:
             raise ValueError(f"sqrt must be one of {SQRT_MODES}, got {self.sqrt!r}")
         if self.precision not in PRECISIONS:
@@ -311,6 +329,11 @@ class SimConfig:
         """Whether the air moves (a wind that is not still): it moves every flier, so nothing
         sleeps and the shape restore waits (see ``restore_strain``)."""
         return self.wind is not None and not self.wind.still
+
+    @property
+    def sweep_limit(self) -> int:
+        """The most sweeps a substep with a ``tolerance``: ``max_iterations``, or 4 x ``iterations``."""
+        return 4 * self.iterations if self.max_iterations is None else self.max_iterations
 
     @property
     def substep_dt(self) -> float:

@@ -82,6 +82,7 @@ class _GroupPlan:
             precision=cfg.precision,
             carried=gs.carried,
             primal=any(f.linear for f in topo.families),
+            converge=cfg.tolerance > 0.0,
             creases=gs.creasing,
         )
         self.families = projections(topo.families, sc)
@@ -99,6 +100,9 @@ class _GroupPlan:
         p.alpha = wp.array(np.asarray(alpha or [0.0], dtype=gm.np_dtype), dtype=sc, device=gm.device)
         p.sleep_move2 = (cfg.sleep_speed * h) ** 2
         p.sleep_frames = cfg.sleep_frames
+        p.sweeps_max = cfg.sweep_limit if self.flags.converge else cfg.iterations
+        p.tol2 = (cfg.tolerance * cfg.tolerance)
+        p.residual = wp.zeros(gm.capacity if self.flags.converge else 1, dtype=sc, device=gm.device)
         self.unrolled, can_tile, always_tiled = designs(gm.nx, gm.ny, cfg, gm.device.is_cuda, gs.carried,
                                                         topo.families)
         self.tiled = can_tile and (always_tiled or gm.count <= AUTO_TILED_MAX_FLIERS)

@@ -8,8 +8,9 @@
 # (the mean of its particles' grid normals): its rest value is C_j = r_j = u0_j L_j n_j, with L_j
 # its hinge length (C . n = L theta for a small hinge angle theta), so the bending energy is
 # sum_j k_j / 2 |C_j(x) - r_j|^2. Each frame, for a flier that a finger holds or that has a crease:
-#   1. u_j = C_j(x) . n_j / L_j; where |u_j - u0_j| > the yield u_y (2 sin(crease_angle / 2)),
-#      u0_j moves to within u_y of u_j, unless the flier is stretched (CREASE_STRAIN);
+#   1. while a finger holds it: u_j = C_j(x) . n_j / L_j; where |u_j - u0_j| > the yield u_y
+#      (2 sin(crease_angle / 2)), u0_j moves to within u_y of u_j, unless the flier is stretched
+#      (CREASE_STRAIN);
 #   2. the rest offsets' force F_i = sum_j k_j b_ja r_j (N) at each particle: the bending energy
 #      of the offsets is that of the flat rest shape less F . x (up to a constant), so the
 #      bending stage takes the crease as a load, w_i h^2 F_i added to its prediction
@@ -172,7 +173,9 @@ def crease_kernel(scalar, linear: tuple):
             return
         for q in range(m.nx * m.ny):
             s.crease_force[q, f] = zero3
-        fold = wp.static(flier_stretch)(f, m, s.pos) < scalar(CREASE_STRAIN)
+        # only a finger's hold folds paper past its yield: with the offsets free to follow after
+        # the release too, a creased A4 sheet on two pins kept moving at 7 mm/s, for good
+        fold = held and wp.static(flier_stretch)(f, m, s.pos) < scalar(CREASE_STRAIN)
         _, creased = wp.static(passes)(f, 0, m, s, p, hinge, offsets, yield_, fold)
         s.creased[f] = creased
 

@@ -42,6 +42,7 @@ class StepFlags:
     precision: str = "float32"
     carried: bool = False  #: compensated Verlet (integrate.carries): a group's own flag
     primal: bool = False  #: the topology has linear families (kernels/bending.py)
+    converge: bool = False  #: sweep until the stretch corrections fall under the tolerance (SimConfig.tolerance)
     creases: bool = False  #: its paper creases: the bending stage reads the creases' force (kernels/crease.py)
 
 

@@ -32,10 +32,10 @@ from .wind import wind_stage
 
 def projections(families, scalar) -> tuple:
     """What a step kernel compiles of each family: ``(projection, arity, compliant, keeps a
-    multiplier, reads the substep's start, coefficients)`` (coefficients: None, or a linear
-    family's, solved by the bending stage and not projected)."""
+    multiplier, reads the substep's start, coefficients, stretch)`` (coefficients: None, or a
+    linear family's, solved by the bending stage and not projected)."""
     return tuple((f.projection(scalar), f.arity, f.compliance > 0.0, f.keeps_multiplier, f.reads_start,
-                  f.coefficients) for f in families)
+                  f.coefficients, f.stretch) for f in families)
 
 
 @functools.cache
@@ -71,14 +71,18 @@ def generic_stages(scalar, flags: StepFlags, families: tuple):
         for k in range(m.con_rest.shape[0]):
             p.lam[k, f] = scalar(0.0)
 
-    def family_sweep(k: int, project, arity: int, compliant: bool, keeps: bool, start: bool, coefficients=None):
+    def family_sweep(k: int, project, arity: int, compliant: bool, keeps: bool, start: bool, coefficients=None,
+                     stretch: bool = False):
         """Gauss-Seidel (or, with flags.jacobi, the accumulation of Jacobi's corrections) over
         family ``k``'s constraints (``compliant``: it reads alpha; ``keeps``: its multipliers;
         ``start``: its projection takes the substep's start positions too)."""
 
+        track = flags.converge and stretch and arity == 2
+
         @wp.func
         def sweep(f: int, m: GroupModel, s: GroupState, c: GroupControl, p: StepParams):
             span = m.families[k]
+            worst = scalar(0.0)
             for q in range(span[1]):
                 con = span[0] + q
                 e = span[2] + q * wp.static(arity)
@@ -130,6 +134,9 @@ def generic_stages(scalar, flags: StepFlags, families: tuple):
                                                                  alpha, lam)
                     if wp.static(keeps):
                         p.lam[con, f] = lam
+                    if wp.static(track):
+                        r0 = m.rest[row, f]
+                        worst = wp.max(worst, wp.length_sq(d0 - d1) / (r0 * r0))
                     if wp.static(flags.jacobi):
                         p.delta[i0, f] = p.delta[i0, f] + d0
                         p.delta[i1, f] = p.delta[i1, f] + d1
@@ -144,15 +151,20 @@ def generic_stages(scalar, flags: StepFlags, families: tuple):
                             s.pos[i2, f] = x2 + d2
                         if wp.static(arity >= 4):
                             s.pos[i3, f] = x3 + d3
+            if wp.static(track):
+                p.residual[f] = wp.max(p.residual[f], worst)
 
         return sweep
 
     types = (GroupModel, GroupState, GroupControl, StepParams)
     project_families = sequence([family_sweep(k, *fam) for k, fam in enumerate(families) if fam[5] is None], types)
+    converge = flags.converge
     bending = bending_stage(scalar, families, types, flags.creases)
 
     @wp.func
     def constraints(f: int, m: GroupModel, s: GroupState, c: GroupControl, p: StepParams):
+        if wp.static(converge):
+            p.residual[f] = scalar(0.0)
         if wp.static(flags.jacobi):
             for q in range(m.nx * m.ny):
                 p.delta[q, f] = zero3
@@ -354,8 +366,11 @@ def step_kernel(flags: StepFlags, families: tuple):
         wp.static(start)(f, m, s, c, p)
         for _sub in range(p.substeps):
             wp.static(substep)(f, m, s, c, p)
-            for _it in range(p.iterations):
+            for it in range(p.sweeps_max):
                 wp.static(sweep)(f, m, s, c, p)
+                if wp.static(flags.converge):
+                    if it + 1 >= p.iterations and p.residual[f] < p.tol2:
+                        break
         wp.static(end)(f, m, s, c, p)
 
     return step_fliers

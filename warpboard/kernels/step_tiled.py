@@ -308,15 +308,18 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
     def no_family(c0: int, c1: int, index: int, p: StepParams, tx: TileX, tq: TileX, tw: TileW, tr: TileR,
                   tl: TileL):
         z = wp.vec3(0.0)
-        return z, z, z, z, int(0)
+        return z, z, z, z, int(0), float(0.0)
 
     def project_slot(groups):
         """The projection of one slot's constraint: the branch of its family's group (``groups``,
-        the rest of the dispatch list); the slot's particles back as (x0, x1, x2, x3, arity)."""
+        the rest of the dispatch list); the slot's particles back as (x0, x1, x2, x3, arity,
+        residual), the residual step.py's (correction / rest)^2 of a stretch pair (with
+        flags.converge; else 0)."""
         if not groups:
             return no_family
         k, spans = groups[0]
-        project, arity, compliant, keeps, start, _ = families[k]
+        project, arity, compliant, keeps, start, _, stretch = families[k]
+        track = flags.converge and stretch and arity == 2
         inside = in_spans(spans)
         others = project_slot(groups[1:])
         last = len(groups) == 1
@@ -334,6 +337,7 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
             x2 = wp.vec3(0.0)
             x3 = wp.vec3(0.0)
             done = int(0)
+            res = float(0.0)
             if wp.static(inside)(row):
                 alpha = float(0.0)
                 lam = float(0.0)
@@ -349,6 +353,8 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
                     d0, d1, lam = wp.static(project)(x0, x1, tw[i0], tw[i1], tr[row], alpha, lam)
                     x0 = x0 + d0  # a held pair's moves are exactly 0 (constraints.py)
                     x1 = x1 + d1
+                if wp.static(track):  # step.py's residual
+                    res = wp.length_sq(d0 - d1) / (tr[row] * tr[row])
                 if wp.static(arity == 3 and start):
                     x2 = tx[i2]
                     d0, d1, d2, lam = wp.static(project)(x0, x1, x2, tq[i0], tq[i1], tq[i2], tw[i0], tw[i1], tw[i2],
@@ -385,8 +391,8 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
                 done = wp.static(arity)
             if wp.static(not last):
                 if done == 0:
-                    x0, x1, x2, x3, done = wp.static(others)(c0, c1, index, p, tx, tq, tw, tr, tl)
-            return x0, x1, x2, x3, done
+                    x0, x1, x2, x3, done, res = wp.static(others)(c0, c1, index, p, tx, tq, tw, tr, tl)
+            return x0, x1, x2, x3, done, res
 
         return slot
 
@@ -397,6 +403,7 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
                     slots0: wp.array2d(dtype=int), slots1: wp.array2d(dtype=int), tx: TileX, tq: TileX, tw: TileW,
                     tr: TileR, tl: TileL, tc: TileC):
         lanes = slots0.shape[1]
+        worst = float(0.0)
         for row in range(slots0.shape[0]):  # a row's constraints share no particle: one per thread
             for l in range(lane, lanes, bd):
                 c0 = slots0[row, l]
@@ -411,7 +418,9 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
                 x3 = wp.vec3(0.0)
                 arity = int(0)
                 if ok:
-                    x0, x1, x2, x3, arity = wp.static(slot_projection)(c0, c1, row * lanes + l, p, tx, tq, tw, tr, tl)
+                    x0, x1, x2, x3, arity, res = wp.static(slot_projection)(c0, c1, row * lanes + l, p, tx, tq, tw, tr,
+                                                                            tl)
+                    worst = wp.max(worst, res)
                 c0 = wp.where(ok, c0, 0)
                 _store_vec3(tx, c0 & wp.static(_MASK), x0, ok)
                 _store_vec3(tx, (c0 >> wp.static(INDEX_BITS)) & wp.static(_MASK), x1, ok)
@@ -419,6 +428,8 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
                     _store_vec3(tx, c1 & wp.static(_MASK), x2, ok and arity >= 3)
                     _store_vec3(tx, (c1 >> wp.static(INDEX_BITS)) & wp.static(_MASK), x3, ok and arity >= 4)
             wp.tile_scatter_masked(tx, 0, wp.vec3(0.0), False)  # the barrier: the next row reads
+        if wp.static(flags.converge):  # the block's residual, written alike by every lane (each reads its own)
+            p.residual[f] = wp.tile_max(wp.tile(worst))[0]
 
     @wp.func
     def contact(f: int, lane: int, bd: int, m: GroupModel, s: GroupState, c: GroupControl, p: StepParams, slots0: wp.array2d(dtype=int),
@@ -739,8 +750,11 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
         wp.tile_scatter_masked(tw, 0, 0.0, False)  # the barrier
         for _sub in range(p.substeps):
             wp.static(substep)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc)
-            for _it in range(p.iterations):
+            for it in range(p.sweeps_max):
                 wp.static(sweep)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc)
+                if wp.static(flags.converge):  # the same value in every lane: the block leaves together
+                    if it + 1 >= p.iterations and p.residual[f] < p.tol2:
+                        break
         wp.static(end)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc)
         for r in range(0, n, bd):  # store the flier once
             q_ = r + lane

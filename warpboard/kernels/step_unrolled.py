@@ -170,11 +170,15 @@ class _Emit:
 
     def constraints(self, d: int) -> None:  # every family in order, each constraint a call of its projection
         c = 0
+        converge = self.flags.converge
+        if converge:  # the sweep's largest stretch (correction / rest)^2, as step.py's residual
+            self.out(d, "res = float(0.0)")
         for k, (fam, index, rows) in enumerate(zip(self.topo.families, self.topo.index, self.topo.rest_rows)):
             if fam.linear:  # solved by the bending stage
                 c += len(index)
                 continue
             a = fam.arity
+            track = converge and fam.stretch and a == 2
             outs = ", ".join(f"d{i}" for i in range(a))
             alpha = f"alpha{k}" if self.compliant[k] else "0.0"
             for parts, row in zip(index.tolist(), rows.tolist()):
@@ -186,6 +190,8 @@ class _Emit:
                     self.out(d, f"{outs}, l{c} = FAMILY{k}({xs}, {ws}, r{row}, {alpha}, l{c})")
                 else:  # rigid, or no multiplier kept: what it returns for one is dropped
                     self.out(d, f"{outs}, _lam = FAMILY{k}({xs}, {ws}, r{row}, {alpha}, 0.0)")
+                if track:
+                    self.out(d, f"res = wp.max(res, wp.length_sq(d0 - d1) / (r{row} * r{row}))")
                 for i, p in enumerate(parts):
                     self.out(d, f"x{p} = x{p} + d{i}")
                 c += 1
@@ -272,9 +278,15 @@ class _Emit:
         self.out(1, "for _sub in range(substeps):")
         for name in stages(SUBSTEP, flags):
             getattr(self, name)(2)
-        self.out(2, "for _it in range(iterations):")
+        if flags.converge:  # step.py's loop: at least `iterations` sweeps, on until the residual is small
+            self.out(2, "for it in range(p.sweeps_max):")
+        else:
+            self.out(2, "for _it in range(iterations):")
         for name in stages(SWEEP, flags):
             getattr(self, name)(3)
+        if flags.converge:
+            self.out(3, "if it + 1 >= iterations and res < p.tol2:")
+            self.out(4, "break")
         for name in stages(FRAME_END, flags):
             getattr(self, name)(1)
         for p in range(n):

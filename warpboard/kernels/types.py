@@ -93,5 +93,8 @@ def group_structs(scalar):
         bend_inc: wp.array2d(dtype=int)  #: the tiled design's particles' linear constraints (n, k) (else (1, 1))
         diag: wp.array2d(dtype=scalar)  #: the bending's h^2 K_ii, kg (else (1, 1))
         lam: wp.array2d(dtype=scalar)  #: XPBD multipliers, (constraints, slots) (else (1, 1))
+        sweeps_max: int  #: the most sweeps a substep (StepFlags.converge; else ``iterations``)
+        tol2: scalar  #: (tolerance)^2: a sweep whose largest stretch correction over rest is under it is the last
+        residual: wp.array(dtype=scalar)  #: (slots,) the sweep's largest (correction / rest)^2 (else (1,))
 
     return GroupModel, GroupState, GroupControl, StepParams
