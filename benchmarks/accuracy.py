@@ -35,10 +35,14 @@ from warpboard.reference import NumpyFliers  # noqa: E402
 SEED = dict(model="chords", iterations=15, substeps=1, sqrt="approx")
 VARIANTS = {
     "paper 7 x 2 (default)": dict(),
-    "paper 10 x 2": dict(substeps=10, iterations=2),
-    "paper 7 x 3": dict(substeps=7, iterations=3),
-    "paper 5 x 3": dict(substeps=5, iterations=3),
-    "paper 14 x 1": dict(substeps=14, iterations=1),
+    "paper 7 x 2, tolerance 0.3 %": dict(tolerance=0.003),
+    "paper 7 x 1, tolerance 0.5 %": dict(iterations=1, tolerance=0.005, max_iterations=8),
+    "paper 5 x 2, tolerance 0.5 %": dict(substeps=5, tolerance=0.005),
+    "paper 7 x 2 fixed": dict(tolerance=0.0),
+    "paper 10 x 2 fixed": dict(substeps=10, iterations=2, tolerance=0.0),
+    "paper 7 x 3 fixed": dict(substeps=7, iterations=3, tolerance=0.0),
+    "paper 5 x 3 fixed": dict(substeps=5, iterations=3, tolerance=0.0),
+    "paper 14 x 1 fixed": dict(substeps=14, iterations=1, tolerance=0.0),
     "paper 7 x 2, no long-range": dict(long_range=False),
     "seed (GS 15 it, approx sqrt)": SEED,
     "exact sqrt": dict(SEED, sqrt="exact"),
