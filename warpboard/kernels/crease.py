@@ -175,7 +175,9 @@ def crease_kernel(scalar, linear: tuple):
             s.crease_force[q, f] = zero3
         # only a finger's hold folds paper past its yield: with the offsets free to follow after
         # the release too, a creased A4 sheet on two pins kept moving at 7 mm/s, for good
-        fold = held and wp.static(flier_stretch)(f, m, s.pos) < scalar(CREASE_STRAIN)
+        fold = False
+        if held:
+            fold = wp.static(flier_stretch)(f, m, s.pos) < scalar(CREASE_STRAIN)
         _, creased = wp.static(passes)(f, 0, m, s, p, hinge, offsets, yield_, fold)
         s.creased[f] = creased
 
