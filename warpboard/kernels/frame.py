@@ -4,6 +4,9 @@
 #
 #   frame:        FRAME_START, then `substeps` x (SUBSTEP, then `iterations` x SWEEP), then FRAME_END
 #
+# With StepFlags.converge a substep sweeps on past `iterations`, up to `sweeps_max`, while its
+# last sweep's largest stretch correction is over the tolerance (SimConfig.tolerance).
+#
 # Each stage is compiled in only where the scene uses it (its flag, of StepFlags). A design
 # implements every stage once, from the stage files' value-level functions; a new constraint
 # family needs nothing here (the "constraints" stage runs every family of the group's topology).
