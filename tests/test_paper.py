@@ -16,9 +16,8 @@ from warpboard.families import curvature_rest, curvature_rows, curvature_stencil
 from warpboard.kernels.constraints import shake_projection
 
 A4 = accuracy.A4
-#: the pulled corner's worst stretch while the finger lifts it and pulls the taut sheet (5.9 % on
-#: 2026-12-20 at the defaults; 14.1 % at a fixed 2 sweeps a substep)
-PULL_MAX = 0.065
+#: issue 32's bound on a pulled corner's worst stretch (0.45 % at the defaults on 2026-12-21)
+PULL_MAX = 0.02
 
 
 def test_the_paper_model_is_the_default_and_the_seed_is_a_named_variant():
@@ -136,10 +135,41 @@ def test_a_finger_pulled_beyond_the_pins_reach_lags_and_the_paper_does_not_stret
     seed = accuracy.pull_beyond_reach(wb.SimConfig(solver="seed"))
     assert got["lag"] > 0.05  # the finger is 12 cm past the paper's reach: the grab holds the paper where it is taut
     assert seed["lag"] == 0.0 and seed["max"] > 1.0  # the seed's grab goes with the finger and stretches paper 100 %
-    # while the finger lifts the corner and pulls the taut sheet, before it buckles: PULL_MAX at
-    # worst (issue 32 asks 2 %); once held where it is taut, the paper keeps within 2.5 %
-    assert got["max"] < PULL_MAX
-    assert got["settled"] < 0.025
+    assert got["max"] < PULL_MAX  # over every frame, the lift and the pull included
+    # the finger holds the corner where it is taut (scene.nearest_in_discs): straight below the
+    # corner that is the corner itself, raised only by the lift's share of the reach
+    held = np.asarray(got["held"])
+    assert abs(held[0] - got["corner"][0]) < 1e-6 and 0.0 <= held[1] - got["corner"][1] < 1e-3
+
+
+def test_the_nearest_point_within_the_reach_of_several_discs_is_exact():
+    """scene.nearest_in_discs against a fine search of the discs' intersection, on random sets of
+    two to five discs with a common point, and the corner of two circles that cross at a shallow
+    angle (where alternating projections stop short inside)."""
+    from warpboard.scene import nearest_in_discs
+
+    rng = np.random.default_rng(3)
+    checked = 0
+    while checked < 40:
+        k = int(rng.integers(2, 6))
+        c = rng.uniform(-1.0, 1.0, (k, 2))
+        r = rng.uniform(0.5, 1.5, k)
+        g = np.stack(np.meshgrid(np.linspace(-2.5, 2.5, 1001), np.linspace(-2.5, 2.5, 1001)), -1).reshape(-1, 2)
+        inside = (np.linalg.norm(g[:, None] - c[None], axis=2) <= r[None]).all(axis=1)
+        if not inside.any():
+            continue
+        p = rng.uniform(-2.5, 2.5, 2)
+        q = nearest_in_discs(p, c, r)
+        assert (np.linalg.norm(q - c, axis=1) <= r * (1 + 1e-9) + 1e-12).all()
+        best = np.linalg.norm(g[inside] - p, axis=1).min()
+        assert np.linalg.norm(q - p) <= best + 1e-12  # no point of the grid is nearer
+        assert np.linalg.norm(q - p) >= best - 2 * 5.0 / 1000  # and the grid has one within its spacing
+        checked += 1
+    # an A4 sheet's bottom-right corner, with its pins at the top corners: straight below it, the
+    # corner itself
+    c = np.array([[0.0, 0.297], [0.21, 0.297]])
+    r = np.array([math.hypot(0.21, 0.297), 0.297])
+    assert np.allclose(nearest_in_discs((0.21, -0.05), c, r), (0.21, 0.0), atol=1e-12)
 
 
 def test_a_dragged_corner_leads_the_paper_without_stretching_it_like_the_seed():

@@ -257,8 +257,8 @@ def drag_stretch(config: SimConfig, *, speed: float = 1.0, seconds: float = 0.16
 def pull_beyond_reach(config: SimConfig, *, pull: float = 0.12, seconds: float = 1.0, device="cpu") -> dict:
     """An A4 sheet on its two top pins whose bottom-right corner a finger pulls ``pull`` m straight
     down, beyond where the pins let the paper reach, and holds there: ``max`` stretch over the
-    frames, ``settled`` over the second half, and ``lag``, how far the finger ends from the point
-    it holds the paper at, m."""
+    frames, ``settled`` over the second half, ``lag``, how far the finger ends from the point
+    it holds the paper at, m, that point, ``held``, and where the corner started, ``corner`` (x, y), m."""
     board = Board(config=dataclasses.replace(config, wind=None), device=device)
     f = board.add_flier(A4, (512, 512), center=(1.0, 0.7), pins=[(0.0, 1.0), (1.0, 1.0)])
     corner = board.positions(f)[0, -1, :2].astype(np.float64)
@@ -272,7 +272,8 @@ def pull_beyond_reach(config: SimConfig, *, pull: float = 0.12, seconds: float =
         worst = max(worst, s)
         settled = max(settled, s) if k >= frames // 2 else settled
     held = np.asarray(getattr(g, "held", g.point))
-    return {"max": worst, "settled": settled, "lag": float(np.hypot(*(held - np.asarray(g.point))))}
+    return {"max": worst, "settled": settled, "lag": float(np.hypot(*(held - np.asarray(g.point)))),
+            "held": tuple(float(v) for v in held), "corner": tuple(float(v) for v in corner)}
 
 
 def held_pose(pose: str, size, grid_shape, thickness: float) -> tuple[np.ndarray, list]:

@@ -1035,16 +1035,12 @@ class Board:
 #: seconds a finger takes to lift the paper by ``SimConfig.lift`` (the paper model): a lift in
 #: one frame jerks the paper next to the finger by the whole lift in a frame
 LIFT_TIME = 0.1
-#: rounds of Dykstra's projection that place a finger within the paper's reach (_within_reach)
-REACH_ROUNDS = 64
-
-
 def _within_reach(point, grab, z, anchors, group) -> np.ndarray:
     """The finger point (x, y) nearest to ``point`` at which every particle the grab holds (at its
     offset from the finger, lifted to ``z``) is within its rest distance, across the flat sheet, of
     every anchor (the flier's pins and its other fingers' particles: ``(particles, xyz)`` pairs):
     the paper between a finger and a pin cannot stretch, so a finger pulled beyond that reach
-    holds the paper where it is taut (Dykstra's alternating projection onto the discs)."""
+    holds the paper where it is taut (:func:`nearest_in_discs`)."""
     if not anchors:
         return point
     nx = grab.flier.shape[1]
@@ -1058,23 +1054,52 @@ def _within_reach(point, grab, z, anchors, group) -> np.ndarray:
         r2 = rest * rest - dz[None] ** 2
         centres.append((xyz[None, :, :2] - grab.offsets[:, None, :]).reshape(-1, 2))
         radii.append(np.sqrt(np.maximum(r2, 0.0)).reshape(-1))
-    c, r = np.concatenate(centres), np.concatenate(radii)
-    inside = lambda q: bool((np.hypot(*(q[None] - c).T) <= r * (1 + 1e-9) + 1e-12).all())  # noqa: E731
-    if inside(point):
-        return point
-    x = point.astype(np.float64).copy()
-    fix = np.zeros_like(c)
-    for _ in range(REACH_ROUNDS):
-        for k in range(len(c)):  # Dykstra: the nearest point of the intersection, not just any point of it
-            y = x + fix[k]
-            d = y - c[k]
-            n = math.hypot(d[0], d[1])
-            proj = y if n <= r[k] else c[k] + d * (r[k] / n)
-            fix[k] = y - proj
-            x = proj
-        if inside(x):
-            break
-    return x
+    return nearest_in_discs(point, np.concatenate(centres), np.concatenate(radii))
+
+
+def nearest_in_discs(point, centres, radii) -> np.ndarray:
+    """The point of the intersection of the discs (``centres`` (k, 2), ``radii`` (k,), m) nearest
+    to ``point`` (2,), exactly: ``point`` itself when every disc holds it, else a point of one
+    disc's circle or a corner where two circles cross, one of them a circle that ``point`` is
+    outside of (at the nearest point, some disc that it touches does not hold ``point``, or the
+    step toward ``point`` would stay inside). Where the discs have no common point, the candidate
+    that is least outside any of them. (Alternating projections creep into a corner where two
+    circles cross at a shallow angle: after 64 rounds a finger pulled 1 cm below an A4 sheet's
+    corner held it 4.6 mm in from it, and pressed the bottom row 2 % short.)"""
+    p = np.asarray(point, dtype=np.float64)
+    c = np.asarray(centres, dtype=np.float64).reshape(-1, 2)
+    r = np.asarray(radii, dtype=np.float64).reshape(-1)
+    slack = r * 1e-9 + 1e-12  # float64 rounding of a point on a circle
+
+    def outside(q):  # (m, 2) -> how far each point is outside the discs at worst, m
+        return (np.linalg.norm(q[:, None, :] - c[None], axis=2) - (r + slack)[None]).max(axis=1)
+
+    d = np.linalg.norm(p - c, axis=1)
+    if (d <= r + slack).all():
+        return p
+    out = np.nonzero(d > r + slack)[0]
+    u = (p - c) / np.maximum(d, 1e-300)[:, None]
+    cands = [c + u * r[:, None]]  # the nearest point of each circle
+    i = np.repeat(out, len(c))
+    j = np.tile(np.arange(len(c)), len(out))
+    i, j = i[i != j], j[i != j]
+    dc = c[j] - c[i]
+    L = np.linalg.norm(dc, axis=1)
+    ok = (L > 0.0) & (L <= r[i] + r[j]) & (L >= np.abs(r[i] - r[j]))
+    i, j, dc, L = i[ok], j[ok], dc[ok], L[ok]
+    a = (r[i] ** 2 - r[j] ** 2 + L * L) / (2.0 * L)  # along the line of centres, from c_i
+    h = np.sqrt(np.maximum(r[i] ** 2 - a * a, 0.0))
+    e = dc / L[:, None]
+    base = c[i] + e * a[:, None]
+    perp = np.column_stack([-e[:, 1], e[:, 0]]) * h[:, None]
+    cands += [base + perp, base - perp]
+    q = np.concatenate(cands)
+    bad = outside(q)
+    fit = bad <= 0.0
+    if fit.any():
+        q = q[fit]
+        return q[np.argmin(np.linalg.norm(q - p, axis=1))]
+    return q[np.argmin(bad)]
 
 
 def _check_families(families, config) -> tuple:
