@@ -172,6 +172,22 @@ def test_the_nearest_point_within_the_reach_of_several_discs_is_exact():
     assert np.allclose(nearest_in_discs((0.21, -0.05), c, r), (0.21, 0.0), atol=1e-12)
 
 
+@pytest.mark.parametrize("kernel", ["generic", "tiled"])
+def test_sweeping_on_converges_where_the_start_directions_would_diverge(kernel):
+    """An 18x18 sheet on four pins in gusts, without long-range attachments, swept up to 100 times
+    a substep: the sweeps past ``iterations`` project along the current directions (frame.py) and
+    hold it within 2 %; along the substep's start directions they took it to 258 %."""
+    cfg = wb.SimConfig(long_range=False, max_iterations=100, kernel=kernel,
+                       wind=wb.Wind(velocity=(1.5, 0.0, 0.3), gust=0.8, seed=1))
+    board = wb.Board(config=cfg, device="cpu")
+    board.add_flier((0.2, 0.2), (2048, 2048), center=(1.0, 0.6), pins=[(0, 0), (0, 1), (1, 0), (1, 1)])
+    worst = 0.0
+    for _ in range(120):
+        board.step()
+        worst = max(worst, wb.stretch(board)["max"])
+    assert worst < 0.02
+
+
 def test_a_dragged_corner_leads_the_paper_without_stretching_it_like_the_seed():
     got = accuracy.drag_stretch(wb.SimConfig())
     assert got["lag"] < 1e-3  # where the paper can follow, the grab follows the finger

@@ -5,7 +5,15 @@
 #   frame:        FRAME_START, then `substeps` x (SUBSTEP, then `iterations` x SWEEP), then FRAME_END
 #
 # With StepFlags.converge a substep sweeps on past `iterations`, up to `sweeps_max`, while its
-# last sweep's largest stretch correction is over the tolerance (SimConfig.tolerance).
+# last sweep's largest stretch correction is over the tolerance (SimConfig.tolerance). Those later
+# sweeps run "constraints_now" in place of "constraints": the same projections, given the
+# current positions where they read the substep's start ones (sweeps_on). A projection along
+# the start direction (the paper model's SHAKE, constraints.shake_projection) keeps a swing's
+# energy, but it is not a Gauss-Seidel step of one energy, and swept on it can diverge: 100
+# sweeps a substep took an 18x18 sheet on four pins in gusts, without long-range attachments, to
+# 258 % stretch, where along the current directions they hold it within 0.8 % (CPU, 2026-12-21).
+# The first `iterations` sweeps keep the start directions, so a quiet swing, which never sweeps
+# past them, keeps its energy.
 #
 # Each stage is compiled in only where the scene uses it (its flag, of StepFlags). A design
 # implements every stage once, from the stage files' value-level functions; a new constraint
@@ -49,6 +57,14 @@ class StepFlags:
     creases: bool = False  #: its paper creases: the bending stage reads the creases' force (kernels/crease.py)
 
 
-def stages(section, flags: StepFlags) -> tuple[str, ...]:
-    """The stages of ``section`` (FRAME_START, SUBSTEP, SWEEP or FRAME_END) that ``flags`` use."""
-    return tuple(name for name, flag in section if flag is None or getattr(flags, flag))
+def stages(section, flags: StepFlags, later: bool = False) -> tuple[str, ...]:
+    """The stages of ``section`` (FRAME_START, SUBSTEP, SWEEP or FRAME_END) that ``flags`` use
+    (``later``: of a sweep past `iterations`, "constraints" as "constraints_now")."""
+    names = tuple(name for name, flag in section if flag is None or getattr(flags, flag))
+    return tuple("constraints_now" if later and name == "constraints" else name for name in names)
+
+
+def sweeps_on(flags: StepFlags, reads_start: bool) -> bool:
+    """Whether the sweeps past `iterations` differ from the first ones: the solve converges and a
+    family of the topology reads the substep's start positions (``reads_start``)."""
+    return flags.converge and reads_start

@@ -23,7 +23,7 @@ wp.set_module_options({"enable_backward": False})  # no gradients: half the code
 from .bending import BEND_OMEGA, bending_funcs, linear_combination
 from .board_contact import IMPACT_DEPTH, board_contact_func, frame_impact_funcs, frame_impact_stage
 from .constraints import attacher
-from .frame import FRAME_END, FRAME_START, SUBSTEP, SWEEP, StepFlags, stages
+from .frame import FRAME_END, FRAME_START, SUBSTEP, SWEEP, StepFlags, stages, sweeps_on
 from .integrate import verlet_integrator
 from .sleep import AWAKE, HELD, sleep_stage
 from .types import group_structs, vec_types
@@ -72,10 +72,11 @@ def generic_stages(scalar, flags: StepFlags, families: tuple):
             p.lam[k, f] = scalar(0.0)
 
     def family_sweep(k: int, project, arity: int, compliant: bool, keeps: bool, start: bool, coefficients=None,
-                     stretch: bool = False):
+                     stretch: bool = False, now: bool = False):
         """Gauss-Seidel (or, with flags.jacobi, the accumulation of Jacobi's corrections) over
         family ``k``'s constraints (``compliant``: it reads alpha; ``keeps``: its multipliers;
-        ``start``: its projection takes the substep's start positions too)."""
+        ``start``: its projection takes the substep's start positions too, or with ``now`` the
+        current ones in their place: a projection along the current directions, frame.py)."""
 
         track = flags.converge and stretch and arity == 2
 
@@ -109,27 +110,37 @@ def generic_stages(scalar, flags: StepFlags, families: tuple):
                         lam = p.lam[con, f]
                     x0 = s.pos[i0, f]
                     x1 = s.pos[i1, f]
+                    if wp.static(start and now):
+                        q0 = x0
+                        q1 = x1
+                    if wp.static(start and not now):
+                        q0 = s.prev[i0, f]
+                        q1 = s.prev[i1, f]
                     if wp.static(arity == 2 and start):
-                        d0, d1, lam = wp.static(project)(x0, x1, s.prev[i0, f], s.prev[i1, f], w0, w1, m.rest[row, f],
-                                                         alpha, lam)
+                        d0, d1, lam = wp.static(project)(x0, x1, q0, q1, w0, w1, m.rest[row, f], alpha, lam)
                     if wp.static(arity == 2 and not start):
                         d0, d1, lam = wp.static(project)(x0, x1, w0, w1, m.rest[row, f], alpha, lam)
+                    if wp.static(arity >= 3):
+                        x2 = s.pos[i2, f]
+                        if wp.static(start and now):
+                            q2 = x2
+                        if wp.static(start and not now):
+                            q2 = s.prev[i2, f]
                     if wp.static(arity == 3 and start):
-                        x2 = s.pos[i2, f]
-                        d0, d1, d2, lam = wp.static(project)(x0, x1, x2, s.prev[i0, f], s.prev[i1, f], s.prev[i2, f],
-                                                             w0, w1, w2, m.rest[row, f], alpha, lam)
+                        d0, d1, d2, lam = wp.static(project)(x0, x1, x2, q0, q1, q2, w0, w1, w2, m.rest[row, f], alpha,
+                                                             lam)
                     if wp.static(arity == 3 and not start):
-                        x2 = s.pos[i2, f]
                         d0, d1, d2, lam = wp.static(project)(x0, x1, x2, w0, w1, w2, m.rest[row, f], alpha, lam)
-                    if wp.static(arity == 4 and start):
-                        x2 = s.pos[i2, f]
+                    if wp.static(arity == 4):
                         x3 = s.pos[i3, f]
-                        d0, d1, d2, d3, lam = wp.static(project)(x0, x1, x2, x3, s.prev[i0, f], s.prev[i1, f],
-                                                                 s.prev[i2, f], s.prev[i3, f], w0, w1, w2, w3,
+                        if wp.static(start and now):
+                            q3 = x3
+                        if wp.static(start and not now):
+                            q3 = s.prev[i3, f]
+                    if wp.static(arity == 4 and start):
+                        d0, d1, d2, d3, lam = wp.static(project)(x0, x1, x2, x3, q0, q1, q2, q3, w0, w1, w2, w3,
                                                                  m.rest[row, f], alpha, lam)
                     if wp.static(arity == 4 and not start):
-                        x2 = s.pos[i2, f]
-                        x3 = s.pos[i3, f]
                         d0, d1, d2, d3, lam = wp.static(project)(x0, x1, x2, x3, w0, w1, w2, w3, m.rest[row, f],
                                                                  alpha, lam)
                     if wp.static(keeps):
@@ -157,21 +168,27 @@ def generic_stages(scalar, flags: StepFlags, families: tuple):
         return sweep
 
     types = (GroupModel, GroupState, GroupControl, StepParams)
-    project_families = sequence([family_sweep(k, *fam) for k, fam in enumerate(families) if fam[5] is None], types)
     converge = flags.converge
     bending = bending_stage(scalar, families, types, flags.creases)
 
-    @wp.func
-    def constraints(f: int, m: GroupModel, s: GroupState, c: GroupControl, p: StepParams):
-        if wp.static(converge):
-            p.residual[f] = scalar(0.0)
-        if wp.static(flags.jacobi):
-            for q in range(m.nx * m.ny):
-                p.delta[q, f] = zero3
-        wp.static(project_families)(f, m, s, c, p)
-        if wp.static(flags.jacobi):
-            for q in range(m.nx * m.ny):
-                s.pos[q, f] = s.pos[q, f] + (p.omega / m.degree[q]) * p.delta[q, f]
+    def constraints_stage(now: bool):
+        """The "constraints" stage (``now``: "constraints_now", frame.py)."""
+        project_families = sequence([family_sweep(k, *fam, now=now) for k, fam in enumerate(families)
+                                     if fam[5] is None], types)
+
+        @wp.func
+        def constraints(f: int, m: GroupModel, s: GroupState, c: GroupControl, p: StepParams):
+            if wp.static(converge):
+                p.residual[f] = scalar(0.0)
+            if wp.static(flags.jacobi):
+                for q in range(m.nx * m.ny):
+                    p.delta[q, f] = zero3
+            wp.static(project_families)(f, m, s, c, p)
+            if wp.static(flags.jacobi):
+                for q in range(m.nx * m.ny):
+                    s.pos[q, f] = s.pos[q, f] + (p.omega / m.degree[q]) * p.delta[q, f]
+
+        return constraints
 
     @wp.func
     def long_range(f: int, m: GroupModel, s: GroupState, c: GroupControl, p: StepParams):
@@ -195,8 +212,8 @@ def generic_stages(scalar, flags: StepFlags, families: tuple):
                                     s.prev)
 
     return {"wind": wind_stage(scalar), "verlet": verlet, "frame_impact": frame_impact,
-            "reset_multipliers": reset_multipliers, "bending": bending, "constraints": constraints, "long_range": long_range,
-            "board_contact": contact, "sleep": sleep}
+            "reset_multipliers": reset_multipliers, "bending": bending, "constraints": constraints_stage(False),
+            "constraints_now": constraints_stage(True), "long_range": long_range, "board_contact": contact, "sleep": sleep}
 
 
 def bending_stage(scalar, families: tuple, types, creases: bool = False):
@@ -356,6 +373,8 @@ def step_kernel(flags: StepFlags, families: tuple):
     impl = generic_stages(scalar, flags, families)
     start, substep, sweep, end = (sequence([impl[name] for name in stages(section, flags)], types)
                                   for section in (FRAME_START, SUBSTEP, SWEEP, FRAME_END))
+    later = sweeps_on(flags, any(fam[4] for fam in families))
+    sweep_on = sequence([impl[name] for name in stages(SWEEP, flags, later=True)], types)
 
     @wp.kernel(module="unique", enable_backward=False)
     def step_fliers(m: GroupModel, s: GroupState, c: GroupControl, p: StepParams):
@@ -367,7 +386,13 @@ def step_kernel(flags: StepFlags, families: tuple):
         for _sub in range(p.substeps):
             wp.static(substep)(f, m, s, c, p)
             for it in range(p.sweeps_max):
-                wp.static(sweep)(f, m, s, c, p)
+                if wp.static(later):
+                    if it < p.iterations:
+                        wp.static(sweep)(f, m, s, c, p)
+                    else:
+                        wp.static(sweep_on)(f, m, s, c, p)
+                else:
+                    wp.static(sweep)(f, m, s, c, p)
                 if wp.static(flags.converge):
                     if it + 1 >= p.iterations and p.residual[f] < p.tol2:
                         break

@@ -30,7 +30,7 @@ wp.set_module_options({"enable_backward": False})  # no gradients: half the code
 
 from .board_contact import IMPACT_DEPTH, board_contact_func, frame_impact_funcs
 from .constraints import ATTACH_SLACK, MAX_ATTACH, attacher
-from .frame import FRAME_END, SUBSTEP, SWEEP, StepFlags, stages
+from .frame import FRAME_END, SUBSTEP, SWEEP, StepFlags, stages, sweeps_on
 from .integrate import carried_sum, verlet_move
 from .sleep import ASLEEP, AWAKE, HELD, settle
 from .types import group_structs
@@ -398,38 +398,48 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
 
     slot_projection = project_slot(dispatch)
 
-    @wp.func
-    def constraints(f: int, lane: int, bd: int, m: GroupModel, s: GroupState, c: GroupControl, p: StepParams,
-                    slots0: wp.array2d(dtype=int), slots1: wp.array2d(dtype=int), tx: TileX, tq: TileX, tw: TileW,
-                    tr: TileR, tl: TileL, tc: TileC):
-        lanes = slots0.shape[1]
-        worst = float(0.0)
-        for row in range(slots0.shape[0]):  # a row's constraints share no particle: one per thread
-            for l in range(lane, lanes, bd):
-                c0 = slots0[row, l]
-                ok = c0 >= 0
-                c1 = int(0)
-                if wp.static(max_arity > 2):
+    def constraints_stage(now: bool):
+        """The "constraints" stage (``now``: "constraints_now", frame.py: the current positions
+        in place of the substep's start ones)."""
+
+        @wp.func
+        def constraints(f: int, lane: int, bd: int, m: GroupModel, s: GroupState, c: GroupControl, p: StepParams,
+                        slots0: wp.array2d(dtype=int), slots1: wp.array2d(dtype=int), tx: TileX, tq: TileX, tw: TileW,
+                        tr: TileR, tl: TileL, tc: TileC):
+            lanes = slots0.shape[1]
+            worst = float(0.0)
+            for row in range(slots0.shape[0]):  # a row's constraints share no particle: one per thread
+                for l in range(lane, lanes, bd):
+                    c0 = slots0[row, l]
+                    ok = c0 >= 0
+                    c1 = int(0)
+                    if wp.static(max_arity > 2):
+                        if ok:
+                            c1 = slots1[row, l]
+                    x0 = wp.vec3(0.0)
+                    x1 = wp.vec3(0.0)
+                    x2 = wp.vec3(0.0)
+                    x3 = wp.vec3(0.0)
+                    arity = int(0)
                     if ok:
-                        c1 = slots1[row, l]
-                x0 = wp.vec3(0.0)
-                x1 = wp.vec3(0.0)
-                x2 = wp.vec3(0.0)
-                x3 = wp.vec3(0.0)
-                arity = int(0)
-                if ok:
-                    x0, x1, x2, x3, arity, res = wp.static(slot_projection)(c0, c1, row * lanes + l, p, tx, tq, tw, tr,
-                                                                            tl)
-                    worst = wp.max(worst, res)
-                c0 = wp.where(ok, c0, 0)
-                _store_vec3(tx, c0 & wp.static(_MASK), x0, ok)
-                _store_vec3(tx, (c0 >> wp.static(INDEX_BITS)) & wp.static(_MASK), x1, ok)
-                if wp.static(max_arity > 2):
-                    _store_vec3(tx, c1 & wp.static(_MASK), x2, ok and arity >= 3)
-                    _store_vec3(tx, (c1 >> wp.static(INDEX_BITS)) & wp.static(_MASK), x3, ok and arity >= 4)
-            wp.tile_scatter_masked(tx, 0, wp.vec3(0.0), False)  # the barrier: the next row reads
-        if wp.static(flags.converge):  # the block's residual, written alike by every lane (each reads its own)
-            p.residual[f] = wp.tile_max(wp.tile(worst))[0]
+                        if wp.static(now):
+                            x0, x1, x2, x3, arity, res = wp.static(slot_projection)(c0, c1, row * lanes + l, p, tx, tx,
+                                                                                    tw, tr, tl)
+                        else:
+                            x0, x1, x2, x3, arity, res = wp.static(slot_projection)(c0, c1, row * lanes + l, p, tx, tq,
+                                                                                    tw, tr, tl)
+                        worst = wp.max(worst, res)
+                    c0 = wp.where(ok, c0, 0)
+                    _store_vec3(tx, c0 & wp.static(_MASK), x0, ok)
+                    _store_vec3(tx, (c0 >> wp.static(INDEX_BITS)) & wp.static(_MASK), x1, ok)
+                    if wp.static(max_arity > 2):
+                        _store_vec3(tx, c1 & wp.static(_MASK), x2, ok and arity >= 3)
+                        _store_vec3(tx, (c1 >> wp.static(INDEX_BITS)) & wp.static(_MASK), x3, ok and arity >= 4)
+                wp.tile_scatter_masked(tx, 0, wp.vec3(0.0), False)  # the barrier: the next row reads
+            if wp.static(flags.converge):  # the block's residual, written alike by every lane (each reads its own)
+                p.residual[f] = wp.tile_max(wp.tile(worst))[0]
+
+        return constraints
 
     @wp.func
     def contact(f: int, lane: int, bd: int, m: GroupModel, s: GroupState, c: GroupControl, p: StepParams, slots0: wp.array2d(dtype=int),
@@ -677,7 +687,8 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
                 _store_vec3(tx, q_, x, ok)
             wp.tile_scatter_masked(tx, 0, wp.vec3(0.0), False)
     impl = {"verlet": verlet, "frame_impact": frame_impact, "reset_multipliers": reset_multipliers,
-            "constraints": constraints, "long_range": long_range, "board_contact": contact, "sleep": sleep}
+            "constraints": constraints_stage(False), "constraints_now": constraints_stage(True), "long_range": long_range,
+            "board_contact": contact, "sleep": sleep}
     if linear:  # staged only with linear families (StepFlags.primal)
         impl["bending"] = bending
 
@@ -706,6 +717,8 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
     # the frame's start (the air's impulse) is its own launch before this kernel (solver.py)
     substep, sweep, end = (sequence([impl[name] for name in stages(section, flags)])
                            for section in (SUBSTEP, SWEEP, FRAME_END))
+    later = sweeps_on(flags, any(fam[4] for fam in families))
+    sweep_on = sequence([impl[name] for name in stages(SWEEP, flags, later=True)])
 
     @wp.kernel(module="unique", enable_backward=False)
     def step_fliers_tiled(slots0: wp.array2d(dtype=int), slots1: wp.array2d(dtype=int), m: GroupModel, s: GroupState,
@@ -751,7 +764,13 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
         for _sub in range(p.substeps):
             wp.static(substep)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc)
             for it in range(p.sweeps_max):
-                wp.static(sweep)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc)
+                if wp.static(later):
+                    if it < p.iterations:
+                        wp.static(sweep)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc)
+                    else:
+                        wp.static(sweep_on)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc)
+                else:
+                    wp.static(sweep)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc)
                 if wp.static(flags.converge):  # the same value in every lane: the block leaves together
                     if it + 1 >= p.iterations and p.residual[f] < p.tol2:
                         break

@@ -32,7 +32,7 @@ import tempfile
 from .bending import linear_combination
 from .board_contact import IMPACT_DEPTH
 from .constraints import ATTACH_SLACK, MAX_ATTACH
-from .frame import FRAME_END, FRAME_START, SUBSTEP, SWEEP, StepFlags, stages
+from .frame import FRAME_END, FRAME_START, SUBSTEP, SWEEP, StepFlags, stages, sweeps_on
 from .wind import vertex_triangles
 
 # 8x8. Grids above 4x4 already spill on sm_90, and a 7x7 kernel takes 20-30 s to compile
@@ -64,6 +64,7 @@ class _Emit:
         self.nx, self.ny, self.n = topo.nx, topo.ny, topo.n
         self.compliant = [f.compliance > 0.0 for f in topo.families]
         self.keeps = [f.keeps_multiplier for f in topo.families]
+        self.later = sweeps_on(flags, any(f.reads_start for f in topo.families))  # frame.py's later sweeps
         self.lines: list[str] = []
 
     def out(self, depth: int, line: str) -> None:
@@ -184,7 +185,10 @@ class _Emit:
             for parts, row in zip(index.tolist(), rows.tolist()):
                 xs = ", ".join(f"x{p}" for p in parts)
                 if fam.reads_start:  # the substep's start positions are the previous ones, in registers
-                    xs += ", " + ", ".join(f"q{p}" for p in parts)
+                    if self.later:  # past `iterations`, the current ones in their place (frame.py)
+                        xs += ", " + ", ".join(f"wp.where(now, x{p}, q{p})" for p in parts)
+                    else:
+                        xs += ", " + ", ".join(f"q{p}" for p in parts)
                 ws = ", ".join(f"w{p}" for p in parts)
                 if self.keeps[k]:
                     self.out(d, f"{outs}, l{c} = FAMILY{k}({xs}, {ws}, r{row}, {alpha}, l{c})")
@@ -280,6 +284,8 @@ class _Emit:
             getattr(self, name)(2)
         if flags.converge:  # step.py's loop: at least `iterations` sweeps, on until the residual is small
             self.out(2, "for it in range(p.sweeps_max):")
+            if self.later:
+                self.out(3, "now = it >= iterations")
         else:
             self.out(2, "for _it in range(iterations):")
         for name in stages(SWEEP, flags):
