@@ -5,15 +5,18 @@
 #   frame:        FRAME_START, then `substeps` x (SUBSTEP, then `iterations` x SWEEP), then FRAME_END
 #
 # With StepFlags.converge a substep sweeps on past `iterations`, up to `sweeps_max`, while its
-# last sweep's largest stretch correction is over the tolerance (SimConfig.tolerance). Those later
-# sweeps run "constraints_now" in place of "constraints": the same projections, given the
-# current positions where they read the substep's start ones (sweeps_on). A projection along
+# last sweep's largest stretch correction is over the tolerance (SimConfig.tolerance). From the
+# first of those later sweeps whose correction is no smaller than the sweep's before it, the
+# substep's sweeps run "constraints_now" in place of "constraints": the same projections, given
+# the current positions where they read the substep's start ones (sweeps_on). A projection along
 # the start direction (the paper model's SHAKE, constraints.shake_projection) keeps a swing's
 # energy, but it is not a Gauss-Seidel step of one energy, and swept on it can diverge: 100
 # sweeps a substep took an 18x18 sheet on four pins in gusts, without long-range attachments, to
 # 258 % stretch, where along the current directions they hold it within 0.8 % (CPU, 2026-12-21).
-# The first `iterations` sweeps keep the start directions, so a quiet swing, which never sweeps
-# past them, keeps its energy.
+# Sweeps that still converge keep the start directions: switching at the first later sweep
+# whatever it corrected left a creased A4 sheet shaking at 8.6 mm/s for good, in a cycle of two
+# frames, where with this rule it falls asleep. A quiet swing never sweeps
+# past `iterations` and keeps its energy.
 #
 # Each stage is compiled in only where the scene uses it (its flag, of StepFlags). A design
 # implements every stage once, from the stage files' value-level functions; a new constraint

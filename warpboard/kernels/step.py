@@ -385,17 +385,23 @@ def step_kernel(flags: StepFlags, families: tuple):
         wp.static(start)(f, m, s, c, p)
         for _sub in range(p.substeps):
             wp.static(substep)(f, m, s, c, p)
+            now = bool(False)  # frame.py: along the current directions from the first later sweep that corrects no less
+            last = scalar(1.0e30)
             for it in range(p.sweeps_max):
                 if wp.static(later):
-                    if it < p.iterations:
-                        wp.static(sweep)(f, m, s, c, p)
-                    else:
+                    if now:
                         wp.static(sweep_on)(f, m, s, c, p)
+                    else:
+                        wp.static(sweep)(f, m, s, c, p)
                 else:
                     wp.static(sweep)(f, m, s, c, p)
                 if wp.static(flags.converge):
                     if it + 1 >= p.iterations and p.residual[f] < p.tol2:
                         break
+                    if wp.static(later):
+                        if it + 1 >= p.iterations and p.residual[f] >= last:
+                            now = bool(True)
+                        last = p.residual[f]
         wp.static(end)(f, m, s, c, p)
 
     return step_fliers

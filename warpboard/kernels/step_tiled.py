@@ -763,17 +763,23 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
         wp.tile_scatter_masked(tw, 0, 0.0, False)  # the barrier
         for _sub in range(p.substeps):
             wp.static(substep)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc)
+            now = bool(False)  # frame.py: along the current directions from the first later sweep that corrects no less
+            last = float(1.0e30)
             for it in range(p.sweeps_max):
                 if wp.static(later):
-                    if it < p.iterations:
-                        wp.static(sweep)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc)
-                    else:
+                    if now:
                         wp.static(sweep_on)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc)
+                    else:
+                        wp.static(sweep)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc)
                 else:
                     wp.static(sweep)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc)
                 if wp.static(flags.converge):  # the same value in every lane: the block leaves together
                     if it + 1 >= p.iterations and p.residual[f] < p.tol2:
                         break
+                    if wp.static(later):
+                        if it + 1 >= p.iterations and p.residual[f] >= last:
+                            now = bool(True)
+                        last = p.residual[f]
         wp.static(end)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc)
         for r in range(0, n, bd):  # store the flier once
             q_ = r + lane

@@ -283,9 +283,10 @@ class _Emit:
         for name in stages(SUBSTEP, flags):
             getattr(self, name)(2)
         if flags.converge:  # step.py's loop: at least `iterations` sweeps, on until the residual is small
+            if self.later:  # and along the current directions from the first later sweep that corrects no less
+                self.out(2, "now = bool(False)")
+                self.out(2, "last = float(1.0e30)")
             self.out(2, "for it in range(p.sweeps_max):")
-            if self.later:
-                self.out(3, "now = it >= iterations")
         else:
             self.out(2, "for _it in range(iterations):")
         for name in stages(SWEEP, flags):
@@ -293,6 +294,10 @@ class _Emit:
         if flags.converge:
             self.out(3, "if it + 1 >= iterations and res < p.tol2:")
             self.out(4, "break")
+            if self.later:
+                self.out(3, "if it + 1 >= iterations and res >= last:")
+                self.out(4, "now = bool(True)")
+                self.out(3, "last = res")
         for name in stages(FRAME_END, flags):
             getattr(self, name)(1)
         for p in range(n):
