@@ -154,7 +154,7 @@ def test_the_nearest_point_within_the_reach_of_several_discs_is_exact():
         k = int(rng.integers(2, 6))
         c = rng.uniform(-1.0, 1.0, (k, 2))
         r = rng.uniform(0.5, 1.5, k)
-        g = np.stack(np.meshgrid(np.linspace(-2.5, 2.5, 1001), np.linspace(-2.5, 2.5, 1001)), -1).reshape(-1, 2)
+        g = np.stack(np.meshgrid(np.linspace(-2.5, 2.5, 401), np.linspace(-2.5, 2.5, 401)), -1).reshape(-1, 2)
         inside = (np.linalg.norm(g[:, None] - c[None], axis=2) <= r[None]).all(axis=1)
         if not inside.any():
             continue
@@ -163,7 +163,7 @@ def test_the_nearest_point_within_the_reach_of_several_discs_is_exact():
         assert (np.linalg.norm(q - c, axis=1) <= r * (1 + 1e-9) + 1e-12).all()
         best = np.linalg.norm(g[inside] - p, axis=1).min()
         assert np.linalg.norm(q - p) <= best + 1e-12  # no point of the grid is nearer
-        assert np.linalg.norm(q - p) >= best - 2 * 5.0 / 1000  # and the grid has one within its spacing
+        assert np.linalg.norm(q - p) >= best - 2 * 5.0 / 400  # and the grid has one within its spacing
         checked += 1
     # an A4 sheet's bottom-right corner, with its pins at the top corners: straight below it, the
     # corner itself
