@@ -1035,6 +1035,8 @@ class Board:
 #: seconds a finger takes to lift the paper by ``SimConfig.lift`` (the paper model): a lift in
 #: one frame jerks the paper next to the finger by the whole lift in a frame
 LIFT_TIME = 0.1
+
+
 def _within_reach(point, grab, z, anchors, group) -> np.ndarray:
     """The finger point (x, y) nearest to ``point`` at which every particle the grab holds (at its
     offset from the finger, lifted to ``z``) is within its rest distance, across the flat sheet, of

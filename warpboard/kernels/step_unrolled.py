@@ -185,7 +185,7 @@ class _Emit:
             for parts, row in zip(index.tolist(), rows.tolist()):
                 xs = ", ".join(f"x{p}" for p in parts)
                 if fam.reads_start:  # the substep's start positions are the previous ones, in registers
-                    if self.later:  # past `iterations`, the current ones in their place (frame.py)
+                    if self.later:  # the current ones in their place once `now` (frame.py)
                         xs += ", " + ", ".join(f"wp.where(now, x{p}, q{p})" for p in parts)
                     else:
                         xs += ", " + ", ".join(f"q{p}" for p in parts)
