@@ -175,8 +175,9 @@ def test_the_nearest_point_within_the_reach_of_several_discs_is_exact():
 @pytest.mark.parametrize("kernel", ["generic", "tiled"])
 def test_sweeping_on_converges_where_the_start_directions_would_diverge(kernel):
     """An 18x18 sheet on four pins in gusts, without long-range attachments, swept up to 100 times
-    a substep: the sweeps past ``iterations`` project along the current directions (frame.py) and
-    hold it within 2 %; along the substep's start directions they took it to 258 %."""
+    a substep: once a sweep past ``iterations`` corrects no less than the one before it, the
+    sweeps project along the current directions (frame.py) and hold it within 2 %; along the
+    substep's start directions they took it to 258 %."""
     cfg = wb.SimConfig(long_range=False, max_iterations=100, kernel=kernel,
                        wind=wb.Wind(velocity=(1.5, 0.0, 0.3), gust=0.8, seed=1))
     board = wb.Board(config=cfg, device="cpu")
