@@ -22,6 +22,7 @@
 # kept within its rest distance of each pinned or grabbed particle, which removes the stretch
 # that Gauss-Seidel leaves next to pins.
 import functools
+from typing import Any
 
 import warp as wp
 
@@ -105,6 +106,14 @@ def distance_projection(scalar, mode: str):
         return wp.where(ok, (wi * dl) * nrm, zero), wp.where(ok, -((wj * dl) * nrm), zero), wp.where(ok, lam + dl, lam)
 
     return project_distance_xpbd if mode == "xpbd" else project_distance
+
+
+@wp.func
+def sweeps_turn(now: bool, it: int, iterations: int, residual: Any, last: Any):
+    """Whether the substep's sweeps after sweep ``it`` take the current directions (frame.py):
+    they do from the first sweep past ``iterations`` whose largest correction ``residual`` is no
+    smaller than ``last``, the sweep's before it, on to the substep's end."""
+    return now or (it + 1 >= iterations and residual >= last)
 
 
 #: SHAKE's direction is the substep's start one while it is within 60 degrees of the current one

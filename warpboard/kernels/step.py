@@ -22,7 +22,7 @@ wp.set_module_options({"enable_backward": False})  # no gradients: half the code
 
 from .bending import BEND_OMEGA, bending_funcs, linear_combination
 from .board_contact import IMPACT_DEPTH, board_contact_func, frame_impact_funcs, frame_impact_stage
-from .constraints import attacher
+from .constraints import attacher, sweeps_turn
 from .frame import FRAME_END, FRAME_START, SUBSTEP, SWEEP, StepFlags, stages, sweeps_on
 from .integrate import verlet_integrator
 from .sleep import AWAKE, HELD, sleep_stage
@@ -385,8 +385,9 @@ def step_kernel(flags: StepFlags, families: tuple):
         wp.static(start)(f, m, s, c, p)
         for _sub in range(p.substeps):
             wp.static(substep)(f, m, s, c, p)
-            now = bool(False)  # frame.py: along the current directions from the first later sweep that corrects no less
-            last = scalar(1.0e30)
+            if wp.static(later):  # frame.py: the later sweeps' directions
+                now = bool(False)
+                last = scalar(1.0e30)
             for it in range(p.sweeps_max):
                 if wp.static(later):
                     if now:
@@ -396,12 +397,12 @@ def step_kernel(flags: StepFlags, families: tuple):
                 else:
                     wp.static(sweep)(f, m, s, c, p)
                 if wp.static(flags.converge):
-                    if it + 1 >= p.iterations and p.residual[f] < p.tol2:
+                    res = p.residual[f]
+                    if it + 1 >= p.iterations and res < p.tol2:
                         break
                     if wp.static(later):
-                        if it + 1 >= p.iterations and p.residual[f] >= last:
-                            now = bool(True)
-                        last = p.residual[f]
+                        now = sweeps_turn(now, it, p.iterations, res, last)
+                        last = res
         wp.static(end)(f, m, s, c, p)
 
     return step_fliers

@@ -29,7 +29,7 @@ import warp as wp
 wp.set_module_options({"enable_backward": False})  # no gradients: half the code to compile
 
 from .board_contact import IMPACT_DEPTH, board_contact_func, frame_impact_funcs
-from .constraints import ATTACH_SLACK, MAX_ATTACH, attacher
+from .constraints import ATTACH_SLACK, MAX_ATTACH, attacher, sweeps_turn
 from .frame import FRAME_END, SUBSTEP, SWEEP, StepFlags, stages, sweeps_on
 from .integrate import carried_sum, verlet_move
 from .sleep import ASLEEP, AWAKE, HELD, settle
@@ -763,8 +763,9 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
         wp.tile_scatter_masked(tw, 0, 0.0, False)  # the barrier
         for _sub in range(p.substeps):
             wp.static(substep)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc)
-            now = bool(False)  # frame.py: along the current directions from the first later sweep that corrects no less
-            last = float(1.0e30)
+            if wp.static(later):  # frame.py: the later sweeps' directions
+                now = bool(False)
+                last = float(1.0e30)
             for it in range(p.sweeps_max):
                 if wp.static(later):
                     if now:
@@ -774,12 +775,12 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
                 else:
                     wp.static(sweep)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc)
                 if wp.static(flags.converge):  # the same value in every lane: the block leaves together
-                    if it + 1 >= p.iterations and p.residual[f] < p.tol2:
+                    res = p.residual[f]
+                    if it + 1 >= p.iterations and res < p.tol2:
                         break
                     if wp.static(later):
-                        if it + 1 >= p.iterations and p.residual[f] >= last:
-                            now = bool(True)
-                        last = p.residual[f]
+                        now = sweeps_turn(now, it, p.iterations, res, last)
+                        last = res
         wp.static(end)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc)
         for r in range(0, n, bd):  # store the flier once
             q_ = r + lane

@@ -295,8 +295,7 @@ class _Emit:
             self.out(3, "if it + 1 >= iterations and res < p.tol2:")
             self.out(4, "break")
             if self.later:
-                self.out(3, "if it + 1 >= iterations and res >= last:")
-                self.out(4, "now = bool(True)")
+                self.out(3, "now = F.sweeps_turn(now, it, iterations, res, last)")
                 self.out(3, "last = res")
         for name in stages(FRAME_END, flags):
             getattr(self, name)(1)
