@@ -16,7 +16,7 @@ from warpboard.families import curvature_rest, curvature_rows, curvature_stencil
 from warpboard.kernels.constraints import shake_projection
 
 A4 = accuracy.A4
-#: issue 32's bound on a pulled corner's worst stretch (0.45 % at the defaults on 2026-12-21)
+#: issue 32's bound on a pulled corner's worst stretch (0.46 % at the defaults on 2026-12-21)
 PULL_MAX = 0.02
 
 
@@ -149,12 +149,12 @@ def test_the_nearest_point_within_the_reach_of_several_discs_is_exact():
     from warpboard.scene import nearest_in_discs
 
     rng = np.random.default_rng(3)
+    g = np.stack(np.meshgrid(np.linspace(-2.5, 2.5, 401), np.linspace(-2.5, 2.5, 401)), -1).reshape(-1, 2)
     checked = 0
     while checked < 40:
         k = int(rng.integers(2, 6))
         c = rng.uniform(-1.0, 1.0, (k, 2))
         r = rng.uniform(0.5, 1.5, k)
-        g = np.stack(np.meshgrid(np.linspace(-2.5, 2.5, 401), np.linspace(-2.5, 2.5, 401)), -1).reshape(-1, 2)
         inside = (np.linalg.norm(g[:, None] - c[None], axis=2) <= r[None]).all(axis=1)
         if not inside.any():
             continue
