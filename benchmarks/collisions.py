@@ -4,8 +4,10 @@ windy board, and a board of separated moving fliers, with and without SimConfig(
     python benchmarks/collisions.py [--device cpu] [--separated 200] [--json out.json]
 
 Per row: ms per frame (median over the run, synchronised; the first frames, which compile, are
-timed apart) and edge-through-triangle penetrations summed over every frame (wb.penetrations,
-in a second run of the same scene so that the checker is not timed).
+timed apart), and from a second run of the same scene (so that the checks are not timed) the
+edge-through-triangle penetrations summed over every frame (wb.penetrations), the worst
+stretch of any frame (wb.stretch: collisions must not tear the paper) and the frames in which
+the continuous check had to stop or move paper that the sweeps' contacts left crossing.
 """
 
 import argparse
@@ -25,7 +27,7 @@ from warpboard.demo import build_board
 def _run(make, collisions, frames, device, check):
     board, script = make(collisions, device)
     player = gestures.Player(board, script) if script else None
-    times, pen, active = [], 0, 0
+    times, pen, active, worst, failsafe = [], 0, 0, 0.0, 0
     for k in range(frames):
         if player is not None:
             player.apply_due()
@@ -38,8 +40,11 @@ def _run(make, collisions, frames, device, check):
         if check:
             p = wb.penetrations(board)
             pen += p["self"] + p["between"]
+            worst = max(worst, wb.stretch(board)["max"])
+            stats = board.collision_stats
+            failsafe += int(stats["stopped"] + stats.get("zoned", 0) > 0)
     return {"first_ms": 1e3 * times[0], "ms_per_frame": 1e3 * statistics.median(times[3:]), "penetrations": pen,
-            "max_active": active}
+            "max_active": active, "worst_stretch": worst, "failsafe_frames": failsafe}
 
 
 def _scene(name):
@@ -81,16 +86,24 @@ if __name__ == "__main__":
         check = "separated" not in name
         for coll in (False, True):
             timed = _run(make, coll, args.frames, dev, check=False)
-            counted = _run(make, coll, args.frames, dev, check=True) if check else {"penetrations": None}
-            rows.append({"case": name, "collisions": coll, **timed, "penetrations": counted["penetrations"]})
+            counted = (_run(make, coll, args.frames, dev, check=True) if check
+                       else {"penetrations": None, "worst_stretch": None, "failsafe_frames": None})
+            rows.append({"case": name, "collisions": coll, **timed, **{k: counted[k] for k in
+                                                                       ("penetrations", "worst_stretch", "failsafe_frames")}})
             print(rows[-1], flush=True)
     print(f"\ndevice {dev} ({dev.name}), {args.frames} frames, {time.strftime('%Y-%m-%d')}")
-    print(f"{'case':18s} {'ms/frame free':>13s} {'collisions':>10s} {'x':>6s} {'pen. free':>9s} {'pen. coll':>9s}")
+    print(f"{'case':18s} {'ms/frame free':>13s} {'collisions':>10s} {'x':>6s} {'pen. free':>9s} {'pen. coll':>9s} "
+          f"{'stretch free':>12s} {'coll':>8s} {'x':>6s} {'fail-safe':>9s}")
     for free, coll in zip(rows[0::2], rows[1::2]):
         pf = "-" if free["penetrations"] is None else str(free["penetrations"])
         pc = "-" if coll["penetrations"] is None else str(coll["penetrations"])
+        if free["worst_stretch"] is None:
+            sf = sc = sx = fs = "-"
+        else:
+            sf, sc = f"{100 * free['worst_stretch']:.2f}%", f"{100 * coll['worst_stretch']:.2f}%"
+            sx, fs = f"{coll['worst_stretch'] / max(free['worst_stretch'], 1e-12):.2f}", str(coll["failsafe_frames"])
         print(f"{free['case']:18s} {free['ms_per_frame']:13.3f} {coll['ms_per_frame']:10.3f} "
-              f"{coll['ms_per_frame'] / free['ms_per_frame']:6.2f} {pf:>9s} {pc:>9s}")
+              f"{coll['ms_per_frame'] / free['ms_per_frame']:6.2f} {pf:>9s} {pc:>9s} {sf:>12s} {sc:>8s} {sx:>6s} {fs:>9s}")
     if args.json:
         os.makedirs(os.path.dirname(os.path.abspath(args.json)), exist_ok=True)
         atomic_write_bytes(args.json, json.dumps({"device": str(dev), "name": dev.name, "frames": args.frames,

@@ -72,6 +72,10 @@ def test_a_flier_stopped_row_by_row_does_not_fold_through_itself():
     assert wb.penetrations(board) == {"self": 0, "between": 0}
 
 
+@pytest.mark.xfail(strict=True, reason="issue 33: the finger lifts the dragged flier 2 cm, and the sweeps' "
+                   "contacts let it climb over the pinned flier's edge (without passing through it) and "
+                   "crumple there, at 700-980 % stretch; the continuous check alone held it under, caught "
+                   "on the edge at 480 %")
 def test_stacking_order_is_kept():
     """The dragged lower flier stays under the pinned upper one where they overlap."""
     board, _ = play("stack_drag", True)

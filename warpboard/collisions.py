@@ -1,13 +1,23 @@
-"""Host side of paper-paper collisions (``SimConfig(collisions=True)``): the stages of
-:mod:`warpboard.kernels.collide` run once per frame after the step, over every flier of every
-grid shape at once.
+"""Host side of paper-paper collisions (``SimConfig(collisions=True)``), over every flier of every
+grid shape at once, in two parts:
 
-The fliers' particles are copied into one float64 array, flier-major, at the start and end of
-the frame; after the broad phase (a box per flier) only the active fliers' particles, edges and
-triangles are handed to the narrow phase, and only particles that were pushed or put back are
-written to the groups. A frame in which no two fliers come near and nothing is folded costs two
-copies of the positions, the flier boxes and folded flags, a refit of the flier BVH and one
-read-back of the active flags (0.15 ms for 1,000 fliers on an H100).
+- before the step (:meth:`Collider.begin`): the contacts of the frame's sweeps. A box per flier
+  from where it is to where its last frame's velocity takes it, grown by the paper's thickness
+  and CANDIDATE_MARGIN, finds the fliers that may meet (an awake one near another, or folded);
+  their particles' candidate triangles and their edges' candidate edges go to the step
+  (kernels/paper_contact.py), whose groups with candidates then sweep in step, reading each
+  other's particles between sweeps (solver.Solver._launch_in_contact).
+- after the step (:meth:`Collider.finish`): the fail-safe (kernels/collide.py). A proximity push
+  to half a thickness, then the continuous check of the frame's straight-line motions: colliding
+  particles stop short of their contacts for SHORT_ROUNDS rounds, then move rigidly with their
+  impact zones, and after MAX_ROUNDS whole fliers in contact go back to where they started.
+
+The fliers' particles are copied into float64 arrays, flier-major, at the start and end of the
+frame and before each sweep of a frame with contacts; only the active fliers' particles, edges
+and triangles are handed to the narrow phases, and only particles that were pushed or put back
+are written to the groups. A frame in which no two fliers come near and nothing is folded costs
+the copies, the flier boxes and folded flags, two refits of the flier BVH and two read-backs of
+the active flags.
 """
 
 from __future__ import annotations
@@ -15,12 +25,42 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
-from .kernels import collide
+from .kernels import collide, paper_contact
+from .kernels import grab as grab_kernels
 
-SHORT_ROUNDS = 4  #: rounds in which colliding particles stop short of the contact (then: at their start)
+SHORT_ROUNDS = 4  #: rounds in which colliding particles stop short of the contact (then: impact zones)
 MAX_ROUNDS = 32  #: rounds of the continuous check before whole fliers in contact go back to their start
 STOP_SHARE = 0.8  #: a particle stops at this share of its time to contact
 REBUILD_FRAMES = 60  #: frames between rebuilds of the flier BVH (refitted in between)
+#: m beyond the paper's thickness within which a particle and a triangle headed for each other (at
+#: their velocities at the frame's start) become a contact of the frame's sweeps: what the motion
+#: can differ from that in a frame (gravity's g dt^2 / 2 is 1.4 mm at 60 frames/s)
+CANDIDATE_MARGIN = 0.003
+
+
+class Contacts:
+    """The arrays the sweeps' paper-paper contacts read (kernels/types.py, GroupControl), over the
+    collision stage's vertices, triangles and fliers; ``gid``: per group key, each slot's flier."""
+
+    def __init__(self, collider, gid: dict):
+        self.collider = collider
+        self.gid = gid
+        self.near_groups: tuple = ()  # keys of the groups with fliers that may touch paper this frame
+        self.near, self.vstart = collider.near, collider.flier_vstart
+        self.cand, self.tris, self.tri_flier = collider.cand, collider.tris, collider.tri_flier
+        self.estart, self.edges, self.edge_flier, self.ecand = (collider.flier_estart, collider.edges,
+                                                                collider.edge_flier, collider.ecand)
+        self.tstart, self.rcand = collider.flier_tstart, collider.rcand
+        self.vert_flier, self.flier_z = collider.vert_flier, collider.flier_z
+        self.x, self.q, self.w = collider.xs, collider.xq, collider.w
+
+    def snapshot(self, start: bool = False) -> None:
+        """Copy every flier's particles for the next sweep to read (``start``: as the substep's
+        start too, for the friction's slip)."""
+        c = self.collider
+        c._transfer(c.xs)
+        if start:
+            wp.copy(c.xq, c.xs)
 
 
 def _ranges(starts: np.ndarray, ids: np.ndarray) -> np.ndarray:
@@ -40,7 +80,7 @@ class Collider:
         self.board = board
         self.version = -1
         self._active = self._rounds = 0
-        self._narrow = None
+        self._narrow = {}
 
     # -------------------------------------------------------------------- layout
     def _rebuild(self) -> None:
@@ -51,8 +91,14 @@ class Collider:
         vstart, tstart, estart = [0], [0], [0]
         self.owner = []  # flier index -> (group, slot)
         base = 0
+        gid, nx, zf = {}, [], []
         for key, group in board.model.groups.items():
             slots = group.active_slots()
+            ids = np.full(max(group.capacity, 1), -1, dtype=np.int32)
+            ids[slots] = len(self.owner) + np.arange(len(slots))
+            gid[key] = wp.array(ids, dtype=int, device=d)
+            nx += [group.nx] * len(slots)
+            zf += group.z_floor_host[slots].astype(np.float64).tolist()
             if len(slots) == 0:
                 continue
             t_local, e_local = group.topology.triangles, group.topology.edges
@@ -95,28 +141,147 @@ class Collider:
         self.touched = wp.zeros(nf, dtype=int, device=d)
         self.hits = wp.zeros(1, dtype=int, device=d)
         self.counts = wp.zeros(2, dtype=int, device=d)  # particles pushed, stopped
-        self._narrow = None
+        self._narrow = {}
         self.toi = wp.full(nv, 1.0e30, dtype=wp.float64, device=d)
         self.dirty = wp.zeros(nv, dtype=int, device=d)
         self.normal = wp.zeros(nv, dtype=wp.vec3d, device=d)  # contact normals of this round
         self.contact_n = wp.zeros(nv, dtype=wp.vec3d, device=d)  # and of the frame
         self.flier_bvh = None  # built on the first frame's boxes (a tree built on empty boxes stays bad)
         self._bvh_age = 0
+        # the sweeps' contacts (kernels/paper_contact.py)
+        self.v0 = wp.zeros(nv, dtype=wp.vec3d, device=d)
+        self.cand = wp.full((nv, paper_contact.MAX_CANDIDATES), -1, dtype=int, device=d)
+        self.ecand = wp.full((max(self.edges.shape[0], 1), paper_contact.MAX_CANDIDATES), -1, dtype=int, device=d)
+        self.flier_estart = wp.array(self.estart.astype(np.int32), dtype=int, device=d)
+        self.flier_tstart = wp.array(self.tstart.astype(np.int32), dtype=int, device=d)
+        self.rcand = wp.full((max(self.tris.shape[0], 1), paper_contact.MAX_CANDIDATES), -1, dtype=int, device=d)
+        self.rcount = wp.zeros(max(self.tris.shape[0], 1), dtype=int, device=d)
+        self.near = wp.zeros(nf, dtype=int, device=d)
+        self.wake = wp.zeros(nf, dtype=int, device=d)
+        # impact zones (collide.zone_*): labels, roots, the step's end positions, per-root sums
+        self.zone = wp.zeros(nv, dtype=int, device=d)
+        self.root = wp.zeros(nv, dtype=int, device=d)
+        self.zoned = wp.zeros(nv, dtype=int, device=d)
+        self.x_step = wp.zeros(nv, dtype=wp.vec3d, device=d)
+        self.z_mass = wp.zeros(nv, dtype=wp.float64, device=d)
+        self.z_mx = wp.zeros(nv, dtype=wp.vec3d, device=d)
+        self.z_mv = wp.zeros(nv, dtype=wp.vec3d, device=d)
+        self.z_ang = wp.zeros(nv, dtype=wp.vec3d, device=d)
+        self.z_inertia = wp.zeros(nv, dtype=wp.mat33d, device=d)
+        self.z_members = wp.zeros(nv, dtype=int, device=d)
+        self.z_fixed = wp.zeros(nv, dtype=int, device=d)
+        self.z_fixed_move = wp.zeros(nv, dtype=wp.vec3d, device=d)
+        self.z_changed = wp.zeros(1, dtype=int, device=d)
+        self.pairs = wp.zeros(max(4 * nv, 1), dtype=wp.vec4i, device=d)
+        self.xs = wp.zeros(nv, dtype=wp.vec3d, device=d)  # the sweeps' copy (Contacts.snapshot)
+        self.xq = wp.zeros(nv, dtype=wp.vec3d, device=d)  # and the substep's start
+        self.flier_nx = wp.array(np.asarray(nx or [1], dtype=np.int32), dtype=int, device=d)
+        self.flier_z = wp.array(np.asarray(zf or [0.0], dtype=np.float64), dtype=wp.float64, device=d)
+        self._candidates = 0
+        self.x_last = wp.zeros(nv, dtype=wp.vec3d, device=d)  # the last frame's start (frame_velocity)
+        self._last_frame = -2
+        self.contacts = Contacts(self, gid)
+        board.control.set_contacts(self.contacts)
         self.version = board.model.version
 
     def _transfer(self, x, with_w: bool = False) -> None:
         for group, state, slots, base, k, _ in self.parts:
-            gather, _ = collide.transfer_kernels(group.scalar)
+            gather = collide.transfer_kernels(group.scalar)[0]
             wp.launch(gather, dim=(group.n, k), device=self.board.device,
                       inputs=[state.pos, group.inv_mass, slots, base, int(with_w)], outputs=[x, self.w])
 
     # -------------------------------------------------------------------- per frame
     def begin(self) -> None:
-        """Before the step: remember where every particle starts the frame."""
-        if self.version != self.board.model.version:
+        """Before the step: remember where every particle starts the frame, and find the
+        contacts of the frame's sweeps (kernels/paper_contact.py): fliers whose boxes, from
+        where they are to where their velocities take them in the frame, come within the
+        paper's thickness and CANDIDATE_MARGIN of another's (or that are folded) hand their
+        particles' candidate triangles to the step. Reads back the active flags."""
+        board, d = self.board, self.board.device
+        if self.version != board.model.version:
             self._rebuild()
-        if self.n_fliers:
-            self._transfer(self.x0)
+        if not self.n_fliers:
+            return
+        self._transfer(self.x0)  # the frame's start, for the continuous check (a hold may jump from it)
+        glide = board.config.model == "paper"  # as the solver's frame sets them (solver._GroupPlan)
+        for group, state, slots, base, k, _ in self.parts:
+            # the fingers' holds first (the frame does them again, to the same values): a held
+            # particle's velocity is then its glide to the finger's target over the frame
+            grab_kernels.launch_hold(board.control.groups[group.key], state, group.substeps if glide else 0)
+            motion = collide.transfer_kernels(group.scalar)[2]
+            wp.launch(motion, dim=(group.n, k), device=d,
+                      inputs=[state.pos, state.prev, group.inv_mass, slots, base, 1.0 / group.h],
+                      outputs=[self.xs, self.v0, self.w])
+        dt = board.config.dt
+        if self._last_frame == board.frame - 1:
+            wp.launch(paper_contact.frame_velocity, dim=self.n_verts, device=d, inputs=[self.x0, self.w, dt],
+                      outputs=[self.x_last, self.v0])
+        else:
+            wp.copy(self.x_last, self.x0)
+        self._last_frame = board.frame
+        self.contacts.near_groups = ()
+        if self._candidates:  # last frame's
+            self.cand.fill_(-1)
+            self.ecand.fill_(-1)
+            self.rcand.fill_(-1)
+            self.rcount.zero_()
+            self.near.zero_()
+            self._candidates = 0
+        margin = board.config.thickness + CANDIDATE_MARGIN
+        wp.launch(paper_contact.predict, dim=self.n_verts, device=d, inputs=[self.x0, self.v0, dt], outputs=[self.x1])
+        self.folded.zero_()
+        wp.launch(collide.flier_boxes, dim=self.n_fliers, device=d,
+                  inputs=[self.x0, self.x1, self.flier_vstart, margin], outputs=[self.box_lo, self.box_hi, self.moving])
+        wp.launch(collide.flag_folded, dim=self.tris.shape[0], device=d,
+                  inputs=[self.x0, self.x1, self.tris, self.tri_flier], outputs=[self.folded])
+        for group, state, slots, base, k, first in self.parts:  # awake paper can move this frame
+            wp.launch(paper_contact.flag_awake, dim=k, device=d, inputs=[state.active, slots, first],
+                      outputs=[self.moving])
+        self._flier_tree()
+        self.active.zero_()
+        wp.launch(collide.flag_active, dim=self.n_fliers, device=d,
+                  inputs=[self.flier_bvh.id, self.box_lo, self.box_hi, self.moving, self.folded], outputs=[self.active])
+        act = np.flatnonzero(self.active.numpy())
+        if len(act) == 0:
+            return
+        n = self._narrow_arrays(act, "sweeps")
+        wp.launch(collide.triangle_boxes, dim=n["tris"].shape[0], device=d,
+                  inputs=[self.x0, self.x1, self.tris, n["tris"], margin], outputs=[n["lo"], n["hi"]])
+        if "bvh" in n:
+            n["bvh"].refit()
+        else:
+            n["bvh"] = wp.Bvh(n["lo"], n["hi"])
+        wp.launch(collide.edge_boxes, dim=n["edges"].shape[0], device=d,
+                  inputs=[self.x0, self.x1, self.edges, n["edges"], margin], outputs=[n["elo"], n["ehi"]])
+        if "edge_bvh" in n:
+            n["edge_bvh"].refit()
+        else:
+            n["edge_bvh"] = wp.Bvh(n["elo"], n["ehi"])
+        self.wake.zero_()
+        wp.launch(paper_contact.find_edge_candidates, dim=n["edges"].shape[0], device=d,
+                  inputs=[self.x0, self.v0, self.w, dt, self.edges, n["edges"], self.edge_flier, self.folded,
+                          self.flier_vstart, self.flier_nx, self.flier_z, n["edge_bvh"].id, n["elo"], n["ehi"],
+                          margin, board.config.thickness],
+                  outputs=[self.ecand, self.near])
+        wp.launch(paper_contact.find_candidates, dim=n["verts"].shape[0], device=d,
+                  inputs=[self.x0, self.v0, dt, n["verts"], self.vert_flier, self.tris, n["tris"],
+                          self.tri_flier, self.folded, self.moving, self.flier_vstart, self.flier_nx, self.flier_z,
+                          n["bvh"].id, margin, board.config.thickness],
+                  outputs=[self.cand, self.near, self.wake, self.rcand, self.rcount])
+        self._candidates = 1
+        self.contacts.near_groups = tuple(dict.fromkeys(self.owner[f][0].key for f in act))
+        for group, state, slots, base, k, first in self.parts:
+            wp.launch(collide.wake_touched, dim=k, device=d, inputs=[self.wake, first, slots],
+                      outputs=[state.active, state.rest_frames])
+
+    def _flier_tree(self) -> None:
+        """The flier BVH over the current boxes: refitted, and rebuilt every REBUILD_FRAMES calls
+        as fliers wander."""
+        if self.flier_bvh is None or self._bvh_age >= REBUILD_FRAMES:
+            self.flier_bvh, self._bvh_age = wp.Bvh(self.box_lo, self.box_hi), 0
+        else:
+            self.flier_bvh.refit()
+            self._bvh_age += 1
 
     def finish(self) -> None:
         """After the step: push, check and stop short until no paper passes through paper.
@@ -132,24 +297,21 @@ class Collider:
         bounds = wp.vec3d(board.size[0], board.size[1], board.config.depth)
         self._transfer(self.x1, with_w=True)
         nf = self.n_fliers
-        for a in (self.folded, self.active, self.touched, self.stopped, self.changed, self.counts, self.contact_n):
+        for a in (self.folded, self.active, self.touched, self.stopped, self.changed, self.counts, self.contact_n,
+                  self.zoned):
             a.zero_()
         wp.launch(collide.flier_boxes, dim=nf, device=d, inputs=[self.x0, self.x1, self.flier_vstart, gap],
                   outputs=[self.box_lo, self.box_hi, self.moving])
         wp.launch(collide.flag_folded, dim=self.tris.shape[0], device=d,
                   inputs=[self.x0, self.x1, self.tris, self.tri_flier], outputs=[self.folded])
-        if self.flier_bvh is None or self._bvh_age >= REBUILD_FRAMES:
-            self.flier_bvh, self._bvh_age = wp.Bvh(self.box_lo, self.box_hi), 0
-        else:
-            self.flier_bvh.refit()  # same tree, new boxes; rebuilt every REBUILD_FRAMES as fliers wander
-            self._bvh_age += 1
+        self._flier_tree()
         wp.launch(collide.flag_active, dim=nf, device=d,
                   inputs=[self.flier_bvh.id, self.box_lo, self.box_hi, self.moving, self.folded], outputs=[self.active])
         act = np.flatnonzero(self.active.numpy())
         self._active = len(act)
         if len(act) == 0:
             return
-        n = self._narrow_arrays(act)
+        n = self._narrow_arrays(act, "check")
         vert_ids, tri_ids, edge_ids = n["verts"], n["tris"], n["edges"]
         nv, nt, ne = vert_ids.shape[0], tri_ids.shape[0], edge_ids.shape[0]
 
@@ -174,7 +336,9 @@ class Collider:
                           self.folded, n["bvh"].id, gap, bounds],
                   outputs=[n["pushed"], self.changed, self.touched, self.counts])
         wp.launch(collide.write_pushed, dim=nv, device=d, inputs=[vert_ids, n["pushed"], single], outputs=[self.x1])
-        # 2-3. continuous check and stopping short, until nothing collides
+        # 2-3. continuous check and impact zones, until nothing collides
+        wp.copy(self.x_step, self.x1)
+        wp.launch(collide.zone_reset, dim=nv, device=d, inputs=[vert_ids], outputs=[self.zone])
         for rounds in range(1, 10 * MAX_ROUNDS):
             bvhs()
             self.hits.zero_()
@@ -182,14 +346,28 @@ class Collider:
             wp.launch(collide.vertex_face_ccd, dim=nv, device=d,
                       inputs=[self.x0, self.x1, vert_ids, self.vert_flier, self.tris, tri_ids, self.tri_flier,
                               self.folded, n["bvh"].id, gap, self.dirty, first],
-                      outputs=[self.toi, self.normal, self.touched, self.hits])
+                      outputs=[self.toi, self.normal, self.touched, self.hits, self.pairs])
             wp.launch(collide.edge_edge_ccd, dim=ne, device=d,
                       inputs=[self.x0, self.x1, self.edges, edge_ids, self.edge_flier, self.folded, n["edge_bvh"].id,
                               n["elo"], n["ehi"], self.dirty, first],
-                      outputs=[self.toi, self.normal, self.touched, self.hits])
+                      outputs=[self.toi, self.normal, self.touched, self.hits, self.pairs])
+            wp.launch(collide.edge_face_crossings, dim=ne, device=d,
+                      inputs=[self.x0, self.x1, self.edges, edge_ids, self.edge_flier, self.tris, tri_ids,
+                              self.tri_flier, self.folded, n["bvh"].id, n["elo"], n["ehi"]],
+                      outputs=[self.toi, self.normal, self.touched, self.hits, self.pairs])
             self._rounds = rounds
-            if int(self.hits.numpy()[0]) == 0:
+            hits = int(self.hits.numpy()[0])
+            if hits == 0:
                 break
+            if SHORT_ROUNDS < rounds < MAX_ROUNDS and hits <= self.pairs.shape[0]:
+                self.dirty.zero_()
+                self._zones(vert_ids, hits, single, bounds)
+                for a in (self.toi,):
+                    a.fill_(1.0e30)
+                self.normal.zero_()
+                wp.launch(collide.flag_folded, dim=self.tris.shape[0], device=d,
+                          inputs=[self.x0, self.x1, self.tris, self.tri_flier], outputs=[self.folded])
+                continue
             if rounds >= MAX_ROUNDS:  # slow to settle: whole fliers in contact go back to their start
                 wp.launch(collide.stop_fliers, dim=nv, device=d,
                           inputs=[vert_ids, self.vert_flier, self.touched], outputs=[self.toi])
@@ -207,19 +385,44 @@ class Collider:
         else:
             raise RuntimeError("collision fail-safe did not settle")  # unreachable: fliers at their start cannot collide
         for group, state, slots, base, k, first in self.parts:
-            _, scatter = collide.transfer_kernels(group.scalar)
+            scatter = collide.transfer_kernels(group.scalar)[1]
             wp.launch(scatter, dim=(group.n, k), device=d,
-                      inputs=[self.x1, self.stopped, self.contact_n, self.changed, slots, base],
+                      inputs=[self.x0, self.x1, self.stopped, self.contact_n, self.zoned, self.changed, slots, base,
+                              group.substeps],
                       outputs=[state.pos, state.prev])
             wp.launch(collide.wake_touched, dim=k, device=d, inputs=[self.touched, first, slots],
                       outputs=[state.active, state.rest_frames])
 
-    def _narrow_arrays(self, act: np.ndarray) -> dict:
+    def _zones(self, vert_ids, hits: int, single: int, bounds) -> None:
+        """Join the round's ``hits`` colliding pairs into the impact zones and move every zone of
+        two or more particles rigidly from the frame's start (collide.zone_*)."""
+        d, nv = self.board.device, vert_ids.shape[0]
+        while True:
+            self.z_changed.zero_()
+            wp.launch(collide.zone_join, dim=hits, device=d, inputs=[self.pairs, hits], outputs=[self.zone, self.z_changed])
+            if int(self.z_changed.numpy()[0]) == 0:
+                break
+        wp.launch(collide.zone_flatten, dim=nv, device=d, inputs=[vert_ids, self.zone], outputs=[self.root])
+        for a in (self.z_mass, self.z_mx, self.z_mv, self.z_ang, self.z_inertia, self.z_members, self.z_fixed,
+                  self.z_fixed_move):
+            a.zero_()
+        wp.launch(collide.zone_sums, dim=nv, device=d, inputs=[vert_ids, self.root, self.x0, self.x_step, self.w],
+                  outputs=[self.z_mass, self.z_mx, self.z_mv, self.z_members, self.z_fixed, self.z_fixed_move])
+        wp.launch(collide.zone_moments, dim=nv, device=d,
+                  inputs=[vert_ids, self.root, self.x0, self.x_step, self.w, self.z_mass, self.z_mx, self.z_members],
+                  outputs=[self.z_ang, self.z_inertia])
+        wp.launch(collide.zone_move, dim=nv, device=d,
+                  inputs=[vert_ids, self.root, self.x0, self.w, self.z_mass, self.z_mx, self.z_mv, self.z_members,
+                          self.z_fixed, self.z_ang, self.z_inertia, self.z_fixed_move, self.x_step, bounds, single],
+                  outputs=[self.x1, self.zoned, self.changed, self.dirty])
+
+    def _narrow_arrays(self, act: np.ndarray, use: str) -> dict:
         """Index lists, boxes and BVHs of the narrow phase for active fliers ``act``, kept while the
-        active set stays the same (the BVHs are then refitted, not rebuilt)."""
+        active set stays the same (the BVHs are then refitted, not rebuilt); one set for each
+        ``use`` ("sweeps": the contacts' candidates, "check": the continuous check)."""
         key = act.tobytes()
-        if self._narrow is not None and self._narrow["key"] == key:
-            return self._narrow
+        if self._narrow.get(use) is not None and self._narrow[use]["key"] == key:
+            return self._narrow[use]
         d = self.board.device
         n = {"key": key,
              "verts": wp.array(_ranges(self.vstart, act), dtype=int, device=d),
@@ -229,11 +432,12 @@ class Collider:
         n["lo"], n["hi"] = wp.zeros(nt, dtype=wp.vec3, device=d), wp.zeros(nt, dtype=wp.vec3, device=d)
         n["elo"], n["ehi"] = wp.zeros(ne, dtype=wp.vec3, device=d), wp.zeros(ne, dtype=wp.vec3, device=d)
         n["pushed"] = wp.zeros(n["verts"].shape[0], dtype=wp.vec3d, device=d)
-        self._narrow = n
+        self._narrow[use] = n
         return n
 
     @property
     def stats(self) -> dict:
         """The last frame's collision work (reads two counters back from the device)."""
         pushed, stopped = (int(c) for c in self.counts.numpy()[:2]) if self._active else (0, 0)
-        return {"active": self._active, "rounds": self._rounds, "stopped": stopped, "pushed": pushed}
+        zoned = int(self.zoned.numpy().sum()) if self._active else 0
+        return {"active": self._active, "rounds": self._rounds, "stopped": stopped, "pushed": pushed, "zoned": zoned}

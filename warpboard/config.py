@@ -200,6 +200,7 @@ class SimConfig:
     #: particle's inverse mass is finite and the projection's divisor normal in float32
     grammage: float = 0.080
     thickness: float = 1e-4  #: paper thickness, m: stacked fliers rest this far apart in z
+    paper_friction: float = 0.4  #: Coulomb friction coefficient of paper on paper (with collisions)
     lift: float = 0.02  #: height a grabbed particle is lifted above its rest height, m
     grab_radius: float = 0.02  #: particles within this distance of a touch are grabbed, m
     depth: float = 0.25  #: particles are kept within z in [0, depth] (the glass), m
@@ -223,8 +224,10 @@ class SimConfig:
     #: None: no air at all, and no wind work in the kernels; ``Wind(velocity=(0, 0, 0))``: still
     #: air, whose drag slows paper moving through it (``Wind.still``)
     wind: Wind | None = None
-    #: paper-paper collisions (within a flier and between fliers): proximity push to half a paper
-    #: thickness and a continuous check with a fail-safe, once per frame (warpboard/collisions.py)
+    #: paper-paper collisions (within a flier and between fliers): contacts with friction
+    #: (``paper_friction``) in the sweeps, and a proximity push and a continuous check with
+    #: impact zones after the step (warpboard/collisions.py); the step kernel is then the generic
+    #: one
     collisions: bool = False
 
     def __post_init__(self):
@@ -303,6 +306,7 @@ class SimConfig:
         object.__setattr__(self, "restore_strain", check_real("restore_strain", self.restore_strain, low=0.0))
         object.__setattr__(self, "grammage", check_real("grammage", self.grammage, low=1e-6, high=1e3))
         object.__setattr__(self, "thickness", check_real("thickness", self.thickness, low=0.0))
+        object.__setattr__(self, "paper_friction", check_real("paper_friction", self.paper_friction, low=0.0))
         object.__setattr__(self, "lift", check_real("lift", self.lift, low=0.0))
         object.__setattr__(self, "grab_radius", check_real("grab_radius", self.grab_radius, low=0.0))
         object.__setattr__(self, "depth", check_real("depth", self.depth, low=0.0, low_open=True))

@@ -125,6 +125,7 @@ class Control:
         self.air: Wind | None = None
         self.groups: dict[tuple[int, int, int], GroupControl] = {}
         self.version = 0
+        self.contacts = None  # the collision stage's arrays the sweeps read (set_contacts)
         self.set_wind(wind)
 
     def set_wind(self, wind: Wind | None) -> None:
@@ -138,8 +139,30 @@ class Control:
         group = self.groups[model.key] = GroupControl(model, long_range)
         return group
 
+    def set_contacts(self, contacts) -> None:
+        """The collision stage's arrays (:class:`warpboard.collisions.Contacts`, or None) that the
+        sweeps' paper-paper contacts read; their contents change every frame in place."""
+        self.contacts = contacts
+        self.version += 1
+
     def struct(self, key, scalar):
         c = group_structs(scalar)[2]()
         c.wind = self.wind
         c.attach = self.groups[key].attach
+        k = self.contacts
+        if k is None:
+            if not hasattr(self, "_no_contacts"):
+                d, one = self.device, wp.full(1, -1, dtype=int, device=self.device)
+                self._no_contacts = (one, None, wp.zeros(1, dtype=wp.vec3i, device=d),
+                                     wp.zeros(1, dtype=wp.vec3d, device=d), wp.zeros(1, dtype=wp.float64, device=d),
+                                     wp.full(1, -1, dtype=wp.vec2i, device=d), wp.full((1, 8), -1, dtype=int, device=d))
+            i, v4, v3i, v3d, w, v2, i2 = self._no_contacts
+            c.gid, c.near, c.vstart, c.tri_flier, c.estart, c.edge_flier, c.tstart, c.vert_flier = i, i, i, i, i, i, i, i
+            c.cand, c.tris, c.obst_x, c.obst_q, c.obst_w, c.edges, c.ecand, c.rcand, c.flier_z = i2, v3i, v3d, v3d, w, v2, i2, i2, w
+        else:
+            c.gid = k.gid[key]
+            c.near, c.vstart, c.cand, c.tris, c.tri_flier = k.near, k.vstart, k.cand, k.tris, k.tri_flier
+            c.estart, c.edges, c.edge_flier, c.ecand = k.estart, k.edges, k.edge_flier, k.ecand
+            c.tstart, c.rcand, c.vert_flier, c.flier_z = k.tstart, k.rcand, k.vert_flier, k.flier_z
+            c.obst_x, c.obst_q, c.obst_w = k.x, k.q, k.w
         return c

@@ -33,7 +33,7 @@ from .kernels import grab as grab_kernels
 from .kernels import shape_checks, step_tiled, step_unrolled
 from .kernels.frame import StepFlags
 from .kernels.integrate import carries
-from .kernels.step import advance_clock, projections, step_kernel
+from .kernels.step import advance_clock, projections, step_kernel, sweep_kernels
 from .kernels.types import group_structs, vec_types
 from .kernels.wind import wind_particles_kernel
 from .state import creasing_families
@@ -45,6 +45,10 @@ from .state import creasing_families
 #: 0.079-0.087 ms at 1,000 and 0.365 ms at 10,000, about linear in the count, so the two cross
 #: near 4,500. The crossing is interpolated, from runs of neighbouring commits.
 AUTO_TILED_MAX_FLIERS = 4500
+
+#: paper-paper contacts (SimConfig.collisions): a particle further behind a candidate triangle's
+#: face than this share of the group's smallest cell side is left to the continuous check
+CONTACT_DEPTH_CELLS = 0.5
 
 
 def designs(nx: int, ny: int, config, cuda: bool, carried: bool = False, families=None) -> tuple[bool, bool, bool]:
@@ -62,9 +66,11 @@ def designs(nx: int, ny: int, config, cuda: bool, carried: bool = False, familie
 
 
 class _GroupPlan:
-    """What a frame launches for one group: its structs, design and kernel."""
+    """What a frame launches for one group: its structs, design and kernel (``contacts``: the
+    generic design with the paper-paper contacts, for frames in which its fliers may touch
+    paper; else the design the scene picks, for the others)."""
 
-    def __init__(self, solver, key, model, state, control):
+    def __init__(self, solver, key, model, state, control, contacts: bool = False):
         cfg = solver.config
         gm, gs, gc = model.groups[key], state.groups[key], control.groups[key]
         self.model, self.state, self.control = gm, gs, gc
@@ -84,6 +90,7 @@ class _GroupPlan:
             primal=any(f.linear for f in topo.families),
             converge=cfg.tolerance > 0.0,
             creases=gs.creasing,
+            contacts=contacts,
         )
         self.families = projections(topo.families, sc)
         self.glide = cfg.model == "paper"  # fingers lead the paper over the substeps (grab.glide_particles)
@@ -103,8 +110,13 @@ class _GroupPlan:
         p.sweeps_max = cfg.sweep_limit if self.flags.converge else cfg.iterations
         p.tol2 = (cfg.tolerance * cfg.tolerance)
         p.residual = wp.zeros(gm.capacity if self.flags.converge else 1, dtype=sc, device=gm.device)
+        p.contact_gap, p.contact_mu = cfg.thickness, cfg.paper_friction
+        cells = gm.cell_host[:2][gm.cell_host[:2] > 0.0]
+        p.contact_depth = CONTACT_DEPTH_CELLS * float(cells.min()) if cfg.collisions and cells.size else 0.0
         self.unrolled, can_tile, always_tiled = designs(gm.nx, gm.ny, cfg, gm.device.is_cuda, gs.carried,
                                                         topo.families)
+        if contacts:  # the contacts' stage is the generic design's only
+            self.unrolled = can_tile = always_tiled = False
         self.tiled = can_tile and (always_tiled or gm.count <= AUTO_TILED_MAX_FLIERS)
         cap, d = gm.capacity, gm.device
         # the bending's scratch in memory: the generic and tiled designs' (the unrolled one keeps
@@ -115,6 +127,8 @@ class _GroupPlan:
         p.diag = wp.zeros((gm.n, cap) if scratch else (1, 1), dtype=sc, device=d)
         p.bend_lin, p.bend_inc = step_tiled.bending_tables(topo, d)
         p.lam = wp.zeros((max(topo.constraint_count, 1), cap) if self.flags.xpbd else (1, 1), dtype=sc, device=d)
+        p.turn = wp.zeros(cap if self.flags.contacts else 1, dtype=wp.vec2i, device=d)
+        p.turn_last = wp.zeros(cap if self.flags.contacts else 1, dtype=sc, device=d)
         self.params = p
         self.m = gm.struct(model.bounds)
         self.s = gs.struct(state.clock, sc)
@@ -129,6 +143,8 @@ class _GroupPlan:
             self.kernel = step_unrolled.unrolled_step_kernel(topo, self.flags)
         else:
             self.kernel = step_kernel(self.flags, self.families)
+            if self.flags.contacts:  # a frame with paper-paper contacts: its sweeps one by one
+                self.split_kernels = sweep_kernels(self.flags, self.families)
         self.design = "tiled" if self.tiled else "unrolled" if self.unrolled else "generic"
         if gs.creasing:
             self.crease_kernel = crease.crease_kernel(sc, creasing_families(topo))
@@ -138,9 +154,26 @@ class _GroupPlan:
         return self.model.topology.lanes
 
     def launch(self, solver) -> None:
+        self.hold()
+        self.run()
+        self.after(solver)
+
+    def hold(self) -> None:
+        """The fingers' holds (before the step)."""
+        grab_kernels.launch_hold(self.control, self.state, self.model.substeps if self.glide else 0)
+
+    def launch_split(self, kind: str, it: int = 0) -> None:
+        """One launch of the frame cut at its sweeps (step.sweep_kernels): ``kind`` "start",
+        "substep", "sweep" (sweep ``it`` of the substep) or "end"."""
+        start, substep, sweep, end = self.split_kernels
+        kernel = {"start": start, "substep": substep, "sweep": sweep, "end": end}[kind]
+        args = [self.m, self.s, self.c, self.params] + ([it] if kind == "sweep" else [])
+        wp.launch(kernel, dim=self.model.capacity, device=self.model.device, inputs=args)
+
+    def run(self) -> None:
+        """The step kernel."""
         gm = self.model
         args = [self.m, self.s, self.c, self.params]
-        grab_kernels.launch_hold(self.control, self.state, gm.substeps if self.glide else 0)
         if self.tiled:
             if self.flags.has_wind:  # the tiled kernel has no wind stage: the impulse goes first
                 wp.launch(wind_particles_kernel(gm.scalar), dim=(gm.n, gm.capacity), device=gm.device, inputs=args)
@@ -150,6 +183,10 @@ class _GroupPlan:
             wp.launch(self.kernel, dim=gm.capacity, block_dim=step_unrolled.BLOCK_DIM, device=gm.device, inputs=args)
         else:
             wp.launch(self.kernel, dim=gm.capacity, device=gm.device, inputs=args)
+
+    def after(self, solver) -> None:
+        """What follows the step: the fingers' landing, the creases, the shape checks."""
+        gm = self.model
         if self.glide:
             grab_kernels.launch_land(self.control, self.state)
         if self.flags.creases:
@@ -203,9 +240,42 @@ class Solver:
             self._restoring = self.config.restore_strain > 0.0 and not (air is not None and not air.still)
             self._plans = {key: _GroupPlan(self, key, model, state, control)
                            for key, gm in model.groups.items() if gm.count}
+            self._contact_plans = {}  # made when a group first has contacts (SimConfig.collisions)
+            self._layout = (model, state, control)
             self._signature = signature
             self._graph = None
         return self._plans
+
+    def _contact_plan(self, key) -> _GroupPlan:
+        """The group ``key``'s plan for frames with paper-paper contacts (the generic design with
+        the contacts' stage), made on first use."""
+        if key not in self._contact_plans:
+            self._contact_plans[key] = _GroupPlan(self, key, *self._layout, contacts=True)
+        return self._contact_plans[key]
+
+    def _launch_in_contact(self, plans, contacts) -> None:
+        """The frame of the groups ``plans`` whose fliers may touch other paper, cut at its
+        sweeps (step.sweep_kernels) so that each sweep reads the others' particles as the sweep
+        before left them (``contacts.snapshot``): Jacobi between fliers, Gauss-Seidel within one.
+        The frame's substeps run in rounds, as many as the most substeps of a group; a group of
+        fewer substeps runs one in as many rounds as it has substeps."""
+        for plan in plans:
+            plan.hold()
+            plan.launch_split("start")
+        rounds = max(plan.model.substeps for plan in plans)
+        for r in range(rounds):
+            part = [p for p in plans if ((r + 1) * p.model.substeps) // rounds > (r * p.model.substeps) // rounds]
+            contacts.snapshot(start=True)
+            for plan in part:
+                plan.launch_split("substep")
+            for it in range(max(plan.params.sweeps_max for plan in part)):
+                contacts.snapshot()
+                for plan in part:
+                    if it < plan.params.sweeps_max:
+                        plan.launch_split("sweep", it)
+        for plan in plans:
+            plan.launch_split("end")
+            plan.after(self)
 
     def design_of(self, key) -> str:
         """The design the group ``key`` ran in the last frame: "generic", "unrolled" or "tiled"."""
@@ -217,6 +287,10 @@ class Solver:
             raise ValueError(f"dt must be the settings' dt={self.config.dt!r} s (substeps and damping are "
                              f"compiled for it), got {dt!r}")
         plans = self.plan(model, state, control)
+        near = control.contacts.near_groups if control.contacts is not None else ()
+        if near:  # paper-paper contacts this frame: the groups in contact sweep in step
+            self._launch(plans, state, near, control.contacts)
+            return
         if not self.use_graph:
             self._launch(plans, state)
             return
@@ -229,7 +303,10 @@ class Solver:
             return
         wp.capture_launch(self._graph)
 
-    def _launch(self, plans, state) -> None:
-        for plan in plans.values():
-            plan.launch(self)
+    def _launch(self, plans, state, near=(), contacts=None) -> None:
+        for key, plan in plans.items():
+            if key not in near:
+                plan.launch(self)
+        if near:
+            self._launch_in_contact([self._contact_plan(key) for key in near if key in plans], contacts)
         wp.launch(advance_clock, dim=1, inputs=[state.clock, state.clock.dtype(self.config.dt)], device=self.device)

@@ -1,14 +1,20 @@
 # Collisions of paper with paper (itself and other fliers), after Bridson, Fedkiw and Anderson
-# (2002), once per frame after the step:
+# (2002), once per frame after the step: the fail-safe behind the sweeps' contacts
+# (paper_contact.py), for what they leave.
 #   1. proximity: a particle closer than the gap to a triangle it is not part of is pushed back
 #      to the gap, on the side it was on at the start of the frame (so the stacking order holds);
 #   2. continuous check of the frame's straight-line motion, vertex-face and edge-edge (the cubic
-#      of coplanarity in float64, each root tested for contact);
-#   3. response: every particle of a colliding pair stops short of the contact (at 80% of the
-#      time to it, at rest), and 2-3 repeat until no collision is left; after a few rounds the
-#      particles go back to where they started the frame, and in the end whole fliers do (the
-#      fail-safe). The start of the frame is free of crossings and only motions without
-#      collision are kept, so the end of it is too: paper never passes through paper.
+#      of coplanarity in float64, each root tested for contact): a pair collides where its motion
+#      passes through an odd number of times (a chord that dips through and back out stands for
+#      substeps that the sweeps kept apart);
+#   3. response: for a few rounds every particle of a colliding pair stops short of the contact
+#      (at 80% of the time to it, gliding on along it); then the colliding pairs join impact
+#      zones (with those of earlier rounds) that move rigidly over the frame, their momentum and
+#      angular momentum kept (Bridson et al. 2002, sec. 7.4; Harmon et al. 2008); 2-3 repeat
+#      until no collision is left, and in the end whole fliers in contact go back to where they
+#      started the frame (the last resort). The start of the frame is free of crossings and only
+#      motions without collision are kept, so the end of it is too: paper never passes through
+#      paper.
 # Broad phase: a box per flier (start and end of the frame); only fliers whose boxes overlap
 # another moving flier's, or that are folded (a triangle facing away from the viewer or edge
 # on), take part, and a BVH over triangles' swept boxes finds the candidate pairs.
@@ -35,7 +41,8 @@ def differ(a: wp.vec3d, b: wp.vec3d) -> bool:
 @functools.cache
 def transfer_kernels(scalar):
     """Kernels copying a group's particles (``pos[p, slot]`` of ``scalar`` precision) to and from
-    the collision arrays (float64, flier-major: vertex ``base + i * n + p`` for the i-th slot)."""
+    the collision arrays (float64, flier-major: vertex ``base + i * n + p`` for the i-th slot):
+    ``(gather, scatter, gather_motion)``."""
     vec3 = wp.types.vector(3, scalar)
 
     @wp.kernel
@@ -48,13 +55,16 @@ def transfer_kernels(scalar):
             w[v] = wp.float64(inv_mass[p, slots[i]])
 
     @wp.kernel
-    def scatter(x1: wp.array(dtype=wp.vec3d), stopped: wp.array(dtype=int), contact_n: wp.array(dtype=wp.vec3d),
-                changed: wp.array(dtype=int), slots: wp.array(dtype=int), base: int,
-                pos: wp.array2d(dtype=vec3), prev: wp.array2d(dtype=vec3)):
+    def scatter(x0: wp.array(dtype=wp.vec3d), x1: wp.array(dtype=wp.vec3d), stopped: wp.array(dtype=int),
+                contact_n: wp.array(dtype=wp.vec3d), zoned: wp.array(dtype=int), changed: wp.array(dtype=int),
+                slots: wp.array(dtype=int), base: int, substeps: int, pos: wp.array2d(dtype=vec3),
+                prev: wp.array2d(dtype=vec3)):
         p, i = wp.tid()
         v = base + i * pos.shape[0] + p
         f = slots[i]
-        if stopped[v] != 0:
+        if zoned[v] != 0:  # moved with its impact zone: it goes on at the zone's velocity
+            prev[p, f] = vec3(x1[v] - (x1[v] - x0[v]) / wp.float64(substeps))
+        elif stopped[v] != 0:
             # stopped short by a contact: it keeps the part of its velocity along the contact
             # plane and loses the part into it (an inelastic, frictionless contact); put back by
             # the fail-safe (no normal), it starts the next frame at rest
@@ -70,7 +80,20 @@ def transfer_kernels(scalar):
         if changed[v] != 0:
             pos[p, f] = vec3(x1[v])
 
-    return gather, scatter
+    @wp.kernel
+    def gather_motion(pos: wp.array2d(dtype=vec3), prev: wp.array2d(dtype=vec3), inv_mass: wp.array2d(dtype=scalar),
+                      slots: wp.array(dtype=int), base: int, inv_h: wp.float64, x: wp.array(dtype=wp.vec3d),
+                      vel: wp.array(dtype=wp.vec3d), w: wp.array(dtype=wp.float64)):
+        """Positions, velocities over the last substep (``inv_h``: 1 / its length) and inverse
+        masses of a group's particles at the frame's start."""
+        p, i = wp.tid()
+        v = base + i * pos.shape[0] + p
+        f = slots[i]
+        x[v] = wp.vec3d(pos[p, f])
+        vel[v] = (wp.vec3d(pos[p, f]) - wp.vec3d(prev[p, f])) * inv_h
+        w[v] = wp.float64(inv_mass[p, f])
+
+    return gather, scatter, gather_motion
 
 
 # ------------------------------------------------------------------------ broad phase
@@ -326,9 +349,13 @@ def coplanar_times(d: wp.vec3d, dd: wp.vec3d, e: wp.vec3d, de: wp.vec3d, g: wp.v
 def vertex_face_time(p0: wp.vec3d, p1: wp.vec3d, a0: wp.vec3d, a1: wp.vec3d, b0: wp.vec3d, b1: wp.vec3d,
                      c0: wp.vec3d, c1: wp.vec3d) -> wp.float64:
     """The first time in [0, 1] at which point p meets triangle abc while all move in straight
-    lines over the frame, or -1."""
+    lines over the frame, where it passes through the face an odd number of times, or -1. The
+    straight lines stand for the substeps' paths, which the sweeps' contacts kept apart: a line
+    that dips through the face and comes back out through it is a chord of a path that did not."""
     ts = coplanar_times(p0 - a0, (p1 - a1) - (p0 - a0), b0 - a0, (b1 - a1) - (b0 - a0), c0 - a0,
                         (c1 - a1) - (c0 - a0))
+    first = wp.float64(-1.0)
+    count = int(0)
     for k in range(3):
         t = ts[k]
         if t < wp.float64(0.0):
@@ -336,13 +363,25 @@ def vertex_face_time(p0: wp.vec3d, p1: wp.vec3d, a0: wp.vec3d, a1: wp.vec3d, b0:
         a = a0 + t * (a1 - a0)
         if inside_triangle(p0 + t * (p1 - p0) - a, b0 + t * (b1 - b0) - a, c0 + t * (c1 - c0) - a,
                            wp.float64(BARY_TOL)):
-            return t
+            if count == 0:
+                first = t
+            count += 1
+    if count % 2 == 1:
+        return first
     return wp.float64(-1.0)
 
 
 @wp.func
 def segment_distance(p: wp.vec3d, q: wp.vec3d, r: wp.vec3d, s: wp.vec3d) -> wp.float64:
-    """Distance between segments pq and rs (Ericson, Real-Time Collision Detection, 5.1.9)."""
+    """Distance between segments pq and rs."""
+    uv = segment_closest(p, q, r, s)
+    return wp.length((p + uv[0] * (q - p)) - (r + uv[1] * (s - r)))
+
+
+@wp.func
+def segment_closest(p: wp.vec3d, q: wp.vec3d, r: wp.vec3d, s: wp.vec3d) -> wp.vec2d:
+    """Parameters (u on pq, v on rs) of the closest points of segments pq and rs (Ericson,
+    Real-Time Collision Detection, 5.1.9)."""
     d1 = q - p
     d2 = s - r
     w = p - r
@@ -354,7 +393,7 @@ def segment_distance(p: wp.vec3d, q: wp.vec3d, r: wp.vec3d, s: wp.vec3d) -> wp.f
     u = zero
     v = zero
     if a <= wp.float64(1.0e-30) and e <= wp.float64(1.0e-30):
-        return wp.length(w)
+        return wp.vec2d(0.0, 0.0)
     if a <= wp.float64(1.0e-30):
         v = wp.clamp(f / e, zero, one)
     else:
@@ -373,23 +412,29 @@ def segment_distance(p: wp.vec3d, q: wp.vec3d, r: wp.vec3d, s: wp.vec3d) -> wp.f
             elif v > one:
                 v = one
                 u = wp.clamp((b - c) / a, zero, one)
-    return wp.length((p + u * d1) - (r + v * d2))
+    return wp.vec2d(u, v)
 
 
 @wp.func
 def edge_edge_time(p0: wp.vec3d, p1: wp.vec3d, q0: wp.vec3d, q1: wp.vec3d, r0: wp.vec3d, r1: wp.vec3d,
                    s0: wp.vec3d, s1: wp.vec3d) -> wp.float64:
     """The first time in [0, 1] at which edges pq and rs meet while their ends move in straight
-    lines over the frame, or -1."""
+    lines over the frame, where they meet an odd number of times (vertex_face_time), or -1."""
     ts = coplanar_times(r0 - p0, (r1 - p1) - (r0 - p0), q0 - p0, (q1 - p1) - (q0 - p0), s0 - r0,
                         (s1 - r1) - (s0 - r0))
+    first = wp.float64(-1.0)
+    count = int(0)
     for k in range(3):
         t = ts[k]
         if t < wp.float64(0.0):
             continue
         gap = segment_distance(p0 + t * (p1 - p0), q0 + t * (q1 - q0), r0 + t * (r1 - r0), s0 + t * (s1 - s0))
         if gap <= wp.float64(EDGE_TOL):
-            return t
+            if count == 0:
+                first = t
+            count += 1
+    if count % 2 == 1:
+        return first
     return wp.float64(-1.0)
 
 
@@ -421,7 +466,7 @@ def unit(v: wp.vec3d) -> wp.vec3d:
 @wp.func
 def clamp_pair(v0: int, v1: int, v2: int, v3: int, t: wp.float64, n: wp.vec3d, x0: wp.array(dtype=wp.vec3d),
                x1: wp.array(dtype=wp.vec3d), toi: wp.array(dtype=wp.float64), normal: wp.array(dtype=wp.vec3d),
-               hits: wp.array(dtype=int)):
+               hits: wp.array(dtype=int), pairs: wp.array(dtype=wp.vec4i)):
     """A contact at time ``t`` with normal ``n`` of a pair whose particles are v0..v3: each of
     them will stop short of ``t`` (the earliest over its contacts) and slide on along the contact
     planes; counted if any of them moves."""
@@ -442,7 +487,9 @@ def clamp_pair(v0: int, v1: int, v2: int, v3: int, t: wp.float64, n: wp.vec3d, x
         if differ(x0[v], x1[v]):
             m = 1
     if m != 0:
-        wp.atomic_add(hits, 0, 1)
+        k = wp.atomic_add(hits, 0, 1)
+        if k < pairs.shape[0]:  # the round's pairs, for the impact zones (a full list: whole fliers go back)
+            pairs[k] = wp.vec4i(v0, v1, v2, v3)
 
 
 @wp.kernel
@@ -450,7 +497,8 @@ def vertex_face_ccd(x0: wp.array(dtype=wp.vec3d), x1: wp.array(dtype=wp.vec3d), 
                     vert_flier: wp.array(dtype=int), tris: wp.array(dtype=wp.vec3i), tri_ids: wp.array(dtype=int),
                     tri_flier: wp.array(dtype=int), folded: wp.array(dtype=int), bvh: wp.uint64, gap: float,
                     dirty: wp.array(dtype=int), first: int, toi: wp.array(dtype=wp.float64),
-                    normal: wp.array(dtype=wp.vec3d), touched: wp.array(dtype=int), hits: wp.array(dtype=int)):
+                    normal: wp.array(dtype=wp.vec3d), touched: wp.array(dtype=int), hits: wp.array(dtype=int),
+                    pairs: wp.array(dtype=wp.vec4i)):
     """Each particle of the active fliers against the triangles near its path over the frame.
     After the ``first`` round, only pairs with a particle moved by the last round (``dirty``):
     the others' motions, and so their verdicts (no contact), are unchanged."""
@@ -480,7 +528,7 @@ def vertex_face_ccd(x0: wp.array(dtype=wp.vec3d), x1: wp.array(dtype=wp.vec3d), 
         if th >= wp.float64(0.0):
             e1 = (x0[i[1]] + th * (x1[i[1]] - x0[i[1]])) - (x0[i[0]] + th * (x1[i[0]] - x0[i[0]]))
             e2 = (x0[i[2]] + th * (x1[i[2]] - x0[i[2]])) - (x0[i[0]] + th * (x1[i[0]] - x0[i[0]]))
-            clamp_pair(v, i[0], i[1], i[2], th, unit(wp.cross(e1, e2)), x0, x1, toi, normal, hits)
+            clamp_pair(v, i[0], i[1], i[2], th, unit(wp.cross(e1, e2)), x0, x1, toi, normal, hits, pairs)
             touched[f] = 1
             touched[tri_flier[t]] = 1
 
@@ -504,7 +552,8 @@ def edge_edge_ccd(x0: wp.array(dtype=wp.vec3d), x1: wp.array(dtype=wp.vec3d), ed
                   edge_ids: wp.array(dtype=int), edge_flier: wp.array(dtype=int), folded: wp.array(dtype=int),
                   bvh: wp.uint64, lower: wp.array(dtype=wp.vec3), upper: wp.array(dtype=wp.vec3),
                   dirty: wp.array(dtype=int), first: int, toi: wp.array(dtype=wp.float64),
-                  normal: wp.array(dtype=wp.vec3d), touched: wp.array(dtype=int), hits: wp.array(dtype=int)):
+                  normal: wp.array(dtype=wp.vec3d), touched: wp.array(dtype=int), hits: wp.array(dtype=int),
+                  pairs: wp.array(dtype=wp.vec4i)):
     """Each edge of the active fliers against the edges whose swept boxes overlap its own (each
     pair once; after the ``first`` round, only pairs with a particle moved by the last round)."""
     j = wp.tid()
@@ -534,9 +583,60 @@ def edge_edge_ccd(x0: wp.array(dtype=wp.vec3d), x1: wp.array(dtype=wp.vec3d), ed
         if th >= wp.float64(0.0):
             ea = (x0[b] + th * (x1[b] - x0[b])) - (x0[a] + th * (x1[a] - x0[a]))
             ec = (x0[d] + th * (x1[d] - x0[d])) - (x0[c] + th * (x1[c] - x0[c]))
-            clamp_pair(a, b, c, d, th, unit(wp.cross(ea, ec)), x0, x1, toi, normal, hits)
+            clamp_pair(a, b, c, d, th, unit(wp.cross(ea, ec)), x0, x1, toi, normal, hits, pairs)
             touched[f] = 1
             touched[edge_flier[k2]] = 1
+
+
+@wp.kernel
+def edge_face_crossings(x0: wp.array(dtype=wp.vec3d), x1: wp.array(dtype=wp.vec3d), edges: wp.array(dtype=wp.vec2i),
+                        edge_ids: wp.array(dtype=int), edge_flier: wp.array(dtype=int), tris: wp.array(dtype=wp.vec3i),
+                        tri_ids: wp.array(dtype=int), tri_flier: wp.array(dtype=int), folded: wp.array(dtype=int),
+                        bvh: wp.uint64, lower: wp.array(dtype=wp.vec3), upper: wp.array(dtype=wp.vec3),
+                        toi: wp.array(dtype=wp.float64), normal: wp.array(dtype=wp.vec3d),
+                        touched: wp.array(dtype=int), hits: wp.array(dtype=int), pairs: wp.array(dtype=wp.vec4i)):
+    """The frame's end checked as a state: each edge of the active fliers that passes through the
+    inside of a triangle (as wb.penetrations counts) collides with it at the frame's start. The
+    continuous check's parity rule leaves a motion that passes through a face and out beside
+    it; its edges then pass through the paper, and this finds them."""
+    j = wp.tid()
+    k = edge_ids[j]
+    e = edges[k]
+    f = edge_flier[k]
+    p = x1[e[0]]
+    q = x1[e[1]]
+    qb = wp.bvh_query_aabb(bvh, lower[j], upper[j])
+    i = int(0)
+    while wp.bvh_query_next(qb, i):
+        t = tri_ids[i]
+        c = tris[t]
+        if c[0] == e[0] or c[1] == e[0] or c[2] == e[0] or c[0] == e[1] or c[1] == e[1] or c[2] == e[1]:
+            continue
+        if skip_pair(f, tri_flier[t], folded):
+            continue
+        a = x1[c[0]]
+        nrm = wp.cross(x1[c[1]] - a, x1[c[2]] - a)
+        dp = wp.dot(p - a, nrm)
+        dq = wp.dot(q - a, nrm)
+        if dp * dq >= wp.float64(0.0):
+            continue
+        r = p + (dp / (dp - dq)) * (q - p) - a
+        e1 = x1[c[1]] - a
+        e2 = x1[c[2]] - a
+        d11 = wp.dot(e1, e1)
+        d12 = wp.dot(e1, e2)
+        d22 = wp.dot(e2, e2)
+        den = d11 * d22 - d12 * d12
+        if den <= wp.float64(0.0):
+            continue
+        u = (d22 * wp.dot(r, e1) - d12 * wp.dot(r, e2)) / den
+        v = (d11 * wp.dot(r, e2) - d12 * wp.dot(r, e1)) / den
+        if u > wp.float64(1.0e-9) and v > wp.float64(1.0e-9) and u + v < wp.float64(1.0 - 1.0e-9):
+            n = unit(nrm)
+            clamp_pair(e[0], c[0], c[1], c[2], wp.float64(0.0), n, x0, x1, toi, normal, hits, pairs)
+            clamp_pair(e[1], c[0], c[1], c[2], wp.float64(0.0), n, x0, x1, toi, normal, hits, pairs)
+            touched[f] = 1
+            touched[tri_flier[t]] = 1
 
 
 @wp.kernel
@@ -594,3 +694,134 @@ def wake_touched(touched: wp.array(dtype=int), first: int, slots: wp.array(dtype
             state[f] = AWAKE
         rest[f] = 0
 
+
+
+# ------------------------------------------------------------------------ impact zones
+# Bridson, Fedkiw and Anderson 2002, sec. 7.4; Harmon et al. 2008: the particles of the pairs that
+# still collide are joined into zones (with the zones of earlier rounds), and each zone moves
+# rigidly over the frame, with its particles' mean velocity and angular velocity (momentum and
+# angular momentum kept): a zone cannot pass through itself, and the paper in it keeps its shape.
+# A zone with a pinned or held particle stays where it started. Zones grow until nothing collides.
+@wp.func
+def zone_root(zone: wp.array(dtype=int), v: int) -> int:
+    r = v
+    while zone[r] != r:
+        r = zone[r]
+    return r
+
+
+@wp.kernel
+def zone_reset(vert_ids: wp.array(dtype=int), zone: wp.array(dtype=int)):
+    v = vert_ids[wp.tid()]
+    zone[v] = v
+
+
+@wp.kernel
+def zone_join(pairs: wp.array(dtype=wp.vec4i), count: int, zone: wp.array(dtype=int), changed: wp.array(dtype=int)):
+    """Each pair's four particles into one zone: every root points at the smallest of the four
+    roots (repeated until nothing changes: ``changed``)."""
+    k = wp.tid()
+    if k >= count:
+        return
+    p = pairs[k]
+    r0 = zone_root(zone, p[0])
+    r1 = zone_root(zone, p[1])
+    r2 = zone_root(zone, p[2])
+    r3 = zone_root(zone, p[3])
+    m = wp.min(wp.min(r0, r1), wp.min(r2, r3))
+    roots = wp.vec4i(r0, r1, r2, r3)
+    for r in range(4):
+        rr = roots[r]
+        if rr != m:
+            old = wp.atomic_min(zone, rr, m)
+            if old != m:
+                changed[0] = 1
+
+
+@wp.kernel
+def zone_flatten(vert_ids: wp.array(dtype=int), zone: wp.array(dtype=int), root: wp.array(dtype=int)):
+    v = vert_ids[wp.tid()]
+    root[v] = zone_root(zone, v)
+
+
+@wp.kernel
+def zone_sums(vert_ids: wp.array(dtype=int), root: wp.array(dtype=int), x0: wp.array(dtype=wp.vec3d),
+              xs: wp.array(dtype=wp.vec3d), w: wp.array(dtype=wp.float64), mass: wp.array(dtype=wp.float64),
+              mx: wp.array(dtype=wp.vec3d), mv: wp.array(dtype=wp.vec3d), members: wp.array(dtype=int),
+              fixed: wp.array(dtype=int), fixed_move: wp.array(dtype=wp.vec3d)):
+    """Per zone (at its root): mass, first moments of the start positions and of the frame's
+    moves ``xs - x0``, member count, and the count and summed moves of its pinned or held
+    members."""
+    v = vert_ids[wp.tid()]
+    r = root[v]
+    wp.atomic_add(members, r, 1)
+    if w[v] == wp.float64(0.0):
+        wp.atomic_add(fixed, r, 1)
+        wp.atomic_add(fixed_move, r, xs[v] - x0[v])
+        return
+    m = wp.float64(1.0) / w[v]
+    wp.atomic_add(mass, r, m)
+    wp.atomic_add(mx, r, m * x0[v])
+    wp.atomic_add(mv, r, m * (xs[v] - x0[v]))
+
+
+@wp.kernel
+def zone_moments(vert_ids: wp.array(dtype=int), root: wp.array(dtype=int), x0: wp.array(dtype=wp.vec3d),
+                 xs: wp.array(dtype=wp.vec3d), w: wp.array(dtype=wp.float64), mass: wp.array(dtype=wp.float64),
+                 mx: wp.array(dtype=wp.vec3d), members: wp.array(dtype=int), ang: wp.array(dtype=wp.vec3d),
+                 inertia: wp.array(dtype=wp.mat33d)):
+    """Per zone: the angular momentum of the frame's moves about the zone's centre at the start,
+    and the inertia there."""
+    v = vert_ids[wp.tid()]
+    r = root[v]
+    if members[r] < 2 or w[v] == wp.float64(0.0) or mass[r] == wp.float64(0.0):
+        return
+    m = wp.float64(1.0) / w[v]
+    d = x0[v] - mx[r] / mass[r]
+    wp.atomic_add(ang, r, m * wp.cross(d, xs[v] - x0[v]))
+    eye = wp.identity(n=3, dtype=wp.float64)
+    wp.atomic_add(inertia, r, m * (wp.dot(d, d) * eye - wp.outer(d, d)))
+
+
+@wp.kernel
+def zone_move(vert_ids: wp.array(dtype=int), root: wp.array(dtype=int), x0: wp.array(dtype=wp.vec3d),
+              w: wp.array(dtype=wp.float64), mass: wp.array(dtype=wp.float64), mx: wp.array(dtype=wp.vec3d),
+              mv: wp.array(dtype=wp.vec3d), members: wp.array(dtype=int), fixed: wp.array(dtype=int),
+              ang: wp.array(dtype=wp.vec3d), inertia: wp.array(dtype=wp.mat33d), fixed_move: wp.array(dtype=wp.vec3d),
+              xs: wp.array(dtype=wp.vec3d), bounds: wp.vec3d, single: int, x1: wp.array(dtype=wp.vec3d),
+              zoned: wp.array(dtype=int),
+              changed: wp.array(dtype=int), dirty: wp.array(dtype=int)):
+    """Each particle of a zone of two or more to where the zone's rigid motion over the frame takes
+    it (a rotation by the angle of its angular velocity, exactly). A zone with pinned or held
+    particles is as heavy as they are: its free particles move by their mean move, and they by
+    their own (``xs``)."""
+    v = vert_ids[wp.tid()]
+    r = root[v]
+    if members[r] < 2:
+        return
+    x = x0[v]
+    if fixed[r] != 0:
+        x = x0[v] + fixed_move[r] / wp.float64(fixed[r])
+        if w[v] == wp.float64(0.0):
+            x = xs[v]
+    elif mass[r] > wp.float64(0.0):
+        c = mx[r] / mass[r]
+        move = mv[r] / mass[r]
+        big = inertia[r]
+        tr = big[0, 0] + big[1, 1] + big[2, 2]
+        omega = wp.vec3d(0.0, 0.0, 0.0)
+        if tr > wp.float64(0.0):  # regularised: a zone on a line turns about it freely
+            omega = wp.inverse(big + (wp.float64(1.0e-9) * tr) * wp.identity(n=3, dtype=wp.float64)) * ang[r]
+        angle = wp.length(omega)
+        d = x0[v] - c
+        if angle > wp.float64(0.0):
+            k = omega / angle
+            d = d * wp.cos(angle) + wp.cross(k, d) * wp.sin(angle) + k * (wp.dot(k, d) * (wp.float64(1.0) - wp.cos(angle)))
+        x = c + move + d
+    # within the board's box (a turn can take a corner through the board): the next round checks
+    zero = wp.float64(0.0)
+    x = wp.vec3d(wp.clamp(x[0], zero, bounds[0]), wp.clamp(x[1], zero, bounds[1]), wp.clamp(x[2], zero, bounds[2]))
+    x1[v] = stored(x, single)
+    zoned[v] = 1
+    changed[v] = 1
+    dirty[v] = 1

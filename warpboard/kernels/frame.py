@@ -36,6 +36,7 @@ SUBSTEP = (
 SWEEP = (
     ("constraints", None),  # every family's projection, Gauss-Seidel or Jacobi (constraints.py)
     ("long_range", "long_range"),  # long-range attachments to pins and fingers (constraints.py)
+    ("paper_contact", "contacts"),  # other paper and the flier's own folds, with friction (paper_contact.py)
     ("board_contact", None),  # the board, ledge, frame and glass, with friction (board_contact.py)
 )
 FRAME_END = (
@@ -58,6 +59,7 @@ class StepFlags:
     primal: bool = False  #: the topology has linear families (kernels/bending.py)
     converge: bool = False  #: sweep until the stretch corrections fall under the tolerance (SimConfig.tolerance)
     creases: bool = False  #: its paper creases: the bending stage reads the creases' force (kernels/crease.py)
+    contacts: bool = False  #: paper-paper contacts in the sweeps (SimConfig.collisions; kernels/paper_contact.py)
 
 
 def stages(section, flags: StepFlags, later: bool = False) -> tuple[str, ...]:

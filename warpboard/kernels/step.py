@@ -25,6 +25,7 @@ from .board_contact import IMPACT_DEPTH, board_contact_func, frame_impact_funcs,
 from .constraints import attacher, sweeps_turn
 from .frame import FRAME_END, FRAME_START, SUBSTEP, SWEEP, StepFlags, stages, sweeps_on
 from .integrate import verlet_integrator
+from .paper_contact import contact_stages
 from .sleep import AWAKE, HELD, sleep_stage
 from .types import group_structs, vec_types
 from .wind import wind_stage
@@ -211,7 +212,8 @@ def generic_stages(scalar, flags: StepFlags, families: tuple):
             wp.static(settle_flier)(f, m.nx * m.ny, p.sleep_move2, p.sleep_frames, s.active, s.rest_frames, s.pos,
                                     s.prev)
 
-    return {"wind": wind_stage(scalar), "verlet": verlet, "frame_impact": frame_impact,
+    return {**contact_stages(scalar, (GroupModel, GroupState, GroupControl, StepParams)),
+            "wind": wind_stage(scalar), "verlet": verlet, "frame_impact": frame_impact,
             "reset_multipliers": reset_multipliers, "bending": bending, "constraints": constraints_stage(False),
             "constraints_now": constraints_stage(True), "long_range": long_range, "board_contact": contact, "sleep": sleep}
 
@@ -364,6 +366,24 @@ def sequence(funcs, types):
     return both
 
 
+def sweep_dispatch(sweep, sweep_on, later: bool, types):
+    """``one_sweep(f, m, s, c, p, now)``: a sweep of the first sweeps' stages ``sweep`` or, with
+    ``later`` compiled in and ``now`` (frame.py), of the later sweeps' ``sweep_on``."""
+    GroupModel, GroupState, GroupControl, StepParams = types
+
+    @wp.func
+    def one_sweep(f: int, m: GroupModel, s: GroupState, c: GroupControl, p: StepParams, now: bool):
+        if wp.static(later):
+            if now:
+                wp.static(sweep_on)(f, m, s, c, p)
+            else:
+                wp.static(sweep)(f, m, s, c, p)
+        else:
+            wp.static(sweep)(f, m, s, c, p)
+
+    return one_sweep
+
+
 @functools.cache
 def step_kernel(flags: StepFlags, families: tuple):
     """The generic step kernel for ``flags`` and ``families`` (:func:`projections`), cached."""
@@ -375,6 +395,7 @@ def step_kernel(flags: StepFlags, families: tuple):
                                   for section in (FRAME_START, SUBSTEP, SWEEP, FRAME_END))
     later = sweeps_on(flags, any(fam[4] for fam in families))
     sweep_on = sequence([impl[name] for name in stages(SWEEP, flags, later=True)], types)
+    one_sweep = sweep_dispatch(sweep, sweep_on, later, types)
 
     @wp.kernel(module="unique", enable_backward=False)
     def step_fliers(m: GroupModel, s: GroupState, c: GroupControl, p: StepParams):
@@ -385,17 +406,11 @@ def step_kernel(flags: StepFlags, families: tuple):
         wp.static(start)(f, m, s, c, p)
         for _sub in range(p.substeps):
             wp.static(substep)(f, m, s, c, p)
-            if wp.static(later):  # frame.py: the later sweeps' directions
-                now = bool(False)
+            now = bool(False)  # frame.py: the later sweeps' directions
+            if wp.static(later):
                 last = scalar(1.0e30)
             for it in range(p.sweeps_max):
-                if wp.static(later):
-                    if now:
-                        wp.static(sweep_on)(f, m, s, c, p)
-                    else:
-                        wp.static(sweep)(f, m, s, c, p)
-                else:
-                    wp.static(sweep)(f, m, s, c, p)
+                wp.static(one_sweep)(f, m, s, c, p, now)
                 if wp.static(flags.converge):
                     res = p.residual[f]
                     if it + 1 >= p.iterations and res < p.tol2:
@@ -406,6 +421,73 @@ def step_kernel(flags: StepFlags, families: tuple):
         wp.static(end)(f, m, s, c, p)
 
     return step_fliers
+
+
+@functools.cache
+def sweep_kernels(flags: StepFlags, families: tuple):
+    """The generic design's frame cut into launches, for a frame whose sweeps read other fliers
+    between sweeps (paper-paper contacts, kernels/paper_contact.py): ``(start, substep, sweep,
+    end)``, each over the group's slots with :func:`step_kernel`'s arguments, ``sweep`` with the
+    sweep's index ``it`` too. A frame is ``start``, then per substep ``substep`` and
+    ``p.sweeps_max`` x ``sweep``, then ``end``: the stages, the test of the tolerance and the turn
+    of the later sweeps as :func:`step_kernel` runs them, a flier's state between sweeps in
+    ``p.turn`` and ``p.turn_last``."""
+    scalar = {"float32": wp.float32, "float64": wp.float64}[flags.precision]
+    types = group_structs(scalar)
+    GroupModel, GroupState, GroupControl, StepParams = types
+    impl = generic_stages(scalar, flags, families)
+    start, substep, sweep, end = (sequence([impl[name] for name in stages(section, flags)], types)
+                                  for section in (FRAME_START, SUBSTEP, SWEEP, FRAME_END))
+    later = sweeps_on(flags, any(fam[4] for fam in families))
+    sweep_on = sequence([impl[name] for name in stages(SWEEP, flags, later=True)], types)
+    one_sweep = sweep_dispatch(sweep, sweep_on, later, types)
+
+    @wp.func
+    def stepping(s: GroupState, f: int) -> bool:
+        state = s.active[f]
+        return state == AWAKE or state == HELD
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def start_fliers(m: GroupModel, s: GroupState, c: GroupControl, p: StepParams):
+        f = wp.tid()
+        if stepping(s, f):
+            wp.static(start)(f, m, s, c, p)
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def substep_fliers(m: GroupModel, s: GroupState, c: GroupControl, p: StepParams):
+        f = wp.tid()
+        if stepping(s, f):
+            wp.static(substep)(f, m, s, c, p)
+            p.turn[f] = wp.vec2i(0, 0)
+            p.turn_last[f] = scalar(1.0e30)
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def sweep_fliers(m: GroupModel, s: GroupState, c: GroupControl, p: StepParams, it: int):
+        f = wp.tid()
+        if not stepping(s, f):
+            return
+        t = p.turn[f]
+        if t[0] != 0:  # this substep's sweeps are done
+            return
+        now = t[1] != 0
+        wp.static(one_sweep)(f, m, s, c, p, now)
+        if wp.static(flags.converge):
+            res = p.residual[f]
+            if it + 1 >= p.iterations and res < p.tol2:
+                t[0] = 1
+            elif wp.static(later):
+                now = sweeps_turn(now, it, p.iterations, res, p.turn_last[f])
+                p.turn_last[f] = res
+                t[1] = wp.where(now, 1, 0)
+            p.turn[f] = t
+
+    @wp.kernel(module="unique", enable_backward=False)
+    def end_fliers(m: GroupModel, s: GroupState, c: GroupControl, p: StepParams):
+        f = wp.tid()
+        if stepping(s, f):
+            wp.static(end)(f, m, s, c, p)
+
+    return start_fliers, substep_fliers, sweep_fliers, end_fliers
 
 
 @wp.kernel

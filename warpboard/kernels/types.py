@@ -69,6 +69,28 @@ def group_structs(scalar):
         #: gust waves (kx, ky, omega, phase) (kernels/wind.py)
         wind: wp.array(dtype=vec4)
         attach: wp.array2d(dtype=int)  #: (MAX_ATTACH, slots) long-range anchors, -1: none (else (1, 1))
+        # paper-paper contacts in the sweeps (SimConfig.collisions; kernels/paper_contact.py), over
+        # the collision stage's vertices of every flier of every group; else (1,) each
+        gid: wp.array(dtype=int)  #: (slots,) the flier's index in the collision arrays, -1: none
+        near: wp.array(dtype=int)  #: (fliers,) whether the flier has contact candidates this frame
+        vstart: wp.array(dtype=int)  #: (fliers + 1,) each flier's first vertex
+        vert_flier: wp.array(dtype=int)  #: (vertices,) its flier
+        flier_z: wp.array(dtype=wp.float64)  #: (fliers,) each flier's stacking height, m
+        #: (vertices, 8) candidate triangles, 2 t + side (1: the particle is kept below the face), -1: none
+        cand: wp.array2d(dtype=int)
+        tris: wp.array(dtype=wp.vec3i)  #: (triangles,) vertices of each triangle
+        tri_flier: wp.array(dtype=int)  #: (triangles,) its flier
+        tstart: wp.array(dtype=int)  #: (fliers + 1,) each flier's first triangle
+        #: (triangles, 8) other fliers' particles that have the triangle as a candidate,
+        #: 2 v + side (1: the particle is kept below the face), -1: none
+        rcand: wp.array2d(dtype=int)
+        estart: wp.array(dtype=int)  #: (fliers + 1,) each flier's first edge
+        edges: wp.array(dtype=wp.vec2i)  #: (edges,) vertices of each edge
+        edge_flier: wp.array(dtype=int)  #: (edges,) its flier
+        ecand: wp.array2d(dtype=int)  #: (edges, 8) candidate edges, 2 e + side (1: below), -1: none
+        obst_x: wp.array(dtype=wp.vec3d)  #: (vertices,) position at the start of the sweep, m
+        obst_q: wp.array(dtype=wp.vec3d)  #: (vertices,) position at the start of the substep, m
+        obst_w: wp.array(dtype=wp.float64)  #: (vertices,) inverse mass, 1/kg
 
     @wp.struct
     class StepParams:
@@ -96,5 +118,12 @@ def group_structs(scalar):
         sweeps_max: int  #: the most sweeps a substep (StepFlags.converge; else ``iterations``)
         tol2: scalar  #: (tolerance)^2: a sweep whose largest stretch correction over rest is under it is the last
         residual: wp.array(dtype=scalar)  #: (slots,) the sweep's largest (correction / rest)^2 (else (1,))
+        contact_gap: scalar  #: paper-paper contacts: the distance paper keeps from paper (its thickness), m
+        contact_depth: scalar  #: deepest a particle may be behind a candidate's face and be pushed out, m
+        contact_mu: scalar  #: Coulomb friction of paper on paper
+        #: a substep's sweeps launched one by one (paper-paper contacts, step.sweep_kernels): each
+        #: flier's (done, along the current directions) and its last sweep's residual (else (1,))
+        turn: wp.array(dtype=wp.vec2i)
+        turn_last: wp.array(dtype=scalar)
 
     return GroupModel, GroupState, GroupControl, StepParams
