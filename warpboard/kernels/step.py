@@ -1,6 +1,7 @@
 # The generic design of the step: one thread per flier runs the whole frame of kernels/frame.py
 # (its stages in that order) on the group's arrays in memory. One launch per group and frame,
-# whatever the substep and iteration counts. It runs every scene: any grid size, either
+# whatever the substep and iteration counts (a frame with paper-paper contacts, the same stages
+# cut at the sweeps: sweep_kernels). It runs every scene: any grid size, either
 # precision, every solver variant, every constraint family; on the CPU it is the design, and on a
 # card the fallback of the faster two (step_unrolled.py, step_tiled.py).
 #
@@ -384,18 +385,25 @@ def sweep_dispatch(sweep, sweep_on, later: bool, types):
     return one_sweep
 
 
-@functools.cache
-def step_kernel(flags: StepFlags, families: tuple):
-    """The generic step kernel for ``flags`` and ``families`` (:func:`projections`), cached."""
+def frame_sections(flags: StepFlags, families: tuple):
+    """The generic design's frame for ``flags`` and ``families``: ``(scalar, types, (start,
+    substep, end), later, one_sweep)``, its sections as chained stage functions, whether the later
+    sweeps differ (frame.sweeps_on) and a sweep (:func:`sweep_dispatch`)."""
     scalar = {"float32": wp.float32, "float64": wp.float64}[flags.precision]
     types = group_structs(scalar)
-    GroupModel, GroupState, GroupControl, StepParams = types
     impl = generic_stages(scalar, flags, families)
     start, substep, sweep, end = (sequence([impl[name] for name in stages(section, flags)], types)
                                   for section in (FRAME_START, SUBSTEP, SWEEP, FRAME_END))
     later = sweeps_on(flags, any(fam[4] for fam in families))
     sweep_on = sequence([impl[name] for name in stages(SWEEP, flags, later=True)], types)
-    one_sweep = sweep_dispatch(sweep, sweep_on, later, types)
+    return scalar, types, (start, substep, end), later, sweep_dispatch(sweep, sweep_on, later, types)
+
+
+@functools.cache
+def step_kernel(flags: StepFlags, families: tuple):
+    """The generic step kernel for ``flags`` and ``families`` (:func:`projections`), cached."""
+    scalar, types, (start, substep, end), later, one_sweep = frame_sections(flags, families)
+    GroupModel, GroupState, GroupControl, StepParams = types
 
     @wp.kernel(module="unique", enable_backward=False)
     def step_fliers(m: GroupModel, s: GroupState, c: GroupControl, p: StepParams):
@@ -432,15 +440,8 @@ def sweep_kernels(flags: StepFlags, families: tuple):
     ``p.sweeps_max`` x ``sweep``, then ``end``: the stages, the test of the tolerance and the turn
     of the later sweeps as :func:`step_kernel` runs them, a flier's state between sweeps in
     ``p.turn`` and ``p.turn_last``."""
-    scalar = {"float32": wp.float32, "float64": wp.float64}[flags.precision]
-    types = group_structs(scalar)
+    scalar, types, (start, substep, end), later, one_sweep = frame_sections(flags, families)
     GroupModel, GroupState, GroupControl, StepParams = types
-    impl = generic_stages(scalar, flags, families)
-    start, substep, sweep, end = (sequence([impl[name] for name in stages(section, flags)], types)
-                                  for section in (FRAME_START, SUBSTEP, SWEEP, FRAME_END))
-    later = sweeps_on(flags, any(fam[4] for fam in families))
-    sweep_on = sequence([impl[name] for name in stages(SWEEP, flags, later=True)], types)
-    one_sweep = sweep_dispatch(sweep, sweep_on, later, types)
 
     @wp.func
     def stepping(s: GroupState, f: int) -> bool:
