@@ -112,3 +112,22 @@ def test_an_impact_zone_moves_rigidly_and_keeps_its_momentum():
     x1[2] = x0[2]
     out = _zone_motion(x0, x1, w)
     assert np.allclose(out, x0, atol=1e-15)
+
+
+def test_a_sheet_dropped_on_another_rests_a_thickness_above_it_and_both_sleep():
+    """Resting paper on resting paper costs nothing: the contacts wake only paper that moving
+    paper touches (faster than the sleep speed), so a stack falls asleep and the collision stage
+    then has no flier to check."""
+    board, low, top = _flat_board(pinned=False)
+    x = board.positions(top).astype(np.float64)
+    x[..., 0] += 0.05  # over three quarters of the lower sheet, 5 mm above it
+    x[..., 2] += 0.005
+    board.set_positions(top, x)
+    for _ in range(240):
+        board.step()
+        assert wb.penetrations(board) == {"self": 0, "between": 0}
+    assert board.is_asleep(low) and board.is_asleep(top)
+    assert board.collision_stats["active"] == 0
+    z_low, z_top = board.positions(low)[..., 2], board.positions(top)[..., 2]
+    assert np.allclose(z_low, 0.0, atol=1e-7)
+    assert np.allclose(z_top, board.config.thickness, atol=1e-7)

@@ -265,7 +265,8 @@ class Collider:
                   outputs=[self.ecand, self.near])
         wp.launch(paper_contact.find_candidates, dim=n["verts"].shape[0], device=d,
                   inputs=[self.x0, self.v0, dt, n["verts"], self.vert_flier, self.tris, n["tris"],
-                          self.tri_flier, self.folded, self.moving, self.flier_vstart, self.flier_nx, self.flier_z,
+                          self.tri_flier, self.folded, board.config.sleep_speed, self.flier_vstart, self.flier_nx,
+                          self.flier_z,
                           n["bvh"].id, margin, board.config.thickness],
                   outputs=[self.cand, self.near, self.wake, self.rcand, self.rcount])
         self._candidates = 1

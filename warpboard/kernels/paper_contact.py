@@ -161,7 +161,7 @@ def predict(x0: wp.array(dtype=wp.vec3d), v0: wp.array(dtype=wp.vec3d), dt: floa
 def find_candidates(x0: wp.array(dtype=wp.vec3d), v0: wp.array(dtype=wp.vec3d), dt: float,
                     vert_ids: wp.array(dtype=int), vert_flier: wp.array(dtype=int), tris: wp.array(dtype=wp.vec3i),
                     tri_ids: wp.array(dtype=int), tri_flier: wp.array(dtype=int), folded: wp.array(dtype=int),
-                    moving: wp.array(dtype=int), vstart: wp.array(dtype=int), flier_nx: wp.array(dtype=int),
+                    wake_speed: float, vstart: wp.array(dtype=int), flier_nx: wp.array(dtype=int),
                     flier_z: wp.array(dtype=wp.float64), bvh: wp.uint64, margin: float, thickness: float,
                     cand: wp.array2d(dtype=int), near: wp.array(dtype=int), wake: wp.array(dtype=int),
                     rcand: wp.array2d(dtype=int), rcount: wp.array(dtype=int)):
@@ -172,8 +172,9 @@ def find_candidates(x0: wp.array(dtype=wp.vec3d), v0: wp.array(dtype=wp.vec3d), 
     Each is kept on the side of the face's plane the particle starts on or, where that is not
     clear (within ``thickness`` of it), below the face of a flier stacked above its own
     (``flier_z``). Each other flier's triangle lists the particle too (``rcand``, its part of the
-    contact: a pinned or held particle moves only triangles). A moving flier's candidates wake
-    the fliers they belong to."""
+    contact: a pinned or held particle moves only triangles). A particle faster than
+    ``wake_speed`` (the sleep speed) wakes its candidates' fliers: resting paper on resting paper
+    falls asleep."""
     j = wp.tid()
     v = vert_ids[j]
     f = vert_flier[v]
@@ -231,7 +232,7 @@ def find_candidates(x0: wp.array(dtype=wp.vec3d), v0: wp.array(dtype=wp.vec3d), 
                 if slot < MAX_CANDIDATES:
                     rcand[t, slot] = 2 * v + code % 2
                 near[ft] = 1
-                if moving[f] != 0:
+                if wp.length(v0[v]) > wp.float64(wake_speed):
                     wake[ft] = 1
 
 
