@@ -153,10 +153,10 @@ class Control:
         if k is None:
             if not hasattr(self, "_no_contacts"):
                 d, one = self.device, wp.full(1, -1, dtype=int, device=self.device)
-                self._no_contacts = (one, None, wp.zeros(1, dtype=wp.vec3i, device=d),
-                                     wp.zeros(1, dtype=wp.vec3d, device=d), wp.zeros(1, dtype=wp.float64, device=d),
-                                     wp.full(1, -1, dtype=wp.vec2i, device=d), wp.full((1, 8), -1, dtype=int, device=d))
-            i, v4, v3i, v3d, w, v2, i2 = self._no_contacts
+                self._no_contacts = (one, wp.zeros(1, dtype=wp.vec3i, device=d), wp.zeros(1, dtype=wp.vec3d, device=d),
+                                     wp.zeros(1, dtype=wp.float64, device=d), wp.full(1, -1, dtype=wp.vec2i, device=d),
+                                     wp.full((1, 8), -1, dtype=int, device=d))
+            i, v3i, v3d, w, v2, i2 = self._no_contacts
             c.gid, c.near, c.vstart, c.tri_flier, c.estart, c.edge_flier, c.tstart, c.vert_flier = i, i, i, i, i, i, i, i
             c.cand, c.tris, c.obst_x, c.obst_q, c.obst_w, c.edges, c.ecand, c.rcand, c.flier_z = i2, v3i, v3d, v3d, w, v2, i2, i2, w
         else:

@@ -278,7 +278,8 @@ class Solver:
             plan.after(self)
 
     def design_of(self, key) -> str:
-        """The design the group ``key`` ran in the last frame: "generic", "unrolled" or "tiled"."""
+        """The design the group ``key`` runs in a frame without paper-paper contacts: "generic",
+        "unrolled" or "tiled" (with contacts, SimConfig.collisions, the generic one)."""
         return self._plans[key].design
 
     def step(self, model, state, control, dt: float | None = None) -> None:
