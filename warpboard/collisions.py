@@ -285,7 +285,8 @@ class Collider:
             self._bvh_age += 1
 
     def finish(self) -> None:
-        """After the step: push, check and stop short until no paper passes through paper.
+        """After the step: push, check, stop short and move impact zones until no paper passes
+        through paper (kernels/collide.py).
 
         Reads back only the active flags and, per round of the continuous check, its hit
         count; the statistics stay on the device until :attr:`stats` is read."""
