@@ -55,10 +55,11 @@ class Contacts:
         self.x, self.q, self.w = collider.xs, collider.xq, collider.w
 
     def snapshot(self, start: bool = False) -> None:
-        """Copy every flier's particles for the next sweep to read (``start``: as the substep's
-        start too, for the friction's slip)."""
+        """Copy the particles of the groups in contact (``near_groups``: every candidate's flier
+        is in one) for the next sweep to read (``start``: as the substep's start too, for the
+        friction's slip)."""
         c = self.collider
-        c._transfer(c.xs)
+        c._transfer(c.xs, keys=self.near_groups)
         if start:
             wp.copy(c.xq, c.xs)
 
@@ -184,8 +185,12 @@ class Collider:
         board.control.set_contacts(self.contacts)
         self.version = board.model.version
 
-    def _transfer(self, x, with_w: bool = False) -> None:
+    def _transfer(self, x, with_w: bool = False, keys=None) -> None:
+        """Copy the particles of every group (or of the groups ``keys``) into ``x`` (and their
+        inverse masses into ``self.w``)."""
         for group, state, slots, base, k, _ in self.parts:
+            if keys is not None and group.key not in keys:
+                continue
             gather = collide.transfer_kernels(group.scalar)[0]
             wp.launch(gather, dim=(group.n, k), device=self.board.device,
                       inputs=[state.pos, group.inv_mass, slots, base, int(with_w)], outputs=[x, self.w])
@@ -211,7 +216,7 @@ class Collider:
             motion = collide.transfer_kernels(group.scalar)[2]
             wp.launch(motion, dim=(group.n, k), device=d,
                       inputs=[state.pos, state.prev, group.inv_mass, slots, base, 1.0 / group.h],
-                      outputs=[self.xs, self.v0, self.w])
+                      outputs=[self.v0, self.w])
         dt = board.config.dt
         if self._last_frame == board.frame - 1:
             wp.launch(paper_contact.frame_velocity, dim=self.n_verts, device=d, inputs=[self.x0, self.w, dt],
@@ -259,12 +264,12 @@ class Collider:
             n["edge_bvh"] = wp.Bvh(n["elo"], n["ehi"])
         self.wake.zero_()
         wp.launch(paper_contact.find_edge_candidates, dim=n["edges"].shape[0], device=d,
-                  inputs=[self.x0, self.v0, self.w, dt, self.edges, n["edges"], self.edge_flier, self.folded,
+                  inputs=[self.x0, self.x1, self.w, self.edges, n["edges"], self.edge_flier, self.folded,
                           self.flier_vstart, self.flier_nx, self.flier_z, n["edge_bvh"].id, n["elo"], n["ehi"],
                           margin, board.config.thickness],
                   outputs=[self.ecand, self.near])
         wp.launch(paper_contact.find_candidates, dim=n["verts"].shape[0], device=d,
-                  inputs=[self.x0, self.v0, dt, n["verts"], self.vert_flier, self.tris, n["tris"],
+                  inputs=[self.x0, self.x1, self.v0, dt, n["verts"], self.vert_flier, self.tris, n["tris"],
                           self.tri_flier, self.folded, board.config.sleep_speed, self.flier_vstart, self.flier_nx,
                           self.flier_z,
                           n["bvh"].id, margin, board.config.thickness],

@@ -82,14 +82,13 @@ def transfer_kernels(scalar):
 
     @wp.kernel
     def gather_motion(pos: wp.array2d(dtype=vec3), prev: wp.array2d(dtype=vec3), inv_mass: wp.array2d(dtype=scalar),
-                      slots: wp.array(dtype=int), base: int, inv_h: wp.float64, x: wp.array(dtype=wp.vec3d),
-                      vel: wp.array(dtype=wp.vec3d), w: wp.array(dtype=wp.float64)):
-        """Positions, velocities over the last substep (``inv_h``: 1 / its length) and inverse
-        masses of a group's particles at the frame's start."""
+                      slots: wp.array(dtype=int), base: int, inv_h: wp.float64, vel: wp.array(dtype=wp.vec3d),
+                      w: wp.array(dtype=wp.float64)):
+        """Velocities over the last substep (``inv_h``: 1 / its length) and inverse masses of a
+        group's particles at the frame's start."""
         p, i = wp.tid()
         v = base + i * pos.shape[0] + p
         f = slots[i]
-        x[v] = wp.vec3d(pos[p, f])
         vel[v] = (wp.vec3d(pos[p, f]) - wp.vec3d(prev[p, f])) * inv_h
         w[v] = wp.float64(inv_mass[p, f])
 
@@ -179,20 +178,28 @@ def skip_pair(fa: int, fb: int, folded: wp.array(dtype=int)) -> bool:
 
 
 @wp.func
-def inside_triangle(r: wp.vec3d, e1: wp.vec3d, e2: wp.vec3d, tol: wp.float64) -> bool:
-    """Whether ``a + r`` lies within ``tol`` (barycentric) of triangle (a, a + e1, a + e2), ``r``
-    in its plane."""
+def barycentric(r: wp.vec3d, e1: wp.vec3d, e2: wp.vec3d) -> wp.vec3d:
+    """Barycentric coordinates of ``a + r`` (``r`` in the plane of triangle (a, a + e1, a + e2)),
+    or (-1, -1, -1) for a degenerate triangle."""
     d11 = wp.dot(e1, e1)
     d12 = wp.dot(e1, e2)
     d22 = wp.dot(e2, e2)
     den = d11 * d22 - d12 * d12
     if den <= wp.float64(0.0):
-        return False
+        return wp.vec3d(-1.0, -1.0, -1.0)
     r1 = wp.dot(r, e1)
     r2 = wp.dot(r, e2)
     u = (d22 * r1 - d12 * r2) / den
     s = (d11 * r2 - d12 * r1) / den
-    return u >= -tol and s >= -tol and u + s <= wp.float64(1.0) + tol
+    return wp.vec3d(wp.float64(1.0) - u - s, u, s)
+
+
+@wp.func
+def inside_triangle(r: wp.vec3d, e1: wp.vec3d, e2: wp.vec3d, tol: wp.float64) -> bool:
+    """Whether ``a + r`` lies within ``tol`` (barycentric) of triangle (a, a + e1, a + e2), ``r``
+    in its plane."""
+    w = barycentric(r, e1, e2)
+    return w[1] >= -tol and w[2] >= -tol and w[1] + w[2] <= wp.float64(1.0) + tol
 
 
 # ------------------------------------------------------------------------ proximity
@@ -621,17 +628,8 @@ def edge_face_crossings(x0: wp.array(dtype=wp.vec3d), x1: wp.array(dtype=wp.vec3
         if dp * dq >= wp.float64(0.0):
             continue
         r = p + (dp / (dp - dq)) * (q - p) - a
-        e1 = x1[c[1]] - a
-        e2 = x1[c[2]] - a
-        d11 = wp.dot(e1, e1)
-        d12 = wp.dot(e1, e2)
-        d22 = wp.dot(e2, e2)
-        den = d11 * d22 - d12 * d12
-        if den <= wp.float64(0.0):
-            continue
-        u = (d22 * wp.dot(r, e1) - d12 * wp.dot(r, e2)) / den
-        v = (d11 * wp.dot(r, e2) - d12 * wp.dot(r, e1)) / den
-        if u > wp.float64(1.0e-9) and v > wp.float64(1.0e-9) and u + v < wp.float64(1.0 - 1.0e-9):
+        bw = barycentric(r, x1[c[1]] - a, x1[c[2]] - a)  # (-1, -1, -1) for a degenerate one: no hit
+        if bw[1] > wp.float64(1.0e-9) and bw[2] > wp.float64(1.0e-9) and bw[1] + bw[2] < wp.float64(1.0 - 1.0e-9):
             n = unit(nrm)
             clamp_pair(e[0], c[0], c[1], c[2], wp.float64(0.0), n, x0, x1, toi, normal, hits, pairs)
             clamp_pair(e[1], c[0], c[1], c[2], wp.float64(0.0), n, x0, x1, toi, normal, hits, pairs)

@@ -37,7 +37,7 @@ import warp as wp
 
 wp.set_module_options({"enable_backward": False})
 
-from .collide import segment_closest
+from .collide import barycentric, segment_closest
 from .sleep import AWAKE, HELD
 from .types import vec_types
 
@@ -52,23 +52,6 @@ FACE_SLACK = 0.01
 #: particles of one flier closer than this many rows and columns in its grid are never candidates
 #: of each other (they lie in one another's triangles' planes where the flier is flat)
 SELF_RING = 2
-
-
-@wp.func
-def barycentric(r: wp.vec3d, e1: wp.vec3d, e2: wp.vec3d) -> wp.vec3d:
-    """Barycentric coordinates of ``a + r`` (``r`` in the plane of triangle (a, a + e1, a + e2)),
-    or (-1, -1, -1) for a degenerate triangle."""
-    d11 = wp.dot(e1, e1)
-    d12 = wp.dot(e1, e2)
-    d22 = wp.dot(e2, e2)
-    den = d11 * d22 - d12 * d12
-    if den <= wp.float64(0.0):
-        return wp.vec3d(-1.0, -1.0, -1.0)
-    r1 = wp.dot(r, e1)
-    r2 = wp.dot(r, e2)
-    u = (d22 * r1 - d12 * r2) / den
-    s = (d11 * r2 - d12 * r1) / den
-    return wp.vec3d(wp.float64(1.0) - u - s, u, s)
 
 
 @wp.func
@@ -115,6 +98,13 @@ def rest_neighbours(v: int, u: int, start: int, nx: int) -> bool:
 
 
 @wp.func
+def no_candidates():
+    """An empty candidate list and its distances (insert_sorted)."""
+    return (vec_cand(-1, -1, -1, -1, -1, -1, -1, -1),
+            vec_dist(1.0e30, 1.0e30, 1.0e30, 1.0e30, 1.0e30, 1.0e30, 1.0e30, 1.0e30))
+
+
+@wp.func
 def insert_sorted(best: vec_cand, dist: vec_dist, code: int, e: wp.float64):
     """``(best, dist)`` with ``code`` at distance ``e`` put in its place (nearest first; the
     farthest drops out)."""
@@ -158,7 +148,7 @@ def predict(x0: wp.array(dtype=wp.vec3d), v0: wp.array(dtype=wp.vec3d), dt: floa
 
 
 @wp.kernel
-def find_candidates(x0: wp.array(dtype=wp.vec3d), v0: wp.array(dtype=wp.vec3d), dt: float,
+def find_candidates(x0: wp.array(dtype=wp.vec3d), x1: wp.array(dtype=wp.vec3d), v0: wp.array(dtype=wp.vec3d), dt: float,
                     vert_ids: wp.array(dtype=int), vert_flier: wp.array(dtype=int), tris: wp.array(dtype=wp.vec3i),
                     tri_ids: wp.array(dtype=int), tri_flier: wp.array(dtype=int), folded: wp.array(dtype=int),
                     wake_speed: float, vstart: wp.array(dtype=int), flier_nx: wp.array(dtype=int),
@@ -180,12 +170,11 @@ def find_candidates(x0: wp.array(dtype=wp.vec3d), v0: wp.array(dtype=wp.vec3d), 
     f = vert_flier[v]
     p0 = x0[v]
     tf = wp.float64(dt)
-    p1 = p0 + v0[v] * tf
+    p1 = x1[v]
     g = wp.vec3(margin, margin, margin) + wp.vec3(1.0, 1.0, 1.0) * float(wp.length(v0[v]) * tf)
     q = wp.bvh_query_aabb(bvh, wp.min(wp.vec3(p0), wp.vec3(p1)) - g, wp.max(wp.vec3(p0), wp.vec3(p1)) + g)
     k = int(0)
-    best = vec_cand(-1, -1, -1, -1, -1, -1, -1, -1)
-    dist = vec_dist(1.0e30, 1.0e30, 1.0e30, 1.0e30, 1.0e30, 1.0e30, 1.0e30, 1.0e30)
+    best, dist = no_candidates()
     h = wp.float64(margin)
     while wp.bvh_query_next(q, k):
         t = tri_ids[k]
@@ -201,7 +190,7 @@ def find_candidates(x0: wp.array(dtype=wp.vec3d), v0: wp.array(dtype=wp.vec3d), 
         reach = h + (wp.length(v0[v]) + wp.max(wp.length(v0[i[0]]), wp.max(wp.length(v0[i[1]]),
                                                                             wp.length(v0[i[2]])))) * tf
         e = wp.min(point_triangle(p0, x0[i[0]], x0[i[1]], x0[i[2]]),
-                   point_triangle(p1, x0[i[0]] + v0[i[0]] * tf, x0[i[1]] + v0[i[1]] * tf, x0[i[2]] + v0[i[2]] * tf))
+                   point_triangle(p1, x1[i[0]], x1[i[1]], x1[i[2]]))
         if e > reach:
             continue
         s0 = face_distance(p0, x0[i[0]], x0[i[1]], x0[i[2]])
@@ -272,8 +261,8 @@ def edge_gap(a0: wp.vec3d, a1: wp.vec3d, b0: wp.vec3d, b1: wp.vec3d) -> wp.vec3d
 
 
 @wp.kernel
-def find_edge_candidates(x0: wp.array(dtype=wp.vec3d), v0: wp.array(dtype=wp.vec3d), w: wp.array(dtype=wp.float64),
-                         dt: float, edges: wp.array(dtype=wp.vec2i), edge_ids: wp.array(dtype=int),
+def find_edge_candidates(x0: wp.array(dtype=wp.vec3d), x1: wp.array(dtype=wp.vec3d), w: wp.array(dtype=wp.float64),
+                         edges: wp.array(dtype=wp.vec2i), edge_ids: wp.array(dtype=int),
                          edge_flier: wp.array(dtype=int), folded: wp.array(dtype=int), vstart: wp.array(dtype=int),
                          flier_nx: wp.array(dtype=int), flier_z: wp.array(dtype=wp.float64), bvh: wp.uint64,
                          lower: wp.array(dtype=wp.vec3), upper: wp.array(dtype=wp.vec3), margin: float,
@@ -291,11 +280,9 @@ def find_edge_candidates(x0: wp.array(dtype=wp.vec3d), v0: wp.array(dtype=wp.vec
     if w[e[0]] == wp.float64(0.0) and w[e[1]] == wp.float64(0.0):
         return
     f = edge_flier[k]
-    tf = wp.float64(dt)
     q = wp.bvh_query_aabb(bvh, lower[j], upper[j])
     i = int(0)
-    best = vec_cand(-1, -1, -1, -1, -1, -1, -1, -1)
-    dist = vec_dist(1.0e30, 1.0e30, 1.0e30, 1.0e30, 1.0e30, 1.0e30, 1.0e30, 1.0e30)
+    best, dist = no_candidates()
     h = wp.float64(margin)
     while wp.bvh_query_next(q, i):
         o = edge_ids[i]
@@ -312,8 +299,7 @@ def find_edge_candidates(x0: wp.array(dtype=wp.vec3d), v0: wp.array(dtype=wp.vec
                     or rest_neighbours(e[1], g[0], s, nx) or rest_neighbours(e[1], g[1], s, nx)):
                 continue
         s0 = edge_gap(x0[e[0]], x0[e[1]], x0[g[0]], x0[g[1]])
-        s1 = edge_gap(x0[e[0]] + v0[e[0]] * tf, x0[e[1]] + v0[e[1]] * tf, x0[g[0]] + v0[g[0]] * tf,
-                      x0[g[1]] + v0[g[1]] * tf)
+        s1 = edge_gap(x1[e[0]], x1[e[1]], x1[g[0]], x1[g[1]])
         ok0 = s0[1] > wp.float64(0.0) and wp.abs(s0[0]) < h
         ok1 = s1[1] > wp.float64(0.0) and wp.abs(s1[0]) < h
         if not (ok0 or ok1):
