@@ -42,7 +42,7 @@ def _run(make, collisions, frames, device, check):
             pen += p["self"] + p["between"]
             worst = max(worst, wb.stretch(board)["max"])
             stats = board.collision_stats
-            failsafe += int(stats["stopped"] + stats.get("zoned", 0) > 0)
+            failsafe += int(stats["stopped"] + stats["zoned"] > 0)
     return {"first_ms": 1e3 * times[0], "ms_per_frame": 1e3 * statistics.median(times[3:]), "penetrations": pen,
             "max_active": active, "worst_stretch": worst, "failsafe_frames": failsafe}
 

@@ -40,14 +40,12 @@ def test_no_paper_passes_through_paper(scene):
     assert all(np.isfinite(board.positions(f)).all() for f in board.fliers)
 
 
-def test_a_flier_stopped_row_by_row_does_not_fold_through_itself():
+def test_impact_zones_undo_a_frame_that_passed_through_paper():
     """One frame of ``drag_across`` kept in tests/data/collision_fold_frame.npz (its start and the
     step's end, before the collision stage, with the exact drag impulse of 2026-12-15): the step
-    drags the A4 flier through the sheet below (13 crossings) but not through itself, and no
-    triangle of it faces away, so it is not folded and its own pairs are not tested at first.
-    Stopping its particles short of the sheet, row by row, folds a row through the next; the
-    stage must see that fold (it flags the flier folded again after each round) and leave no
-    crossing (without that it left 2)."""
+    drags the A4 flier through the sheet below (13 crossings). The fail-safe must leave no
+    crossing, with impact zones alone (moved rigidly from the start), not the last resort of
+    sending whole fliers back."""
     from warpboard.collisions import Collider
 
     board, _ = scenes.SCENES["drag_across"](wb.SimConfig(model="chords", collisions=True))
@@ -67,8 +65,8 @@ def test_a_flier_stopped_row_by_row_does_not_fold_through_itself():
     write("stepped")
     assert wb.penetrations(board) == {"self": 0, "between": 13}
     collider.finish()
-    assert collider.stats["stopped"] > 0
-    assert collider.folded.numpy().tolist() == [0, 1]  # the dragged flier, folded by the response
+    stats = collider.stats
+    assert stats["zoned"] > 0 and stats["stopped"] == 0
     assert wb.penetrations(board) == {"self": 0, "between": 0}
 
 

@@ -7,10 +7,11 @@ grid shape at once, in two parts:
   their particles' candidate triangles and their edges' candidate edges go to the step
   (kernels/paper_contact.py), whose groups with candidates then sweep in step, reading each
   other's particles between sweeps (solver.Solver._launch_in_contact).
-- after the step (:meth:`Collider.finish`): the fail-safe (kernels/collide.py). A proximity push
-  to half a thickness, then the continuous check of the frame's straight-line motions: colliding
-  particles stop short of their contacts for SHORT_ROUNDS rounds, then move rigidly with their
-  impact zones, and after MAX_ROUNDS whole fliers in contact go back to where they started.
+- after each substep of a frame with contacts (:meth:`Contacts.substep_end`), and after the
+  step (:meth:`Collider.finish`): the fail-safe (kernels/collide.py). A proximity push to half a
+  thickness, then the continuous check of the straight-line motions since the substep's start
+  (the frame's, in a frame without contacts): colliding particles move rigidly with their impact
+  zones, and after MAX_ROUNDS whole fliers in contact go back to where they started.
 
 The fliers' particles are copied into float64 arrays, flier-major, at the start and end of the
 frame and before each sweep of a frame with contacts; only the active fliers' particles, edges
@@ -28,9 +29,7 @@ import warp as wp
 from .kernels import collide, paper_contact
 from .kernels import grab as grab_kernels
 
-SHORT_ROUNDS = 4  #: rounds in which colliding particles stop short of the contact (then: impact zones)
 MAX_ROUNDS = 32  #: rounds of the continuous check before whole fliers in contact go back to their start
-STOP_SHARE = 0.8  #: a particle stops at this share of its time to contact
 REBUILD_FRAMES = 60  #: frames between rebuilds of the flier BVH (refitted in between)
 #: m beyond the paper's thickness within which a particle and a triangle headed for each other (at
 #: their velocities at the frame's start) become a contact of the frame's sweeps: what the motion
@@ -62,6 +61,20 @@ class Contacts:
         c._transfer(c.xs, keys=self.near_groups)
         if start:
             wp.copy(c.xq, c.xs)
+
+    def substep_start(self, r: int) -> None:
+        """Round ``r`` of the frame's substeps starts: the fail-safe after it checks the motion
+        from here (from the frame's start in the first, which holds may have jumped from)."""
+        c = self.collider
+        if r > 0:
+            c._transfer(c.x_sub)
+            c._check_from = c.x_sub
+
+    def substep_end(self, last: bool) -> None:
+        """A round of the frame's substeps is done: the fail-safe over its motion
+        (:meth:`Collider.finish`), but for the last, whose check comes after the frame."""
+        if not last:
+            self.collider.finish()
 
 
 def _ranges(starts: np.ndarray, ids: np.ndarray) -> np.ndarray:
@@ -141,12 +154,10 @@ class Collider:
         self.active = wp.zeros(nf, dtype=int, device=d)
         self.touched = wp.zeros(nf, dtype=int, device=d)
         self.hits = wp.zeros(1, dtype=int, device=d)
-        self.counts = wp.zeros(2, dtype=int, device=d)  # particles pushed, stopped
+        self.counts = wp.zeros(3, dtype=int, device=d)  # particles pushed, stopped and moved in zones this frame
         self._narrow = {}
         self.toi = wp.full(nv, 1.0e30, dtype=wp.float64, device=d)
         self.dirty = wp.zeros(nv, dtype=int, device=d)
-        self.normal = wp.zeros(nv, dtype=wp.vec3d, device=d)  # contact normals of this round
-        self.contact_n = wp.zeros(nv, dtype=wp.vec3d, device=d)  # and of the frame
         self.flier_bvh = None  # built on the first frame's boxes (a tree built on empty boxes stays bad)
         self._bvh_age = 0
         # the sweeps' contacts (kernels/paper_contact.py)
@@ -176,6 +187,8 @@ class Collider:
         self.pairs = wp.zeros(max(4 * nv, 1), dtype=wp.vec4i, device=d)
         self.xs = wp.zeros(nv, dtype=wp.vec3d, device=d)  # the sweeps' copy (Contacts.snapshot)
         self.xq = wp.zeros(nv, dtype=wp.vec3d, device=d)  # and the substep's start
+        self.x_sub = wp.zeros(nv, dtype=wp.vec3d, device=d)  # every particle at the substep's start (the fail-safe's)
+        self._check_from = self.x0
         self.flier_nx = wp.array(np.asarray(nx or [1], dtype=np.int32), dtype=int, device=d)
         self.flier_z = wp.array(np.asarray(zf or [0.0], dtype=np.float64), dtype=wp.float64, device=d)
         self._candidates = 0
@@ -205,8 +218,11 @@ class Collider:
         board, d = self.board, self.board.device
         if self.version != board.model.version:
             self._rebuild()
+        self._rounds, self._active = 0, 0
         if not self.n_fliers:
             return
+        self.counts.zero_()
+        self._check_from = self.x0  # the fail-safe's motion starts at the frame's start (Contacts.substep_start)
         self._transfer(self.x0)  # the frame's start, for the continuous check (a hold may jump from it)
         glide = board.config.model == "paper"  # as the solver's frame sets them (solver._GroupPlan)
         for group, state, slots, base, k, _ in self.parts:
@@ -290,32 +306,32 @@ class Collider:
             self._bvh_age += 1
 
     def finish(self) -> None:
-        """After the step: push, check, stop short and move impact zones until no paper passes
-        through paper (kernels/collide.py).
+        """After the step, or after a substep of a frame with contacts (:meth:`Contacts.check`):
+        push, check and move impact zones until no paper passes through paper
+        (kernels/collide.py), over the motion from where the frame (or the substep) started.
 
         Reads back only the active flags and, per round of the continuous check, its hit
         count; the statistics stay on the device until :attr:`stats` is read."""
-        self._rounds, self._active = 0, 0
         if not self.n_fliers:
             return
+        x0 = self._check_from
         board, d = self.board, self.board.device
         gap = max(0.5 * board.config.thickness, 1e-6)
         single = int(board.config.precision == "float32")
         bounds = wp.vec3d(board.size[0], board.size[1], board.config.depth)
         self._transfer(self.x1, with_w=True)
         nf = self.n_fliers
-        for a in (self.folded, self.active, self.touched, self.stopped, self.changed, self.counts, self.contact_n,
-                  self.zoned):
+        for a in (self.folded, self.active, self.touched, self.stopped, self.changed, self.zoned):
             a.zero_()
-        wp.launch(collide.flier_boxes, dim=nf, device=d, inputs=[self.x0, self.x1, self.flier_vstart, gap],
+        wp.launch(collide.flier_boxes, dim=nf, device=d, inputs=[x0, self.x1, self.flier_vstart, gap],
                   outputs=[self.box_lo, self.box_hi, self.moving])
         wp.launch(collide.flag_folded, dim=self.tris.shape[0], device=d,
-                  inputs=[self.x0, self.x1, self.tris, self.tri_flier], outputs=[self.folded])
+                  inputs=[x0, self.x1, self.tris, self.tri_flier], outputs=[self.folded])
         self._flier_tree()
         wp.launch(collide.flag_active, dim=nf, device=d,
                   inputs=[self.flier_bvh.id, self.box_lo, self.box_hi, self.moving, self.folded], outputs=[self.active])
         act = np.flatnonzero(self.active.numpy())
-        self._active = len(act)
+        self._active = max(self._active, len(act))
         if len(act) == 0:
             return
         n = self._narrow_arrays(act, "check")
@@ -323,9 +339,9 @@ class Collider:
         nv, nt, ne = vert_ids.shape[0], tri_ids.shape[0], edge_ids.shape[0]
 
         def boxes():
-            wp.launch(collide.triangle_boxes, dim=nt, device=d, inputs=[self.x0, self.x1, self.tris, tri_ids, gap],
+            wp.launch(collide.triangle_boxes, dim=nt, device=d, inputs=[x0, self.x1, self.tris, tri_ids, gap],
                       outputs=[n["lo"], n["hi"]])
-            wp.launch(collide.edge_boxes, dim=ne, device=d, inputs=[self.x0, self.x1, self.edges, edge_ids, gap],
+            wp.launch(collide.edge_boxes, dim=ne, device=d, inputs=[x0, self.x1, self.edges, edge_ids, gap],
                       outputs=[n["elo"], n["ehi"]])
 
         def bvhs():
@@ -339,11 +355,12 @@ class Collider:
         # 1. proximity
         bvhs()
         wp.launch(collide.proximity_push, dim=nv, device=d,
-                  inputs=[self.x0, self.x1, self.w, vert_ids, self.vert_flier, self.tris, tri_ids, self.tri_flier,
+                  inputs=[x0, self.x1, self.w, vert_ids, self.vert_flier, self.tris, tri_ids, self.tri_flier,
                           self.folded, n["bvh"].id, gap, bounds],
                   outputs=[n["pushed"], self.changed, self.touched, self.counts])
         wp.launch(collide.write_pushed, dim=nv, device=d, inputs=[vert_ids, n["pushed"], single], outputs=[self.x1])
         # 2-3. continuous check and impact zones, until nothing collides
+        zoned = False
         wp.copy(self.x_step, self.x1)
         wp.launch(collide.zone_reset, dim=nv, device=d, inputs=[vert_ids], outputs=[self.zone])
         for rounds in range(1, 10 * MAX_ROUNDS):
@@ -351,58 +368,57 @@ class Collider:
             self.hits.zero_()
             first = int(rounds == 1)
             wp.launch(collide.vertex_face_ccd, dim=nv, device=d,
-                      inputs=[self.x0, self.x1, vert_ids, self.vert_flier, self.tris, tri_ids, self.tri_flier,
+                      inputs=[x0, self.x1, vert_ids, self.vert_flier, self.tris, tri_ids, self.tri_flier,
                               self.folded, n["bvh"].id, gap, self.dirty, first],
-                      outputs=[self.toi, self.normal, self.touched, self.hits, self.pairs])
+                      outputs=[self.toi, self.touched, self.hits, self.pairs])
             wp.launch(collide.edge_edge_ccd, dim=ne, device=d,
-                      inputs=[self.x0, self.x1, self.edges, edge_ids, self.edge_flier, self.folded, n["edge_bvh"].id,
+                      inputs=[x0, self.x1, self.edges, edge_ids, self.edge_flier, self.folded, n["edge_bvh"].id,
                               n["elo"], n["ehi"], self.dirty, first],
-                      outputs=[self.toi, self.normal, self.touched, self.hits, self.pairs])
+                      outputs=[self.toi, self.touched, self.hits, self.pairs])
             wp.launch(collide.edge_face_crossings, dim=ne, device=d,
-                      inputs=[self.x0, self.x1, self.edges, edge_ids, self.edge_flier, self.tris, tri_ids,
+                      inputs=[x0, self.x1, self.edges, edge_ids, self.edge_flier, self.tris, tri_ids,
                               self.tri_flier, self.folded, n["bvh"].id, n["elo"], n["ehi"]],
-                      outputs=[self.toi, self.normal, self.touched, self.hits, self.pairs])
-            self._rounds = rounds
+                      outputs=[self.toi, self.touched, self.hits, self.pairs])
+            self._rounds = max(self._rounds, rounds)
             hits = int(self.hits.numpy()[0])
             if hits == 0:
                 break
-            if SHORT_ROUNDS < rounds < MAX_ROUNDS and hits <= self.pairs.shape[0]:
+            if rounds < MAX_ROUNDS and hits <= self.pairs.shape[0]:
                 self.dirty.zero_()
-                self._zones(vert_ids, hits, single, bounds)
-                for a in (self.toi,):
-                    a.fill_(1.0e30)
-                self.normal.zero_()
+                self._zones(x0, vert_ids, hits, single, bounds)
+                zoned = True
+                self.toi.fill_(1.0e30)
                 wp.launch(collide.flag_folded, dim=self.tris.shape[0], device=d,
-                          inputs=[self.x0, self.x1, self.tris, self.tri_flier], outputs=[self.folded])
+                          inputs=[x0, self.x1, self.tris, self.tri_flier], outputs=[self.folded])
                 continue
-            if rounds >= MAX_ROUNDS:  # slow to settle: whole fliers in contact go back to their start
+            # slow to settle (or more pairs than the zones' list holds): the colliding particles,
+            # after MAX_ROUNDS every particle of every flier in contact, go back to their start
+            if rounds >= MAX_ROUNDS:
                 wp.launch(collide.stop_fliers, dim=nv, device=d,
                           inputs=[vert_ids, self.vert_flier, self.touched], outputs=[self.toi])
-            share = STOP_SHARE if rounds <= SHORT_ROUNDS else 0.0
             self.dirty.zero_()
-            wp.launch(collide.stop_short, dim=nv, device=d,
-                      inputs=[vert_ids, self.x0, share, single, bounds, self.toi],
-                      outputs=[self.normal, self.x1, self.stopped, self.changed, self.dirty, self.counts,
-                               self.contact_n])
-            # stopping some particles short and not their neighbours can fold a flat flier onto
-            # itself (a row held back by other paper while the next one moves on): flag it again,
-            # so that the next round tests its own pairs too
+            wp.launch(collide.send_back, dim=nv, device=d, inputs=[vert_ids, x0, single, self.toi],
+                      outputs=[self.x1, self.stopped, self.changed, self.dirty, self.counts])
+            # sending some particles back and not their neighbours can fold a flat flier onto
+            # itself: flag it again, so that the next round tests its own pairs too
             wp.launch(collide.flag_folded, dim=self.tris.shape[0], device=d,
-                      inputs=[self.x0, self.x1, self.tris, self.tri_flier], outputs=[self.folded])
+                      inputs=[x0, self.x1, self.tris, self.tri_flier], outputs=[self.folded])
         else:
             raise RuntimeError("collision fail-safe did not settle")  # unreachable: fliers at their start cannot collide
+        if zoned:
+            wp.launch(collide.count_flags, dim=nv, device=d, inputs=[self.zoned, vert_ids, 2], outputs=[self.counts])
         for group, state, slots, base, k, first in self.parts:
             scatter = collide.transfer_kernels(group.scalar)[1]
             wp.launch(scatter, dim=(group.n, k), device=d,
-                      inputs=[self.x0, self.x1, self.stopped, self.contact_n, self.zoned, self.changed, slots, base,
-                              group.substeps],
+                      inputs=[x0, self.x1, self.stopped, self.zoned, self.changed, slots, base,
+                              group.substeps if x0 is self.x0 else 1],
                       outputs=[state.pos, state.prev])
             wp.launch(collide.wake_touched, dim=k, device=d, inputs=[self.touched, first, slots],
                       outputs=[state.active, state.rest_frames])
 
-    def _zones(self, vert_ids, hits: int, single: int, bounds) -> None:
+    def _zones(self, x0, vert_ids, hits: int, single: int, bounds) -> None:
         """Join the round's ``hits`` colliding pairs into the impact zones and move every zone of
-        two or more particles rigidly from the frame's start (collide.zone_*)."""
+        two or more particles rigidly from where they started (``x0``; collide.zone_*)."""
         d, nv = self.board.device, vert_ids.shape[0]
         while True:
             self.z_changed.zero_()
@@ -413,13 +429,13 @@ class Collider:
         for a in (self.z_mass, self.z_mx, self.z_mv, self.z_ang, self.z_inertia, self.z_members, self.z_fixed,
                   self.z_fixed_move):
             a.zero_()
-        wp.launch(collide.zone_sums, dim=nv, device=d, inputs=[vert_ids, self.root, self.x0, self.x_step, self.w],
+        wp.launch(collide.zone_sums, dim=nv, device=d, inputs=[vert_ids, self.root, x0, self.x_step, self.w],
                   outputs=[self.z_mass, self.z_mx, self.z_mv, self.z_members, self.z_fixed, self.z_fixed_move])
         wp.launch(collide.zone_moments, dim=nv, device=d,
-                  inputs=[vert_ids, self.root, self.x0, self.x_step, self.w, self.z_mass, self.z_mx, self.z_members],
+                  inputs=[vert_ids, self.root, x0, self.x_step, self.w, self.z_mass, self.z_mx, self.z_members],
                   outputs=[self.z_ang, self.z_inertia])
         wp.launch(collide.zone_move, dim=nv, device=d,
-                  inputs=[vert_ids, self.root, self.x0, self.w, self.z_mass, self.z_mx, self.z_mv, self.z_members,
+                  inputs=[vert_ids, self.root, x0, self.w, self.z_mass, self.z_mx, self.z_mv, self.z_members,
                           self.z_fixed, self.z_ang, self.z_inertia, self.z_fixed_move, self.x_step, bounds, single],
                   outputs=[self.x1, self.zoned, self.changed, self.dirty])
 
@@ -445,6 +461,5 @@ class Collider:
     @property
     def stats(self) -> dict:
         """The last frame's collision work (reads two counters back from the device)."""
-        pushed, stopped = (int(c) for c in self.counts.numpy()[:2]) if self._active else (0, 0)
-        zoned = int(self.zoned.numpy().sum()) if self._active else 0
+        pushed, stopped, zoned = (int(c) for c in self.counts.numpy()) if self._active else (0, 0, 0)
         return {"active": self._active, "rounds": self._rounds, "stopped": stopped, "pushed": pushed, "zoned": zoned}

@@ -957,11 +957,12 @@ class Board:
 
     @property
     def collision_stats(self) -> dict:
-        """Of the last frame with ``config.collisions``: fliers that took part (``active``), rounds
-        of the continuous check, particles stopped short of a contact (``stopped``) and pushed
-        apart (``pushed``)."""
+        """Of the last frame with ``config.collisions``, over its fail-safe checks: the most
+        fliers that took part (``active``) and rounds of the continuous check in one, and the
+        particles moved with impact zones (``zoned``), sent back to their start (``stopped``)
+        and pushed apart (``pushed``)."""
         if self._collider is None:
-            return {"active": 0, "rounds": 0, "stopped": 0, "pushed": 0}
+            return {"active": 0, "rounds": 0, "stopped": 0, "pushed": 0, "zoned": 0}
         return self._collider.stats
 
     # ----------------------------------------------------------------------------- read back

@@ -58,4 +58,34 @@ def fold_over(config: SimConfig, device="cpu"):
     return board, gestures.fold_corner((1.1, 0.6 - 0.145), (0.95, 0.7), fraction=1.0, seconds=0.8, hold=0.6)
 
 
-SCENES = {"drag_across": drag_across, "stack_drag": stack_drag, "crumple": crumple, "fold_over": fold_over}
+def pull_out(config: SimConfig, device="cpu"):
+    """A stack of three sheets: the bottom one, loose, dragged by its free part 0.4 m out from
+    under a loose middle one and a top one pinned at its four corners."""
+    board = Board(config=config, device=device)
+    board.add_flier(A4, (512, 512), center=(0.8, 0.6))
+    board.add_flier(A4, (512, 512), center=(0.92, 0.62))
+    board.add_flier((0.3, 0.2), (1024, 768), center=(1.0, 0.6), pins=[(0, 1), (1, 1), (0, 0), (1, 0)])
+    return board, _drag((0.72, 0.6), (0.32, 0.6), 1.0, 0.5)
+
+
+def card_slide(config: SimConfig, device="cpu"):
+    """A loose card let go over a poster pinned by its top corners: it slides down the poster's
+    face, over its bottom edge and onto the ledge."""
+    board = Board(config=config, device=device)
+    board.add_flier(A4, (512, 512), center=(1.0, 0.5), pins=[(0, 1), (1, 1)])
+    board.add_flier((0.09, 0.055), (512, 512), center=(0.97, 0.6), angle=0.3)
+    return board, []
+
+
+def gust_overlap(config: SimConfig, device="cpu"):
+    """Four overlapping fliers, each pinned by one top corner, in a gust twice the demo's
+    breeze."""
+    wind = Wind(velocity=(3.0, 0.0, 0.6))
+    board = Board(config=dataclasses.replace(config, wind=config.wind or wind), device=device)
+    for k in range(4):
+        board.add_flier(A4, (512, 512), center=(0.8 + 0.08 * k, 0.6 - 0.03 * k), pins=[(0, 1)])
+    return board, []
+
+
+SCENES = {"drag_across": drag_across, "stack_drag": stack_drag, "crumple": crumple, "fold_over": fold_over,
+          "pull_out": pull_out, "card_slide": card_slide, "gust_overlap": gust_overlap}

@@ -265,6 +265,7 @@ class Solver:
         rounds = max(plan.model.substeps for plan in plans)
         for r in range(rounds):
             part = [p for p in plans if ((r + 1) * p.model.substeps) // rounds > (r * p.model.substeps) // rounds]
+            contacts.substep_start(r)
             contacts.snapshot(start=True)
             for plan in part:
                 plan.launch_split("substep")
@@ -273,6 +274,7 @@ class Solver:
                 for plan in part:
                     if it < plan.params.sweeps_max:
                         plan.launch_split("sweep", it)
+            contacts.substep_end(r == rounds - 1)
         for plan in plans:
             plan.launch_split("end")
             plan.after(self)

@@ -1,20 +1,22 @@
 # Collisions of paper with paper (itself and other fliers), after Bridson, Fedkiw and Anderson
-# (2002), once per frame after the step: the fail-safe behind the sweeps' contacts
-# (paper_contact.py), for what they leave.
+# (2002): the fail-safe behind the sweeps' contacts (paper_contact.py), for what they leave, after
+# each substep of a frame with contacts and after the step (warpboard/collisions.py).
 #   1. proximity: a particle closer than the gap to a triangle it is not part of is pushed back
-#      to the gap, on the side it was on at the start of the frame (so the stacking order holds);
-#   2. continuous check of the frame's straight-line motion, vertex-face and edge-edge (the cubic
-#      of coplanarity in float64, each root tested for contact): a pair collides where its motion
-#      passes through an odd number of times (a chord that dips through and back out stands for
-#      substeps that the sweeps kept apart);
-#   3. response: for a few rounds every particle of a colliding pair stops short of the contact
-#      (at 80% of the time to it, gliding on along it); then the colliding pairs join impact
-#      zones (with those of earlier rounds) that move rigidly over the frame, their momentum and
-#      angular momentum kept (Bridson et al. 2002, sec. 7.4; Harmon et al. 2008); 2-3 repeat
-#      until no collision is left, and in the end whole fliers in contact go back to where they
-#      started the frame (the last resort). The start of the frame is free of crossings and only
-#      motions without collision are kept, so the end of it is too: paper never passes through
-#      paper.
+#      to the gap, on the side it was on at the start of the motion (so the stacking order holds);
+#   2. continuous check of the straight-line motion since the substep's (or the frame's) start,
+#      vertex-face and edge-edge (the cubic of coplanarity in float64, each root tested for
+#      contact): a pair collides where its motion passes through an odd number of times (a chord
+#      that dips through and back out stands for sweeps that kept the two apart), and the end is
+#      checked as a state too (an edge through a triangle);
+#   3. response: the colliding pairs join impact zones (with those of earlier rounds) that move
+#      rigidly from the start, their momentum and angular momentum kept (Bridson et al. 2002,
+#      sec. 7.4; Harmon et al. 2008); 2-3 repeat until no collision is left, and in the end whole
+#      fliers in contact go back to where they started (the last resort). The start is free of
+#      crossings and only motions without collision are kept, so the end is too: paper never
+#      passes through paper. Why zones from the first round and a check per substep: particles
+#      stopped short of their contacts one by one, over a frame's motion, tore the paper they left
+#      behind, and held it torn (a loose sheet pulled out of a stack of three: 1336 % worst
+#      stretch; now 25 %, CPU, 2026-12-21).
 # Broad phase: a box per flier (start and end of the frame); only fliers whose boxes overlap
 # another moving flier's, or that are folded (a triangle facing away from the viewer or edge
 # on), take part, and a BVH over triangles' swept boxes finds the candidate pairs.
@@ -56,27 +58,15 @@ def transfer_kernels(scalar):
 
     @wp.kernel
     def scatter(x0: wp.array(dtype=wp.vec3d), x1: wp.array(dtype=wp.vec3d), stopped: wp.array(dtype=int),
-                contact_n: wp.array(dtype=wp.vec3d), zoned: wp.array(dtype=int), changed: wp.array(dtype=int),
-                slots: wp.array(dtype=int), base: int, substeps: int, pos: wp.array2d(dtype=vec3),
-                prev: wp.array2d(dtype=vec3)):
+                zoned: wp.array(dtype=int), changed: wp.array(dtype=int), slots: wp.array(dtype=int), base: int,
+                substeps: int, pos: wp.array2d(dtype=vec3), prev: wp.array2d(dtype=vec3)):
         p, i = wp.tid()
         v = base + i * pos.shape[0] + p
         f = slots[i]
         if zoned[v] != 0:  # moved with its impact zone: it goes on at the zone's velocity
             prev[p, f] = vec3(x1[v] - (x1[v] - x0[v]) / wp.float64(substeps))
-        elif stopped[v] != 0:
-            # stopped short by a contact: it keeps the part of its velocity along the contact
-            # plane and loses the part into it (an inelastic, frictionless contact); put back by
-            # the fail-safe (no normal), it starts the next frame at rest
-            n = wp.vec3d(0.0, 0.0, 0.0)
-            ln = wp.length(contact_n[v])
-            if ln > wp.float64(0.0):
-                n = contact_n[v] / ln
-            step = wp.vec3d(pos[p, f]) - wp.vec3d(prev[p, f])
-            glide = step - wp.dot(step, n) * n
-            if ln == wp.float64(0.0):
-                glide = wp.vec3d(0.0, 0.0, 0.0)
-            prev[p, f] = vec3(x1[v] - glide)
+        elif stopped[v] != 0:  # sent back to where it started: it starts again at rest
+            prev[p, f] = vec3(x1[v])
         if changed[v] != 0:
             pos[p, f] = vec3(x1[v])
 
@@ -463,23 +453,11 @@ def within(x: wp.vec3d, a: wp.vec3d, b: wp.vec3d, bounds: wp.vec3d) -> bool:
 
 
 @wp.func
-def unit(v: wp.vec3d) -> wp.vec3d:
-    l = wp.length(v)
-    if l > wp.float64(0.0):
-        return v / l
-    return v
-
-
-@wp.func
-def clamp_pair(v0: int, v1: int, v2: int, v3: int, t: wp.float64, n: wp.vec3d, x0: wp.array(dtype=wp.vec3d),
-               x1: wp.array(dtype=wp.vec3d), toi: wp.array(dtype=wp.float64), normal: wp.array(dtype=wp.vec3d),
-               hits: wp.array(dtype=int), pairs: wp.array(dtype=wp.vec4i)):
-    """A contact at time ``t`` with normal ``n`` of a pair whose particles are v0..v3: each of
-    them will stop short of ``t`` (the earliest over its contacts) and slide on along the contact
-    planes; counted if any of them moves."""
-    nn = n
-    if n[2] < wp.float64(0.0):  # one orientation, so that contact normals add up
-        nn = -n
+def clamp_pair(v0: int, v1: int, v2: int, v3: int, t: wp.float64, x0: wp.array(dtype=wp.vec3d),
+               x1: wp.array(dtype=wp.vec3d), toi: wp.array(dtype=wp.float64), hits: wp.array(dtype=int),
+               pairs: wp.array(dtype=wp.vec4i)):
+    """A contact at time ``t`` of a pair whose particles are v0..v3 (the earliest over each one's
+    contacts is kept), counted if any of them moves, and kept for the impact zones."""
     m = int(0)
     for k in range(4):
         v = v0
@@ -490,7 +468,6 @@ def clamp_pair(v0: int, v1: int, v2: int, v3: int, t: wp.float64, n: wp.vec3d, x
         elif k == 3:
             v = v3
         wp.atomic_min(toi, v, t)
-        wp.atomic_add(normal, v, nn)
         if differ(x0[v], x1[v]):
             m = 1
     if m != 0:
@@ -504,8 +481,7 @@ def vertex_face_ccd(x0: wp.array(dtype=wp.vec3d), x1: wp.array(dtype=wp.vec3d), 
                     vert_flier: wp.array(dtype=int), tris: wp.array(dtype=wp.vec3i), tri_ids: wp.array(dtype=int),
                     tri_flier: wp.array(dtype=int), folded: wp.array(dtype=int), bvh: wp.uint64, gap: float,
                     dirty: wp.array(dtype=int), first: int, toi: wp.array(dtype=wp.float64),
-                    normal: wp.array(dtype=wp.vec3d), touched: wp.array(dtype=int), hits: wp.array(dtype=int),
-                    pairs: wp.array(dtype=wp.vec4i)):
+                    touched: wp.array(dtype=int), hits: wp.array(dtype=int), pairs: wp.array(dtype=wp.vec4i)):
     """Each particle of the active fliers against the triangles near its path over the frame.
     After the ``first`` round, only pairs with a particle moved by the last round (``dirty``):
     the others' motions, and so their verdicts (no contact), are unchanged."""
@@ -533,11 +509,17 @@ def vertex_face_ccd(x0: wp.array(dtype=wp.vec3d), x1: wp.array(dtype=wp.vec3d), 
             continue
         th = vertex_face_time(x0[v], x1[v], x0[i[0]], x1[i[0]], x0[i[1]], x1[i[1]], x0[i[2]], x1[i[2]])
         if th >= wp.float64(0.0):
-            e1 = (x0[i[1]] + th * (x1[i[1]] - x0[i[1]])) - (x0[i[0]] + th * (x1[i[0]] - x0[i[0]]))
-            e2 = (x0[i[2]] + th * (x1[i[2]] - x0[i[2]])) - (x0[i[0]] + th * (x1[i[0]] - x0[i[0]]))
-            clamp_pair(v, i[0], i[1], i[2], th, unit(wp.cross(e1, e2)), x0, x1, toi, normal, hits, pairs)
+            clamp_pair(v, i[0], i[1], i[2], th, x0, x1, toi, hits, pairs)
             touched[f] = 1
             touched[tri_flier[t]] = 1
+
+
+@wp.kernel
+def count_flags(flags: wp.array(dtype=int), ids: wp.array(dtype=int), slot: int, counts: wp.array(dtype=int)):
+    """Add the particles ``ids`` whose ``flags`` are set to ``counts[slot]``."""
+    j = wp.tid()
+    if flags[ids[j]] != 0:
+        wp.atomic_add(counts, slot, 1)
 
 
 @wp.kernel
@@ -559,8 +541,7 @@ def edge_edge_ccd(x0: wp.array(dtype=wp.vec3d), x1: wp.array(dtype=wp.vec3d), ed
                   edge_ids: wp.array(dtype=int), edge_flier: wp.array(dtype=int), folded: wp.array(dtype=int),
                   bvh: wp.uint64, lower: wp.array(dtype=wp.vec3), upper: wp.array(dtype=wp.vec3),
                   dirty: wp.array(dtype=int), first: int, toi: wp.array(dtype=wp.float64),
-                  normal: wp.array(dtype=wp.vec3d), touched: wp.array(dtype=int), hits: wp.array(dtype=int),
-                  pairs: wp.array(dtype=wp.vec4i)):
+                  touched: wp.array(dtype=int), hits: wp.array(dtype=int), pairs: wp.array(dtype=wp.vec4i)):
     """Each edge of the active fliers against the edges whose swept boxes overlap its own (each
     pair once; after the ``first`` round, only pairs with a particle moved by the last round)."""
     j = wp.tid()
@@ -588,9 +569,7 @@ def edge_edge_ccd(x0: wp.array(dtype=wp.vec3d), x1: wp.array(dtype=wp.vec3d), ed
             continue
         th = edge_edge_time(x0[a], x1[a], x0[b], x1[b], x0[c], x1[c], x0[d], x1[d])
         if th >= wp.float64(0.0):
-            ea = (x0[b] + th * (x1[b] - x0[b])) - (x0[a] + th * (x1[a] - x0[a]))
-            ec = (x0[d] + th * (x1[d] - x0[d])) - (x0[c] + th * (x1[c] - x0[c]))
-            clamp_pair(a, b, c, d, th, unit(wp.cross(ea, ec)), x0, x1, toi, normal, hits, pairs)
+            clamp_pair(a, b, c, d, th, x0, x1, toi, hits, pairs)
             touched[f] = 1
             touched[edge_flier[k2]] = 1
 
@@ -600,7 +579,7 @@ def edge_face_crossings(x0: wp.array(dtype=wp.vec3d), x1: wp.array(dtype=wp.vec3
                         edge_ids: wp.array(dtype=int), edge_flier: wp.array(dtype=int), tris: wp.array(dtype=wp.vec3i),
                         tri_ids: wp.array(dtype=int), tri_flier: wp.array(dtype=int), folded: wp.array(dtype=int),
                         bvh: wp.uint64, lower: wp.array(dtype=wp.vec3), upper: wp.array(dtype=wp.vec3),
-                        toi: wp.array(dtype=wp.float64), normal: wp.array(dtype=wp.vec3d),
+                        toi: wp.array(dtype=wp.float64),
                         touched: wp.array(dtype=int), hits: wp.array(dtype=int), pairs: wp.array(dtype=wp.vec4i)):
     """The frame's end checked as a state: each edge of the active fliers that passes through the
     inside of a triangle (as wb.penetrations counts) collides with it at the frame's start. The
@@ -630,40 +609,22 @@ def edge_face_crossings(x0: wp.array(dtype=wp.vec3d), x1: wp.array(dtype=wp.vec3
         r = p + (dp / (dp - dq)) * (q - p) - a
         bw = barycentric(r, x1[c[1]] - a, x1[c[2]] - a)  # (-1, -1, -1) for a degenerate one: no hit
         if bw[1] > wp.float64(1.0e-9) and bw[2] > wp.float64(1.0e-9) and bw[1] + bw[2] < wp.float64(1.0 - 1.0e-9):
-            n = unit(nrm)
-            clamp_pair(e[0], c[0], c[1], c[2], wp.float64(0.0), n, x0, x1, toi, normal, hits, pairs)
-            clamp_pair(e[1], c[0], c[1], c[2], wp.float64(0.0), n, x0, x1, toi, normal, hits, pairs)
+            clamp_pair(e[0], c[0], c[1], c[2], wp.float64(0.0), x0, x1, toi, hits, pairs)
+            clamp_pair(e[1], c[0], c[1], c[2], wp.float64(0.0), x0, x1, toi, hits, pairs)
             touched[f] = 1
             touched[tri_flier[t]] = 1
 
 
 @wp.kernel
-def stop_short(vert_ids: wp.array(dtype=int), x0: wp.array(dtype=wp.vec3d), share: wp.float64, single: int,
-               bounds: wp.vec3d, toi: wp.array(dtype=wp.float64), normal: wp.array(dtype=wp.vec3d),
-               x1: wp.array(dtype=wp.vec3d), stopped: wp.array(dtype=int), changed: wp.array(dtype=int),
-               dirty: wp.array(dtype=int), counts: wp.array(dtype=int), contact_n: wp.array(dtype=wp.vec3d)):
-    """Move each particle with a contact at time ``toi`` back to ``share * toi`` of its way, then
-    on by the rest of its way with the part along its contact normal taken out (it slides; with
-    ``share`` 0 it goes back to its start), and reset ``toi`` for the next round."""
+def send_back(vert_ids: wp.array(dtype=int), x0: wp.array(dtype=wp.vec3d), single: int,
+              toi: wp.array(dtype=wp.float64), x1: wp.array(dtype=wp.vec3d), stopped: wp.array(dtype=int),
+              changed: wp.array(dtype=int), dirty: wp.array(dtype=int), counts: wp.array(dtype=int)):
+    """Each particle with a contact (``toi`` set) goes back to where it started, and ``toi`` is
+    reset for the next round."""
     v = vert_ids[wp.tid()]
-    t = toi[v]
-    n = unit(normal[v])
-    if share > wp.float64(0.0):
-        contact_n[v] = contact_n[v] + normal[v]
-    else:
-        contact_n[v] = wp.vec3d(0.0, 0.0, 0.0)  # back to its start: no glide either
-    normal[v] = wp.vec3d(0.0, 0.0, 0.0)
-    if t < wp.float64(1.0e30):
-        s = share * t
+    if toi[v] < wp.float64(1.0e30):
         if differ(x1[v], x0[v]):
-            step = x1[v] - x0[v]
-            x = x0[v] + s * step  # on the frame's path: inside the board's box, as both ends are
-            if share > wp.float64(0.0):
-                rest = (wp.float64(1.0) - s) * step
-                slid = x + rest - wp.dot(rest, n) * n
-                if within(slid, x0[v], x1[v], bounds):  # never slides out of the box or behind its floor
-                    x = slid
-            x1[v] = stored(x, single)
+            x1[v] = stored(x0[v], single)
             changed[v] = 1
             dirty[v] = 1
         if stopped[v] == 0:
