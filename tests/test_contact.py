@@ -66,9 +66,9 @@ def test_paper_dragged_across_paper_is_pushed_aside_in_the_sweeps():
     assert worst[True] < 2.5 * worst[False]
 
 
-def _zone_motion(x0, x1, w):
+def _zone_motion(x0, x1, w, box=(1.0, 1.0, 1.0)):
     """The impact zones' response (collide.zone_*) to one colliding pair of all of ``x0``'s four
-    particles moving to ``x1`` over the frame: their positions after it."""
+    particles moving to ``x1`` over the frame, in a board's ``box``: their positions after it."""
     d = "cpu"
     n = len(x0)
     ids = wp.array(np.arange(n, dtype=np.int32), dtype=int, device=d)
@@ -89,9 +89,11 @@ def _zone_motion(x0, x1, w):
     wp.launch(collide.zone_moments, dim=n, inputs=[ids, root, a["x0"], a["x1"], wv, mass, mx, members],
               outputs=[ang, inertia], device=d)
     out = wp.array(a["x1"].numpy(), dtype=wp.vec3d, device=d)
-    flags = [wp.zeros(n, dtype=int, device=d) for _ in range(3)]
+    flags = [wp.zeros(n, dtype=int, device=d) for _ in range(4)]  # zoned, changed, dirty, out of the box
     wp.launch(collide.zone_move, dim=n, inputs=[ids, root, a["x0"], wv, mass, mx, mv, members, fixed, ang, inertia,
-                                                fmove, a["x1"], wp.vec3d(1.0, 1.0, 1.0), 0], outputs=[out, *flags],
+                                                fmove, a["x1"], wp.vec3d(*box), 0], outputs=[out, *flags],
+              device=d)
+    wp.launch(collide.zone_inside, dim=n, inputs=[ids, root, members, flags[3], a["x0"], wv, 0], outputs=[out],
               device=d)
     assert root.numpy().tolist() == [0] * n
     return out.numpy()
@@ -112,6 +114,45 @@ def test_an_impact_zone_moves_rigidly_and_keeps_its_momentum():
     x1[2] = x0[2]
     out = _zone_motion(x0, x1, w)
     assert np.allclose(out, x0, atol=1e-15)
+
+
+def test_an_impact_zone_that_its_motion_takes_out_of_the_board_stays():
+    """A rigid zone moving through the glass (z = 0.5 here) is not clamped particle by particle,
+    which would bend it (and could fold it through itself): it stays where it started."""
+    rng = np.random.default_rng(4)
+    x0 = rng.uniform(0.4, 0.48, (4, 3))
+    x1 = x0 + np.array([0.0, 0.0, 0.05])  # the two highest particles end beyond the glass
+    w = np.ones(4)
+    assert np.allclose(_zone_motion(x0, x1, w, box=(1.0, 1.0, 2.0)), x1, atol=1e-12)  # inside: moves on
+    assert (x1[:, 2] > 0.5).any()
+    assert np.allclose(_zone_motion(x0, x1, w, box=(1.0, 1.0, 0.5)), x0, atol=1e-15)
+
+
+@pytest.mark.parametrize("scene", ["pull_out", "gust_overlap"])
+def test_paper_meeting_paper_neither_passes_through_nor_freezes(scene):
+    """The bottom of a stack of three pulled out from under a pinned top sheet, and four
+    overlapping fliers in a gust: no crossing in any frame; the fail-safe settles every frame with
+    impact zones, never with the last resort that sends whole fliers back (before impact zones
+    stayed in the board's box, the gust's fliers pressed on the glass took it in 66 frames of 120);
+    and the worst stretch stays within 5 times that of the run without collisions, where paper
+    passes through paper (3.3 times in both on 2026-12-21; 160 and 140 times when particles
+    stopped short one by one over the frame; issue 33 asks for 1.25 times)."""
+    from warpboard.collisions import MAX_ROUNDS
+
+    worst = {}
+    for coll in (False, True):
+        board, script = scenes.SCENES[scene](wb.SimConfig(collisions=coll), device="cpu")
+        player = gestures.Player(board, script) if script else None
+        worst[coll] = 0.0
+        for _ in range(120):
+            if player is not None:
+                player.apply_due()
+            board.step()
+            worst[coll] = max(worst[coll], wb.stretch(board)["max"])
+            if coll:
+                assert wb.penetrations(board) == {"self": 0, "between": 0}
+                assert board.collision_stats["rounds"] < MAX_ROUNDS
+    assert worst[True] < 5.0 * worst[False], worst
 
 
 def test_a_sheet_dropped_on_another_rests_a_thickness_above_it_and_both_sleep():

@@ -183,6 +183,7 @@ class Collider:
         self.z_members = wp.zeros(nv, dtype=int, device=d)
         self.z_fixed = wp.zeros(nv, dtype=int, device=d)
         self.z_fixed_move = wp.zeros(nv, dtype=wp.vec3d, device=d)
+        self.z_out = wp.zeros(nv, dtype=int, device=d)
         self.z_changed = wp.zeros(1, dtype=int, device=d)
         self.pairs = wp.zeros(max(4 * nv, 1), dtype=wp.vec4i, device=d)
         self.xs = wp.zeros(nv, dtype=wp.vec3d, device=d)  # the sweeps' copy (Contacts.snapshot)
@@ -418,16 +419,27 @@ class Collider:
 
     def _zones(self, x0, vert_ids, hits: int, single: int, bounds) -> None:
         """Join the round's ``hits`` colliding pairs into the impact zones and move every zone of
-        two or more particles rigidly from where they started (``x0``; collide.zone_*)."""
+        two or more particles rigidly from where they started (``x0``; collide.zone_*); where
+        the pairs join no zones that were apart, the zones that still collide go back to
+        ``x0`` instead."""
         d, nv = self.board.device, vert_ids.shape[0]
+        grew = False
         while True:
             self.z_changed.zero_()
             wp.launch(collide.zone_join, dim=hits, device=d, inputs=[self.pairs, hits], outputs=[self.zone, self.z_changed])
             if int(self.z_changed.numpy()[0]) == 0:
                 break
+            grew = True
         wp.launch(collide.zone_flatten, dim=nv, device=d, inputs=[vert_ids, self.zone], outputs=[self.root])
+        if not grew:  # the round's pairs are all inside zones that still collide: those go back
+            self.z_out.zero_()
+            wp.launch(collide.zone_mark_back, dim=nv, device=d, inputs=[vert_ids, self.root, self.toi],
+                      outputs=[self.z_out])
+            wp.launch(collide.zone_back, dim=nv, device=d, inputs=[vert_ids, self.root, self.z_out, x0, single],
+                      outputs=[self.x1, self.stopped, self.changed, self.dirty, self.counts])
+            return
         for a in (self.z_mass, self.z_mx, self.z_mv, self.z_ang, self.z_inertia, self.z_members, self.z_fixed,
-                  self.z_fixed_move):
+                  self.z_fixed_move, self.z_out):
             a.zero_()
         wp.launch(collide.zone_sums, dim=nv, device=d, inputs=[vert_ids, self.root, x0, self.x_step, self.w],
                   outputs=[self.z_mass, self.z_mx, self.z_mv, self.z_members, self.z_fixed, self.z_fixed_move])
@@ -437,7 +449,10 @@ class Collider:
         wp.launch(collide.zone_move, dim=nv, device=d,
                   inputs=[vert_ids, self.root, x0, self.w, self.z_mass, self.z_mx, self.z_mv, self.z_members,
                           self.z_fixed, self.z_ang, self.z_inertia, self.z_fixed_move, self.x_step, bounds, single],
-                  outputs=[self.x1, self.zoned, self.changed, self.dirty])
+                  outputs=[self.x1, self.zoned, self.changed, self.dirty, self.z_out])
+        wp.launch(collide.zone_inside, dim=nv, device=d,
+                  inputs=[vert_ids, self.root, self.z_members, self.z_out, x0, self.w, single],
+                  outputs=[self.x1])
 
     def _narrow_arrays(self, act: np.ndarray, use: str) -> dict:
         """Index lists, boxes and BVHs of the narrow phase for active fliers ``act``, kept while the

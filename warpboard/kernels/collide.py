@@ -748,12 +748,13 @@ def zone_move(vert_ids: wp.array(dtype=int), root: wp.array(dtype=int), x0: wp.a
               mv: wp.array(dtype=wp.vec3d), members: wp.array(dtype=int), fixed: wp.array(dtype=int),
               ang: wp.array(dtype=wp.vec3d), inertia: wp.array(dtype=wp.mat33d), fixed_move: wp.array(dtype=wp.vec3d),
               xs: wp.array(dtype=wp.vec3d), bounds: wp.vec3d, single: int, x1: wp.array(dtype=wp.vec3d),
-              zoned: wp.array(dtype=int),
-              changed: wp.array(dtype=int), dirty: wp.array(dtype=int)):
+              zoned: wp.array(dtype=int), changed: wp.array(dtype=int), dirty: wp.array(dtype=int),
+              out: wp.array(dtype=int)):
     """Each particle of a zone of two or more to where the zone's rigid motion over the frame takes
     it (a rotation by the angle of its angular velocity, exactly). A zone with pinned or held
     particles is as heavy as they are: its free particles move by their mean move, and they by
-    their own (``xs``)."""
+    their own (``xs``). A zone that this takes out of the board's box is flagged (``out``, at its
+    root): zone_inside keeps it where it started."""
     v = vert_ids[wp.tid()]
     r = root[v]
     if members[r] < 2:
@@ -777,10 +778,50 @@ def zone_move(vert_ids: wp.array(dtype=int), root: wp.array(dtype=int), x0: wp.a
             k = omega / angle
             d = d * wp.cos(angle) + wp.cross(k, d) * wp.sin(angle) + k * (wp.dot(k, d) * (wp.float64(1.0) - wp.cos(angle)))
         x = c + move + d
-    # within the board's box (a turn can take a corner through the board): the next round checks
     zero = wp.float64(0.0)
-    x = wp.vec3d(wp.clamp(x[0], zero, bounds[0]), wp.clamp(x[1], zero, bounds[1]), wp.clamp(x[2], zero, bounds[2]))
+    if x[0] < zero or x[1] < zero or x[2] < zero or x[0] > bounds[0] or x[1] > bounds[1] or x[2] > bounds[2]:
+        out[r] = 1  # a turn can take a corner through the board, a move through the glass
     x1[v] = stored(x, single)
     zoned[v] = 1
     changed[v] = 1
     dirty[v] = 1
+
+
+@wp.kernel
+def zone_mark_back(vert_ids: wp.array(dtype=int), root: wp.array(dtype=int), toi: wp.array(dtype=wp.float64),
+                   back: wp.array(dtype=int)):
+    """Flag (at its root) each zone with a particle that still collides."""
+    v = vert_ids[wp.tid()]
+    if toi[v] < wp.float64(1.0e30):
+        back[root[v]] = 1
+
+
+@wp.kernel
+def zone_back(vert_ids: wp.array(dtype=int), root: wp.array(dtype=int), back: wp.array(dtype=int),
+              x0: wp.array(dtype=wp.vec3d), single: int, x1: wp.array(dtype=wp.vec3d), stopped: wp.array(dtype=int),
+              changed: wp.array(dtype=int), dirty: wp.array(dtype=int), counts: wp.array(dtype=int)):
+    """Every particle of a flagged zone, held ones too (the finger lags), back to where it started:
+    the zone's rigid motion collides with itself (its pinned and held particles move apart) and
+    joining more pairs does not grow it."""
+    v = vert_ids[wp.tid()]
+    if back[root[v]] != 0:
+        if differ(x1[v], x0[v]):
+            x1[v] = stored(x0[v], single)
+            changed[v] = 1
+            dirty[v] = 1
+        if stopped[v] == 0:
+            wp.atomic_add(counts, 1, 1)
+        stopped[v] = 1
+
+
+@wp.kernel
+def zone_inside(vert_ids: wp.array(dtype=int), root: wp.array(dtype=int), members: wp.array(dtype=int),
+                out: wp.array(dtype=int), x0: wp.array(dtype=wp.vec3d), w: wp.array(dtype=wp.float64),
+                single: int, x1: wp.array(dtype=wp.vec3d)):
+    """A zone whose rigid motion leaves the board's box stays where it started (its pinned or
+    held particles where they are): clamped particle by particle it would not be rigid, and
+    could collide inside itself."""
+    v = vert_ids[wp.tid()]
+    r = root[v]
+    if members[r] >= 2 and out[r] != 0 and w[v] > wp.float64(0.0):
+        x1[v] = stored(x0[v], single)
