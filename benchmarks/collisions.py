@@ -1,13 +1,16 @@
 """Cost and effect of paper-paper collisions: each scripted scene of warpboard.scenes, the demo's
-windy board, and a board of separated moving fliers, with and without SimConfig(collisions=True).
+windy board, a board of separated moving fliers and (``--stacks N``) N fliers in overlapping
+stacks of five, each pinned by a corner in the breeze, with and without
+SimConfig(collisions=True).
 
-    python benchmarks/collisions.py [--device cpu] [--separated 200] [--json out.json]
+    python benchmarks/collisions.py [--device cpu] [--separated 200] [--stacks 0] [--json out.json]
 
 Per row: ms per frame (median over the run, synchronised; the first frames, which compile, are
 timed apart), and from a second run of the same scene (so that the checks are not timed) the
 edge-through-triangle penetrations summed over every frame (wb.penetrations), the worst
 stretch of any frame (wb.stretch: collisions must not tear the paper) and the frames in which
-the continuous check had to stop or move paper that the sweeps' contacts left crossing.
+the fail-safe had to move paper (impact zones) or send it back that the sweeps' contacts left
+crossing (the separated and stacked boards are timed only).
 """
 
 import argparse
@@ -65,11 +68,27 @@ def _separated(n):
     return make
 
 
+def _stacks(n):
+    def make(coll, dev):  # stacks of five A4 fliers, each a little off the one below, in the breeze
+        cols = max(1, int((n // 5) ** 0.5))
+        rows = -(-(n // 5) // cols)
+        board = wb.Board(size=(0.5 * cols + 0.3, 0.6 * rows + 0.3),
+                         config=wb.SimConfig(collisions=coll, wind=scenes.BREEZE), device=dev)
+        for k in range(n // 5):
+            cx, cy = 0.3 + 0.5 * (k % cols), 0.35 + 0.6 * (k // cols)
+            for j in range(5):
+                board.add_flier(scenes.A4, (512, 512), center=(cx + 0.02 * j, cy - 0.015 * j), pins=[(0, 1)])
+        return board, None
+
+    return make
+
+
 if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--frames", type=int, default=120)
     ap.add_argument("--separated", type=int, default=200, help="fliers on the separated board")
+    ap.add_argument("--stacks", type=int, default=0, help="fliers in overlapping stacks of 5 (0: none; timed only)")
     ap.add_argument("--cases", default=None, help="comma-separated case names to run (default: all)")
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
@@ -78,12 +97,14 @@ if __name__ == "__main__":
     cases = {name: _scene(name) for name in scenes.SCENES}
     cases["demo (breeze)"] = _demo
     cases[f"{args.separated} separated"] = _separated(args.separated)
+    if args.stacks:
+        cases[f"{args.stacks} in stacks"] = _stacks(args.stacks)
     if args.cases:
         wanted = args.cases.split(",")
         cases = {k: v for k, v in cases.items() if any(k.startswith(w) for w in wanted)}
     rows = []
     for name, make in cases.items():
-        check = "separated" not in name
+        check = "separated" not in name and "stacks" not in name
         for coll in (False, True):
             timed = _run(make, coll, args.frames, dev, check=False)
             counted = (_run(make, coll, args.frames, dev, check=True) if check

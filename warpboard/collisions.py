@@ -382,7 +382,7 @@ class Collider:
                       outputs=[self.toi, self.touched, self.hits, self.pairs])
             wp.launch(collide.edge_face_crossings, dim=ne, device=d,
                       inputs=[x0, self.x1, self.edges, edge_ids, self.edge_flier, self.tris, tri_ids,
-                              self.tri_flier, self.folded, n["bvh"].id, n["elo"], n["ehi"]],
+                              self.tri_flier, self.folded, n["bvh"].id, n["elo"], n["ehi"], self.dirty, first],
                       outputs=[self.toi, self.touched, self.hits, self.pairs])
             self._rounds = max(self._rounds, rounds)
             hits = int(self.hits.numpy()[0])

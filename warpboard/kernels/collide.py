@@ -579,12 +579,13 @@ def edge_face_crossings(x0: wp.array(dtype=wp.vec3d), x1: wp.array(dtype=wp.vec3
                         edge_ids: wp.array(dtype=int), edge_flier: wp.array(dtype=int), tris: wp.array(dtype=wp.vec3i),
                         tri_ids: wp.array(dtype=int), tri_flier: wp.array(dtype=int), folded: wp.array(dtype=int),
                         bvh: wp.uint64, lower: wp.array(dtype=wp.vec3), upper: wp.array(dtype=wp.vec3),
-                        toi: wp.array(dtype=wp.float64),
+                        dirty: wp.array(dtype=int), first: int, toi: wp.array(dtype=wp.float64),
                         touched: wp.array(dtype=int), hits: wp.array(dtype=int), pairs: wp.array(dtype=wp.vec4i)):
-    """The frame's end checked as a state: each edge of the active fliers that passes through the
-    inside of a triangle (as wb.penetrations counts) collides with it at the frame's start. The
+    """The motion's end checked as a state: each edge of the active fliers that passes through the
+    inside of a triangle (as wb.penetrations counts) collides with it at the motion's start. The
     continuous check's parity rule leaves a motion that passes through a face and out beside
-    it; its edges then pass through the paper, and this finds them."""
+    it; its edges then pass through the paper, and this finds them. After the ``first`` round,
+    only pairs with a particle moved by the last round (``dirty``)."""
     j = wp.tid()
     k = edge_ids[j]
     e = edges[k]
@@ -599,6 +600,9 @@ def edge_face_crossings(x0: wp.array(dtype=wp.vec3d), x1: wp.array(dtype=wp.vec3
         if c[0] == e[0] or c[1] == e[0] or c[2] == e[0] or c[0] == e[1] or c[1] == e[1] or c[2] == e[1]:
             continue
         if skip_pair(f, tri_flier[t], folded):
+            continue
+        if (first == 0 and dirty[e[0]] == 0 and dirty[e[1]] == 0 and dirty[c[0]] == 0 and dirty[c[1]] == 0
+                and dirty[c[2]] == 0):
             continue
         a = x1[c[0]]
         nrm = wp.cross(x1[c[1]] - a, x1[c[2]] - a)
