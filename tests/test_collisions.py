@@ -70,21 +70,23 @@ def test_impact_zones_undo_a_frame_that_passed_through_paper():
     assert wb.penetrations(board) == {"self": 0, "between": 0}
 
 
-@pytest.mark.xfail(strict=True, reason="issue 33: the finger lifts the dragged flier 2 cm, and the sweeps' "
-                   "contacts let it climb over the pinned flier's edge (without passing through it) and "
-                   "crumple there, at 700-980 % stretch; the continuous check alone held it under, caught "
-                   "on the edge at 480 %")
 def test_stacking_order_is_kept():
-    """The dragged lower flier stays under the pinned upper one where they overlap."""
-    board, _ = play("stack_drag", True)
+    """At the defaults (the paper model), the dragged lower flier stays under the pinned upper one
+    where they overlap, in every frame."""
+    board, script = scenes.stack_drag(wb.SimConfig(collisions=True))
+    player = gestures.Player(board, script)
     lower, upper = board.fliers
-    hit = board.pick((1.0, 0.6))
-    assert hit.flier is upper
-    under = board.positions(lower).reshape(-1, 3)
-    inside = (np.abs(under[:, 0] - 1.0) < 0.13) & (np.abs(under[:, 1] - 0.6) < 0.08)
-    assert inside.any()  # the lower flier was dragged under it
-    for x, y, _ in under[inside]:  # wherever it went under, the upper flier is the one seen from above
-        assert board.pick((float(x), float(y))).flier is upper
+    went_under = False
+    for _ in range(FRAMES):
+        player.apply_due()
+        board.step()
+        assert wb.penetrations(board) == {"self": 0, "between": 0}
+        under = board.positions(lower).reshape(-1, 3)
+        inside = (np.abs(under[:, 0] - 1.0) < 0.13) & (np.abs(under[:, 1] - 0.6) < 0.08)
+        went_under |= bool(inside.any())
+        for x, y, _ in under[inside]:  # wherever it is under it, the upper flier is the one seen from above
+            assert board.pick((float(x), float(y))).flier is upper
+    assert went_under  # the lower flier was dragged under it
 
 
 def test_collisions_cost_nothing_where_nothing_meets():
