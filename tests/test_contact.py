@@ -155,6 +155,38 @@ def test_paper_meeting_paper_neither_passes_through_nor_freezes(scene):
     assert worst[True] < 5.0 * worst[False], worst
 
 
+def test_a_frame_whose_motion_collides_unforeseen_is_stepped_again_with_contacts():
+    """A strip pulled down onto the ledge by its top buckles and folds onto itself in a frame
+    that the candidates did not foresee (its folds were not there at the frame's start). That
+    frame is stepped again from its start, with the contacts its motion met and the fail-safe
+    after every substep: the worst stretch stays within twice the collision-free run's (1.35
+    times on 2026-12-21; impact zones over the whole frame's motion took it to 7.5 times)."""
+    from warpboard import collisions
+
+    worst, retried = {}, 0
+    step = collisions.Collider.finish
+
+    def finish(self):
+        nonlocal retried
+        step(self)
+        retried += int(self.retry)
+
+    for coll in (False, True):
+        board, script = scenes.crumple(wb.SimConfig(collisions=coll), device="cpu")
+        player = gestures.Player(board, script)
+        worst[coll] = 0.0
+        with pytest.MonkeyPatch.context() as mp:
+            mp.setattr(collisions.Collider, "finish", finish)
+            for _ in range(60):
+                player.apply_due()
+                board.step()
+                worst[coll] = max(worst[coll], wb.stretch(board)["max"])
+                if coll:
+                    assert wb.penetrations(board) == {"self": 0, "between": 0}
+    assert retried > 0
+    assert worst[True] < 2.0 * worst[False], worst
+
+
 def test_a_sheet_dropped_on_another_rests_a_thickness_above_it_and_both_sleep():
     """Resting paper on resting paper costs nothing: the contacts wake only paper that moving
     paper touches (faster than the sleep speed), so a stack falls asleep and the collision stage

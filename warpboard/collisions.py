@@ -195,6 +195,7 @@ class Collider:
         self.flier_nx = wp.array(np.asarray(nx or [1], dtype=np.int32), dtype=int, device=d)
         self.flier_z = wp.array(np.asarray(zf or [0.0], dtype=np.float64), dtype=wp.float64, device=d)
         self._candidates = 0
+        self._saved, self._may_retry, self.retry = None, False, False  # a frame stepped again (finish)
         self.x_last = wp.zeros(nv, dtype=wp.vec3d, device=d)  # the last frame's start (frame_velocity)
         self._last_frame = -2
         self.contacts = Contacts(self, gid)
@@ -266,8 +267,19 @@ class Collider:
         wp.launch(collide.flag_active, dim=self.n_fliers, device=d,
                   inputs=[self.flier_bvh.id, self.box_lo, self.box_hi, self.moving, self.folded], outputs=[self.active])
         act = np.flatnonzero(self.active.numpy())
-        if len(act) == 0:
-            return
+        if len(act):
+            self._sweep_candidates(act)
+        self._may_retry = not self.contacts.near_groups
+        if self._may_retry:  # a frame without contacts: its start, should its motion collide
+            self._save_state()
+
+    def _sweep_candidates(self, act: np.ndarray) -> None:
+        """The sweeps' candidates (kernels/paper_contact.py) of the fliers ``act``, moving from
+        ``x0`` to ``x1``, and the groups they are in (``contacts.near_groups``); paper that moving
+        paper would touch wakes up."""
+        board, d = self.board, self.board.device
+        dt = board.config.dt
+        margin = board.config.thickness + CANDIDATE_MARGIN
         n = self._narrow_arrays(act, "sweeps")
         wp.launch(collide.triangle_boxes, dim=n["tris"].shape[0], device=d,
                   inputs=[self.x0, self.x1, self.tris, n["tris"], margin], outputs=[n["lo"], n["hi"]])
@@ -299,6 +311,30 @@ class Collider:
             wp.launch(collide.wake_touched, dim=k, device=d, inputs=[self.wake, first, slots],
                       outputs=[state.active, state.rest_frames])
 
+    #: a group's state arrays that a frame writes (state.GroupState)
+    STATE_ARRAYS = ("pos", "prev", "carry", "active", "rest_frames", "health", "strained", "creases",
+                    "crease_force", "creased")
+
+    def _save_state(self) -> None:
+        """Copy the state (every group's arrays that a frame writes, and the clock) so that a
+        frame whose motion collides can be stepped again (:meth:`finish`)."""
+        state = self.board.state
+        if self._saved is None:
+            self._saved = {key: {a: wp.empty_like(getattr(gs, a)) for a in self.STATE_ARRAYS}
+                           for key, gs in state.groups.items()}
+            self._saved["clock"] = wp.empty_like(state.clock)
+        for key, gs in state.groups.items():
+            for a, buf in self._saved[key].items():
+                wp.copy(buf, getattr(gs, a))
+        wp.copy(self._saved["clock"], state.clock)
+
+    def _restore_state(self) -> None:
+        state = self.board.state
+        for key, gs in state.groups.items():
+            for a, buf in self._saved[key].items():
+                wp.copy(getattr(gs, a), buf)
+        wp.copy(state.clock, self._saved["clock"])
+
     def _flier_tree(self) -> None:
         """The flier BVH over the current boxes: refitted, and rebuilt every REBUILD_FRAMES calls
         as fliers wander."""
@@ -315,6 +351,7 @@ class Collider:
 
         Reads back only the active flags and, per round of the continuous check, its hit
         count; the statistics stay on the device until :attr:`stats` is read."""
+        self.retry = False
         if not self.n_fliers:
             return
         x0 = self._check_from
@@ -388,6 +425,17 @@ class Collider:
             hits = int(self.hits.numpy()[0])
             if hits == 0:
                 break
+            if self._may_retry:
+                # a frame stepped without contacts whose motion collides: step it again from its
+                # start with the contacts that this motion meets, checked after every substep
+                self._may_retry = False
+                self._restore_state()
+                wp.launch(collide.flag_folded, dim=self.tris.shape[0], device=d,
+                          inputs=[x0, self.x_step, self.tris, self.tri_flier], outputs=[self.folded])
+                wp.copy(self.x1, self.x_step)
+                self._sweep_candidates(act)
+                self.retry = True
+                return
             if rounds < MAX_ROUNDS and hits <= self.pairs.shape[0]:
                 self.dirty.zero_()
                 self._zones(x0, vert_ids, hits, single, bounds)

@@ -952,6 +952,9 @@ class Board:
             self.solver.step(self.model, self.state, self.control, self._config.dt)
             if collide:
                 self._collider.finish()
+                if self._collider.retry:  # its motion collided: again, with contacts (Collider.finish)
+                    self.solver.step(self.model, self.state, self.control, self._config.dt)
+                    self._collider.finish()
             self.frame += 1
             self.time = self.frame * self._config.dt
 
