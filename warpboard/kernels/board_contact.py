@@ -12,8 +12,8 @@
 # particles at different distances from the origin) from sliding a resting flier along the ledge.
 # The board plane and the glass are frictionless.
 #
-# A flier that moves more than half a cell past the ledge or a side of the frame in one substep
-# stops there as a whole, after the Verlet step and before the sweeps (frame_impact_funcs).
+# A flier that moves more than IMPACT_DEPTH of a cell past the ledge or a side of the frame in one
+# substep stops there as a whole, after the Verlet step and before the sweeps (frame_impact_funcs).
 import functools
 
 import warp as wp
@@ -50,26 +50,28 @@ def board_contact_func(scalar):
 
 #: share of a flier's smaller cell side that its particles may go into the ledge or the frame's
 #: sides in one substep; deeper, the whole flier stops (frame_impact_shift)
-IMPACT_DEPTH = 0.5
+IMPACT_DEPTH = 0.02
+#: and in gravity's (and the push's) moves of a substep: a resting flier never stops as a whole
+RESTING_REACH = 4.0
 
 
 @functools.cache
 def frame_impact_funcs(scalar):
     """``(frame_reach, frame_impact_shift, frame_impact_move)`` for ``scalar`` precision.
 
-    A flier that moves more than a row of its grid in a substep toward the ledge (or a side of
-    the frame) puts several rows past it at once, and the contact, particle by particle, stops
-    them all on the same line: the rows collapse onto each other, with no direction left along
-    which the constraints could open them (a 1 cm flier landing at 3 m/s, 4.5 cm a substep at
-    1/75 s, was squashed into a line). So after the Verlet step the flier's free particles'
-    deepest reach past each of the four sides is measured, and where it passes IMPACT_DEPTH of
-    a cell, the flier's free particles are moved back as a whole, by the excess (each by no more
-    than its own move into the frame in that substep): the flier stops on the frame with its rows
-    apart, an inelastic impact (its previous positions do not move, so the velocity into the
-    frame is what goes). A resting flier's reach, gravity's
-    g h^2 a substep, stays under it wherever gravity moves it less than half a cell a substep
-    (a 1 cm flier: substeps under 13 ms); where it does not, the flier on the ledge is held up
-    by the excess, as the ledge would hold a rigid one."""
+    A flier that moves into the ledge (or a side of the frame) in a substep by more than
+    IMPACT_DEPTH of a cell stops there as a whole: after the Verlet step the flier's free
+    particles' deepest reach past each of the four sides is measured, and where it passes that
+    (and RESTING_REACH times gravity's move of a substep), the flier's free particles are moved
+    back by all of it (each by no more than its own move into the frame in that substep): an
+    inelastic impact (their previous positions do not move, so the velocity into the frame is
+    what goes). Why: stopped particle by particle, the rows that had not reached the frame yet
+    ran on into the stopped ones. An A4 sheet dropped 0.1 m onto the ledge at a tilt of 0.3 rad
+    squashed the cell at its corner by 17.6 % (34 % from 0.6 m, 13 % flat from 0.6 m); stopped as
+    a whole it keeps 2.9 %, 2.7 % and 0.5 % (with half a cell of reach allowed, the rule before
+    2026-12-21: a flier 4.5 cm a substep past the ledge had been squashed into a line). A flier
+    resting on the ledge reaches past it by gravity's move alone and is stopped particle by
+    particle, so that one landing on a corner topples and lies down."""
     _, vec3, vec4 = vec_types(scalar)
 
     @wp.func
@@ -80,11 +82,14 @@ def frame_impact_funcs(scalar):
         return wp.where(w > scalar(0.0), r, reach)
 
     @wp.func
-    def frame_impact_shift(reach: vec4, allow: scalar):
-        """The translation that brings a flier's reach past each side back to ``allow``, m."""
+    def frame_impact_shift(reach: vec4, cell: scalar, accel_h2: vec3):
+        """The translation that takes back a flier's reach past each side (``reach``, m) where it
+        passes IMPACT_DEPTH of its smaller ``cell`` side and RESTING_REACH times the substep's
+        ``accel_h2``, m."""
         z = scalar(0.0)
-        sx = wp.max(reach[0] - allow, z) - wp.max(reach[1] - allow, z)
-        sy = wp.max(reach[2] - allow, z) - wp.max(reach[3] - allow, z)
+        allow = wp.max(scalar(IMPACT_DEPTH) * cell, scalar(RESTING_REACH) * wp.length(accel_h2))
+        sx = wp.where(reach[0] > allow, reach[0], z) - wp.where(reach[1] > allow, reach[1], z)
+        sy = wp.where(reach[2] > allow, reach[2], z) - wp.where(reach[3] > allow, reach[3], z)
         return vec3(sx, sy, z)
 
     @wp.func

@@ -619,6 +619,20 @@ def edge_face_crossings(x0: wp.array(dtype=wp.vec3d), x1: wp.array(dtype=wp.vec3
             touched[tri_flier[t]] = 1
 
 
+@wp.func
+def go_back(v: int, x0: wp.array(dtype=wp.vec3d), single: int, x1: wp.array(dtype=wp.vec3d),
+            stopped: wp.array(dtype=int), changed: wp.array(dtype=int), dirty: wp.array(dtype=int),
+            counts: wp.array(dtype=int)):
+    """Particle ``v`` back to where it started, flagged as stopped (and counted once)."""
+    if differ(x1[v], x0[v]):
+        x1[v] = stored(x0[v], single)
+        changed[v] = 1
+        dirty[v] = 1
+    if stopped[v] == 0:
+        wp.atomic_add(counts, 1, 1)
+    stopped[v] = 1
+
+
 @wp.kernel
 def send_back(vert_ids: wp.array(dtype=int), x0: wp.array(dtype=wp.vec3d), single: int,
               toi: wp.array(dtype=wp.float64), x1: wp.array(dtype=wp.vec3d), stopped: wp.array(dtype=int),
@@ -627,13 +641,7 @@ def send_back(vert_ids: wp.array(dtype=int), x0: wp.array(dtype=wp.vec3d), singl
     reset for the next round."""
     v = vert_ids[wp.tid()]
     if toi[v] < wp.float64(1.0e30):
-        if differ(x1[v], x0[v]):
-            x1[v] = stored(x0[v], single)
-            changed[v] = 1
-            dirty[v] = 1
-        if stopped[v] == 0:
-            wp.atomic_add(counts, 1, 1)
-        stopped[v] = 1
+        go_back(v, x0, single, x1, stopped, changed, dirty, counts)
         toi[v] = wp.float64(1.0e30)
 
 
@@ -809,13 +817,7 @@ def zone_back(vert_ids: wp.array(dtype=int), root: wp.array(dtype=int), back: wp
     joining more pairs does not grow it."""
     v = vert_ids[wp.tid()]
     if back[root[v]] != 0:
-        if differ(x1[v], x0[v]):
-            x1[v] = stored(x0[v], single)
-            changed[v] = 1
-            dirty[v] = 1
-        if stopped[v] == 0:
-            wp.atomic_add(counts, 1, 1)
-        stopped[v] = 1
+        go_back(v, x0, single, x1, stopped, changed, dirty, counts)
 
 
 @wp.kernel

@@ -22,7 +22,7 @@ import warp as wp
 wp.set_module_options({"enable_backward": False})  # no gradients: half the code to compile
 
 from .bending import BEND_OMEGA, bending_funcs, linear_combination
-from .board_contact import IMPACT_DEPTH, board_contact_func, frame_impact_funcs, frame_impact_stage
+from .board_contact import board_contact_func, frame_impact_funcs, frame_impact_stage
 from .constraints import attacher, sweeps_turn
 from .frame import FRAME_END, FRAME_START, SUBSTEP, SWEEP, StepFlags, stages, sweeps_on
 from .integrate import verlet_integrator
@@ -65,8 +65,8 @@ def generic_stages(scalar, flags: StepFlags, families: tuple):
         reach = vec4(scalar(-1.0e30), scalar(-1.0e30), scalar(-1.0e30), scalar(-1.0e30))
         for q in range(n):
             reach = wp.static(frame_reach)(s.pos[q, f], m.inv_mass[q, f], m.bounds, reach)
-        allow = scalar(IMPACT_DEPTH) * wp.min(m.cell[0, f], m.cell[1, f])
-        wp.static(stop_flier)(f, n, wp.static(frame_impact_shift)(reach, allow), m.inv_mass, s.pos, s.prev)
+        shift = wp.static(frame_impact_shift)(reach, wp.min(m.cell[0, f], m.cell[1, f]), p.accel_h2)
+        wp.static(stop_flier)(f, n, shift, m.inv_mass, s.pos, s.prev)
 
     @wp.func
     def reset_multipliers(f: int, m: GroupModel, s: GroupState, c: GroupControl, p: StepParams):

@@ -28,7 +28,7 @@ import warp as wp
 
 wp.set_module_options({"enable_backward": False})  # no gradients: half the code to compile
 
-from .board_contact import IMPACT_DEPTH, board_contact_func, frame_impact_funcs
+from .board_contact import board_contact_func, frame_impact_funcs
 from .constraints import ATTACH_SLACK, MAX_ATTACH, attacher, sweeps_turn
 from .frame import FRAME_END, SUBSTEP, SWEEP, StepFlags, stages, sweeps_on
 from .integrate import carried_sum, verlet_move
@@ -257,8 +257,8 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
             q_ = r + lane
             if q_ < n:
                 reach = _reach(tx[q_], tw[q_], m.bounds, reach)
-        allow = float(IMPACT_DEPTH) * wp.min(m.cell[0, f], m.cell[1, f])
-        shift = _impact_shift(wp.tile_reduce(_max4, wp.tile(reach, preserve_type=True))[0], allow)
+        shift = _impact_shift(wp.tile_reduce(_max4, wp.tile(reach, preserve_type=True))[0],
+                              wp.min(m.cell[0, f], m.cell[1, f]), p.accel_h2)
         if shift[0] != 0.0 or shift[1] != 0.0:  # the same in every lane: the block branches together
             for r in range(0, n, bd):
                 q_ = r + lane

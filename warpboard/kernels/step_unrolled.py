@@ -30,7 +30,6 @@ import sys
 import tempfile
 
 from .bending import linear_combination
-from .board_contact import IMPACT_DEPTH
 from .constraints import ATTACH_SLACK, MAX_ATTACH
 from .frame import FRAME_END, FRAME_START, SUBSTEP, SWEEP, StepFlags, stages, sweeps_on
 from .wind import vertex_triangles
@@ -95,7 +94,7 @@ class _Emit:
             else:
                 self.out(d, f"reach = F.frame_reach(x{p} + F.step_move(x{p}, q{p}, damp, accel_h2, max_move), w{p}, "
                             "bounds, reach)")
-        self.out(d, "shift = F.frame_impact_shift(reach, allow)")
+        self.out(d, "shift = F.frame_impact_shift(reach, cell_min, accel_h2)")
         self.out(d, "hit = shift[0] != 0.0 or shift[1] != 0.0")
         for p in range(self.n):
             if carried:
@@ -262,7 +261,7 @@ class _Emit:
             self.out(1, "creased = s.creased[f] != 0")
         for r in range(topo.rest_row_count):
             self.out(1, f"r{r} = m.rest[{r}, f]")
-        self.out(1, f"allow = float({IMPACT_DEPTH!r}) * wp.min(m.cell[0, f], m.cell[1, f])")
+        self.out(1, "cell_min = wp.min(m.cell[0, f], m.cell[1, f])")
         if flags.long_range:
             self.out(1, "dx = m.cell[0, f]")
             self.out(1, "dy = m.cell[1, f]")
