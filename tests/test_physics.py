@@ -95,6 +95,23 @@ def test_a_small_flier_landing_fast_on_the_ledge_stops_whole_instead_of_crushing
     assert wb.flier_stretch(board, f)["rms"] < 0.01
 
 
+@pytest.mark.parametrize("angle", [0.0, 0.3])
+def test_a_sheet_dropped_on_the_ledge_keeps_its_shape_and_lies_down(angle):
+    """An A4 sheet dropped 0.3 m onto the ledge, flat or landing on a corner (0.3 rad): the rows
+    still falling do not run into those stopped (its worst strain stays under 5 %; with half a
+    cell of reach allowed before the flier stopped whole, the corner cell was squashed by 22 %),
+    and the tilted one still topples and comes to rest lying on the ledge, asleep."""
+    board = wb.Board(config=wb.SimConfig(), device="cpu")
+    f = board.add_flier(A4, (512, 512), center=(1.0, A4[1] / 2 + 0.01 + 0.3), angle=angle)
+    worst = 0.0
+    for _ in range(240):
+        board.step()
+        worst = max(worst, wb.flier_stretch(board, f)["max"])
+    assert worst < 0.05, worst
+    assert np.abs(board.positions(f)[0, :, 1]).max() < 1e-3  # its bottom row along the ledge
+    assert board.is_asleep(f)
+
+
 @pytest.mark.parametrize("kernel", ["generic", "unrolled", "tiled"])
 def test_paper_far_from_the_origin_falls_and_slows_at_any_substep(kernel):
     """At 1/240 s in 50 substeps gravity moves paper 6.8e-8 m a substep, under half the float32
