@@ -269,8 +269,9 @@ class Collider:
         act = np.flatnonzero(self.active.numpy())
         if len(act):
             self._sweep_candidates(act)
-        self._may_retry = not self.contacts.near_groups
-        if self._may_retry:  # a frame without contacts: its start, should its motion collide
+        # a frame without contacts in which paper moves: its start, should its motion collide
+        self._may_retry = not self.contacts.near_groups and bool(self.moving.numpy().any())
+        if self._may_retry:
             self._save_state()
 
     def _sweep_candidates(self, act: np.ndarray) -> None:
@@ -345,7 +346,7 @@ class Collider:
             self._bvh_age += 1
 
     def finish(self) -> None:
-        """After the step, or after a substep of a frame with contacts (:meth:`Contacts.check`):
+        """After the step, or after a substep of a frame with contacts (:meth:`Contacts.substep_end`):
         push, check and move impact zones until no paper passes through paper
         (kernels/collide.py), over the motion from where the frame (or the substep) started.
 
