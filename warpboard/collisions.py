@@ -430,10 +430,9 @@ class Collider:
                 # a frame stepped without contacts whose motion collides: step it again from its
                 # start with the contacts that this motion meets, checked after every substep
                 self._may_retry = False
-                self._restore_state()
+                self._restore_state()  # x1 still holds the motion's end (no round has responded yet)
                 wp.launch(collide.flag_folded, dim=self.tris.shape[0], device=d,
-                          inputs=[x0, self.x_step, self.tris, self.tri_flier], outputs=[self.folded])
-                wp.copy(self.x1, self.x_step)
+                          inputs=[x0, self.x1, self.tris, self.tri_flier], outputs=[self.folded])
                 self._sweep_candidates(act)
                 self.retry = True
                 return
@@ -528,6 +527,6 @@ class Collider:
 
     @property
     def stats(self) -> dict:
-        """The last frame's collision work (reads two counters back from the device)."""
+        """The last frame's collision work (reads its three counters back from the device)."""
         pushed, stopped, zoned = (int(c) for c in self.counts.numpy()) if self._active else (0, 0, 0)
         return {"active": self._active, "rounds": self._rounds, "stopped": stopped, "pushed": pushed, "zoned": zoned}
