@@ -123,7 +123,7 @@ class _GroupPlan:
         # it in registers)
         scratch = self.flags.primal and (self.tiled or not self.unrolled)
         p.delta = wp.zeros((gm.n, cap) if self.flags.jacobi or scratch else (1, 1), dtype=vec3, device=d)
-        p.target = wp.zeros((gm.n + 1, cap) if scratch else (1, 1), dtype=vec3, device=d)
+        p.target = wp.zeros((gm.n + 2, cap) if scratch else (1, 1), dtype=vec3, device=d)
         p.diag = wp.zeros((gm.n, cap) if scratch else (1, 1), dtype=sc, device=d)
         p.bend_lin, p.bend_inc = step_tiled.bending_tables(topo, d)
         p.lam = wp.zeros((max(topo.constraint_count, 1), cap) if self.flags.xpbd else (1, 1), dtype=sc, device=d)

@@ -11,9 +11,17 @@
 #      a h^2 (gravity and the push), so that paper at rest under its load is a fixed point however
 #      few iterations run (from x_t the load sits in the smooth modes that local sweeps barely
 #      move: a compliant projection from there left short strips 20 times too soft);
-#   2. one steepest-descent step preconditioned by M: r = M x_t - H x, z = M^-1 r,
-#      x += (r.z / z.Hz) z, which is exact for a load in the rigid and affine modes (K z = 0:
-#      free fall, a swing);
+#   2. one steepest-descent step preconditioned by M: r = M x_t - H x, z = M^-1 r, along z with
+#      one step length for all three coordinates, and a flier that nothing holds taking z's
+#      mean t (its free translation, K t = 0) in full: x += t + a (z - t), a = r.z' / z'.Hz'
+#      (z' = z - t, M-orthogonal to t, so the two steps are exact together). Exact for a load in
+#      the rigid and affine modes (K z = 0: free fall, a swing). Why one length: the step is then
+#      along M^-1 r, as the sweeps' corrections are along M^-1 J^T, and paper at rest under its
+#      load and its stretch forces (r = -J^T lambda) is a fixed point at the true balance. A
+#      length for each coordinate (the model before 2026-12-21) made the fixed point another
+#      balance: a clamped 10 cm strip drooped 3.3 % short of the elastica, and 9 % short once
+#      the sweeps converged. Why the translation: a free flier's rough modes (its float
+#      rounding) shortened a single step and held back its fall;
 #   3. one damped Jacobi sweep, x_i -= omega (m_i (x_i - x_t,i) + h^2 (K x)_i) / (m_i + h^2 K_ii),
 #      for the rough modes.
 # A creased flier's rest offsets (kernels/crease.py) are a force F on its particles: it adds
@@ -29,9 +37,10 @@ wp.set_module_options({"enable_backward": False})  # no gradients: half the code
 from .types import vec_types
 
 #: the Jacobi sweep's damping: its iteration matrix's spectrum reaches about 2.7 for the
-#: curvature's (1, -4, 6, -4, 1) rows, so omega under 0.74 converges. 0.5 lies between what the
-#: 10 cm cantilever liked best (0.7: -1.9 %, 0.3: -5.9 %) and the held fold (0.3: 0.16 % RMS,
-#: 0.7: 0.24 %), CPU, 2026-12-20 (accuracy.py's scenes, sweeps still bottom-up)
+#: curvature's (1, -4, 6, -4, 1) rows, so omega under 0.74 converges. With 0.5 (against 0) the
+#: breeze's worst stretch is 1.66 % (3.06 %) and a held fold's RMS 0.070 % (0.061 %); the
+#: clamped strips are within 1 % of the elastica either way (CPU, 2026-12-21, accuracy.py's
+#: scenes)
 BEND_OMEGA = 0.5
 
 
@@ -65,7 +74,8 @@ def linear_combination(coefficients: tuple, scalar):
 @functools.cache
 def bending_funcs(scalar):
     """The stage's value-level functions for ``scalar`` precision:
-    ``(stiffness_h2, descent_direction, descent_terms, descent_step, relax, mass_terms, crease_load)``."""
+    ``(stiffness_h2, descent_direction, descent_terms, descent_sums, descent_step, descent_move, relax,
+    mass_terms, crease_load)``."""
     _, vec3, _ = vec_types(scalar)
     zero3 = vec3(scalar(0.0), scalar(0.0), scalar(0.0))
 
@@ -94,11 +104,28 @@ def bending_funcs(scalar):
         return wp.cw_mul(cz, cz) * k_h2
 
     @wp.func
-    def descent_step(num: vec3, den: vec3):
-        """The step length of each coordinate, r.z / z.Hz (den = r.z + z.(h^2 K) z >= r.z >= 0:
-        0 where z is 0)."""
+    def descent_sums(z: vec3, w: scalar):
+        """A particle's terms of the free particles' sums m z (vec3) and m (kg), and 1 if it is
+        held (w = 0; its terms are 0)."""
+        held = w <= scalar(0.0)
+        m = wp.where(held, scalar(0.0), scalar(1.0) / wp.where(held, scalar(1.0), w))
+        return z * m, m, wp.where(held, 1, 0)
+
+    @wp.func
+    def descent_step(num: vec3, curv: vec3, moment: vec3, mass: scalar, held: int):
+        """``(t, a)``: the step 2's free translation t = sum m z / sum m (m; zero where a particle
+        is held: the pins hold a flier's translation) and the step length a = r.z' / z'.Hz' of
+        the rest, z' = z - t, in [0, 1] (``num`` = r.z and ``curv`` = z.(h^2 K) z, per
+        coordinate; r.z' = r.z - m t.t, rounding clamped at 0)."""
         tiny = scalar(1.0e-30)
-        return wp.cw_div(num, wp.max(den, vec3(tiny, tiny, tiny)))
+        t = wp.where(held == 0, moment / wp.max(mass, tiny), zero3)
+        rest = wp.max(num[0] + num[1] + num[2] - mass * wp.dot(t, t), scalar(0.0))
+        return t, wp.min(rest / wp.max(rest + curv[0] + curv[1] + curv[2], tiny), scalar(1.0))
+
+    @wp.func
+    def descent_move(x: vec3, z: vec3, t: vec3, a: scalar, w: scalar):
+        """A particle after step 2, x + t + a (z - t) (m; a held one stays)."""
+        return wp.where(w > scalar(0.0), x + t + (z - t) * a, x)
 
     @wp.func
     def relax(x: vec3, xt: vec3, w: scalar, y: vec3, diag: scalar, omega: scalar):
@@ -111,4 +138,5 @@ def bending_funcs(scalar):
         substep of ``h`` s, w h^2 F (m; 0 for a held particle, w = 0)."""
         return force * (w * (h * h))
 
-    return stiffness_h2, descent_direction, descent_terms, descent_step, relax, mass_terms, crease_load
+    return (stiffness_h2, descent_direction, descent_terms, descent_sums, descent_step, descent_move, relax,
+            mass_terms, crease_load)

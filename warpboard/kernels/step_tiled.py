@@ -518,7 +518,8 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
                 _store_vec3(tx, q_, x, ok)  # a thread's own particles
             wp.tile_scatter_masked(tx, 0, wp.vec3(0.0), False)  # the barrier
 
-    stiffness_h2, descent_direction, descent_terms, descent_step, relax, mass_terms, crease_load = bending_funcs(wp.float32)
+    (stiffness_h2, descent_direction, descent_terms, descent_sums, descent_step, descent_move, relax, mass_terms,
+     crease_load) = bending_funcs(wp.float32)
 
     def linear_term(groups):
         """``term(e, p, src, tr) -> (b_a h^2 k C, h^2 k b_a^2)`` of incidence ``e`` (constraint
@@ -657,19 +658,29 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
                     p.delta[q_, f] = z
                     p.diag[q_, f] = dg
             wp.tile_scatter_masked(tx, 0, wp.vec3(0.0), False)
-            if lane == 0:  # the two sums in the generic order
+            if lane == 0:  # the sums in the generic order
                 num = wp.vec3(0.0)
+                moment = wp.vec3(0.0)
+                mass = float(0.0)
+                held = int(0)
                 for q_ in range(n):
                     num = num + mass_terms(p.delta[q_, f], tw[q_])
-                p.target[n, f] = descent_step(num, num + curv_terms(f, p, tr, p.bend_lin.shape[0]))
+                    mz, mq, hq = descent_sums(p.delta[q_, f], tw[q_])
+                    moment = moment + mz
+                    mass = mass + mq
+                    held = held + hq
+                drift, alen = descent_step(num, curv_terms(f, p, tr, p.bend_lin.shape[0]), moment, mass, held)
+                p.target[n, f] = drift
+                p.target[n + 1, f] = wp.vec3(alen, 0.0, 0.0)
             wp.tile_scatter_masked(tx, 0, wp.vec3(0.0), False)
-            step = p.target[n, f]
+            drift = p.target[n, f]
+            alen = p.target[n + 1, f][0]
             for r in range(0, n, bd):
                 q_ = r + lane
                 ok = q_ < n
                 x = wp.vec3(0.0)
                 if ok:
-                    x = tx[q_] + wp.cw_mul(step, p.delta[q_, f])
+                    x = descent_move(tx[q_], p.delta[q_, f], drift, alen, tw[q_])
                 _store_vec3(tx, q_, x, ok)
             wp.tile_scatter_masked(tx, 0, wp.vec3(0.0), False)
             for r in range(0, n, bd):  # 3. a damped Jacobi sweep, from every position before it
