@@ -79,7 +79,9 @@ def test_a_woken_flier_moves_as_one_that_never_slept(kernel):
             b.step()
         worst = max(worst, float(np.abs(sleepy.positions(f) - awake.positions(g)).max()))
     moved = float(np.abs(awake.positions(g)[0, 3] - sleepy.positions(f)[0, 3]).max())
-    assert worst < 1e-4, worst  # 0.1 mm, against a drag of 100 mm
+    # 0.5 mm, against a drag of 100 mm: the start's float rounding (0.1 um) grows to 0.2 mm out of
+    # the board's plane as the released paper falls back onto it (CPU, commit fa9d3a6)
+    assert worst < 5e-4, worst
     assert moved < 1e-4
 
 

@@ -58,9 +58,26 @@ class Contacts:
         is in one) for the next sweep to read (``start``: as the substep's start too, for the
         friction's slip)."""
         c = self.collider
-        c._transfer(c.xs, keys=self.near_groups)
+        c._transfer(c.xs, keys=self.near_groups, sweeping=True)
         if start:
             wp.copy(c.xq, c.xs)
+
+    def park(self, key, sweeping: bool) -> None:
+        """Set aside the group ``key``'s fliers that sweep in contact this frame (``sweeping``:
+        those of the candidates, Collider._sweep_candidates) or the others, so that a step kernel
+        of the group runs only the rest (collide.park_fliers)."""
+        c = self.collider
+        for group, state, slots, _, k, first in c.parts:
+            if group.key == key:
+                wp.launch(collide.park_fliers, dim=k, device=c.board.device,
+                          inputs=[c.sweeping, first, slots, int(sweeping)], outputs=[state.active])
+
+    def unpark(self, key) -> None:
+        """The group ``key``'s fliers set aside by :meth:`park` back to their states."""
+        c = self.collider
+        for group, state, slots, _, k, _ in c.parts:
+            if group.key == key:
+                wp.launch(collide.unpark_fliers, dim=k, device=c.board.device, inputs=[slots], outputs=[state.active])
 
     def substep_start(self, r: int) -> None:
         """Round ``r`` of the frame's substeps starts: the fail-safe after it checks the motion
@@ -103,6 +120,9 @@ class Collider:
         board = self.board
         d = board.device
         self.parts = []  # (group, its slots on the device, first vertex, flier count, first flier index)
+        # per group key, the indices into its slots of all its fliers, and of those that sweep in
+        # contact this frame (_sweep_candidates)
+        self._every, self._picked = {}, {}
         tris, edges, tri_f, edge_f, vert_f = [], [], [], [], []
         vstart, tstart, estart = [0], [0], [0]
         self.owner = []  # flier index -> (group, slot)
@@ -132,6 +152,7 @@ class Collider:
                 self.owner.append((group, slot))
             self.parts.append((group, board.state.groups[key], wp.array(slots.astype(np.int32), dtype=int, device=d),
                                base, len(slots), len(self.owner) - len(slots)))
+            self._every[key] = wp.array(np.arange(len(slots), dtype=np.int32), dtype=int, device=d)
             base += len(slots) * group.n
         self.n_fliers = len(self.owner)
         self.n_verts = base
@@ -154,6 +175,7 @@ class Collider:
         self.moving = wp.zeros(nf, dtype=int, device=d)
         self.folded = wp.zeros(nf, dtype=int, device=d)
         self.active = wp.zeros(nf, dtype=int, device=d)
+        self.sweeping = wp.zeros(nf, dtype=int, device=d)  # the fliers that sweep in contact this frame
         self.touched = wp.zeros(nf, dtype=int, device=d)
         self.hits = wp.zeros(1, dtype=int, device=d)
         self.counts = wp.zeros(3, dtype=int, device=d)  # particles pushed, stopped and moved in zones this frame
@@ -202,15 +224,18 @@ class Collider:
         board.control.set_contacts(self.contacts)
         self.version = board.model.version
 
-    def _transfer(self, x, with_w: bool = False, keys=None) -> None:
-        """Copy the particles of every group (or of the groups ``keys``) into ``x`` (and their
-        inverse masses into ``self.w``)."""
+    def _transfer(self, x, with_w: bool = False, keys=None, sweeping: bool = False) -> None:
+        """Copy the particles of every group (or of the groups ``keys``; with ``sweeping``, of
+        their fliers that sweep in contact this frame only) into ``x`` (and their inverse masses
+        into ``self.w``)."""
+        picks = self._picked if sweeping else self._every
         for group, state, slots, base, k, _ in self.parts:
-            if keys is not None and group.key not in keys:
+            if (keys is not None and group.key not in keys) or group.key not in picks:
                 continue
+            pick = picks[group.key]
             gather = collide.transfer_kernels(group.scalar)[0]
-            wp.launch(gather, dim=(group.n, k), device=self.board.device,
-                      inputs=[state.pos, group.inv_mass, slots, base, int(with_w)], outputs=[x, self.w])
+            wp.launch(gather, dim=(group.n, pick.shape[0]), device=self.board.device,
+                      inputs=[state.pos, group.inv_mass, slots, pick, base, int(with_w)], outputs=[x, self.w])
 
     # -------------------------------------------------------------------- per frame
     def begin(self) -> None:
@@ -307,6 +332,12 @@ class Collider:
                           n["bvh"].id, margin, board.config.thickness],
                   outputs=[self.cand, self.near, self.wake, self.rcand, self.rcount])
         self._candidates = 1
+        wp.copy(self.sweeping, self.active)  # act's flags, which the checks after each substep overwrite
+        self._picked = {}
+        for group, _, _, _, k, first in self.parts:
+            local = act[(act >= first) & (act < first + k)] - first
+            if len(local):
+                self._picked[group.key] = wp.array(local.astype(np.int32), dtype=int, device=d)
         self.contacts.near_groups = tuple(dict.fromkeys(self.owner[f][0].key for f in act))
         for group, state, slots, base, k, first in self.parts:
             wp.launch(collide.wake_touched, dim=k, device=d, inputs=[self.wake, first, slots],
@@ -362,7 +393,8 @@ class Collider:
         gap = max(0.5 * board.config.thickness, 1e-6)
         single = int(board.config.precision == "float32")
         bounds = wp.vec3d(board.size[0], board.size[1], board.config.depth)
-        self._transfer(self.x1, with_w=not later, keys=self.contacts.near_groups if later else None)
+        # (after an earlier check only the fliers that sweep in contact moved: the rest are set aside)
+        self._transfer(self.x1, with_w=not later, keys=self.contacts.near_groups if later else None, sweeping=later)
         nf = self.n_fliers
         for a in (self.folded, self.active, self.touched, self.stopped, self.changed, self.zoned):
             a.zero_()

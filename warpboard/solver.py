@@ -253,14 +253,15 @@ class Solver:
             self._contact_plans[key] = _GroupPlan(self, key, *self._layout, contacts=True)
         return self._contact_plans[key]
 
-    def _launch_in_contact(self, plans, contacts) -> None:
+    def _launch_in_contact(self, keys, plans, contacts) -> None:
         """The frame of the groups ``plans`` whose fliers may touch other paper, cut at its
         sweeps (step.sweep_kernels) so that each sweep reads the others' particles as the sweep
         before left them (``contacts.snapshot``): Jacobi between fliers, Gauss-Seidel within one.
         The frame's substeps run in rounds, as many as the most substeps of a group; a group of
-        fewer substeps runs one in as many rounds as it has substeps."""
-        for plan in plans:
-            plan.hold()
+        fewer substeps runs one in as many rounds as it has substeps. Only the fliers of the
+        candidates sweep so (the group's others ran its own design, :meth:`_launch`, and are set
+        aside until the frame's end)."""
+        for plan in plans:  # the holds are done (_launch)
             plan.launch_split("start")
         rounds = max(plan.model.substeps for plan in plans)
         for r in range(rounds):
@@ -275,8 +276,9 @@ class Solver:
                     if it < plan.params.sweeps_max:
                         plan.launch_split("sweep", it)
             contacts.substep_end(r == rounds - 1)
-        for plan in plans:
+        for key, plan in zip(keys, plans):
             plan.launch_split("end")
+            contacts.unpark(key)
             plan.after(self)
 
     def design_of(self, key) -> str:
@@ -310,6 +312,13 @@ class Solver:
         for key, plan in plans.items():
             if key not in near:
                 plan.launch(self)
+            else:  # a group in contact: its fliers that touch nothing this frame run its own design
+                plan.hold()  # every flier's, before any of them steps
+                contacts.park(key, sweeping=True)
+                plan.run()
+                contacts.unpark(key)
+                contacts.park(key, sweeping=False)
         if near:
-            self._launch_in_contact([self._contact_plan(key) for key in near if key in plans], contacts)
+            keys = [key for key in near if key in plans]
+            self._launch_in_contact(keys, [self._contact_plan(key) for key in keys], contacts)
         wp.launch(advance_clock, dim=1, inputs=[state.clock, state.clock.dtype(self.config.dt)], device=self.device)

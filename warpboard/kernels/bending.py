@@ -11,17 +11,20 @@
 #      a h^2 (gravity and the push), so that paper at rest under its load is a fixed point however
 #      few iterations run (from x_t the load sits in the smooth modes that local sweeps barely
 #      move: a compliant projection from there left short strips 20 times too soft);
-#   2. one steepest-descent step preconditioned by M: r = M x_t - H x, z = M^-1 r, along z with
-#      one step length for all three coordinates, and a flier that nothing holds taking z's
-#      mean t (its free translation, K t = 0) in full: x += t + a (z - t), a = r.z' / z'.Hz'
-#      (z' = z - t, M-orthogonal to t, so the two steps are exact together). Exact for a load in
-#      the rigid and affine modes (K z = 0: free fall, a swing). Why one length: the step is then
-#      along M^-1 r, as the sweeps' corrections are along M^-1 J^T, and paper at rest under its
-#      load and its stretch forces (r = -J^T lambda) is a fixed point at the true balance. A
-#      length for each coordinate (the model before 2026-12-21) made the fixed point another
-#      balance: a clamped 10 cm strip drooped 3.3 % short of the elastica, and 9 % short once
-#      the sweeps converged. Why the translation: a free flier's rough modes (its float
-#      rounding) shortened a single step and held back its fall;
+#   2. one steepest-descent step preconditioned by M: r = M x_t - H x, z = M^-1 r, x += s(z).
+#      Two forms of it, blended by the flier's motion: b = sum m |v h|^2 / (sum m |v h|^2 + r.z)
+#      (v h: the substep's inertial move, x - x_prev at the start; r.z: its load's), 1 where
+#      paper moves and 0 where it rests:
+#      - moving, a step length for each coordinate, a_c = r_c.z_c / z_c.Hz_c: the exact minimum
+#        over the three coordinates' directions, the most of the implicit step one step takes;
+#      - at rest, one length a = r.z / z.Hz for all three. The step is then along M^-1 r, as the
+#        sweeps' corrections are along M^-1 J^T, so paper at rest under its load and its stretch
+#        forces (r = -J^T lambda) is a fixed point at the true balance. With the lengths for each
+#        coordinate the fixed point is another balance: a clamped 10 cm strip drooped 3.3 % short
+#        of the elastica, 8.7 % short with the sweeps converged. With one length in motion too,
+#        fliers in a gust peaked at 6.4 % stretch (3.8 % blended): the load along one coordinate
+#        sets the length, too long for the rough modes along the others (CPU, 2026-12-21).
+#      Both are exact for a load in the rigid and affine modes (K z = 0: free fall, a swing);
 #   3. one damped Jacobi sweep, x_i -= omega (m_i (x_i - x_t,i) + h^2 (K x)_i) / (m_i + h^2 K_ii),
 #      for the rough modes.
 # A creased flier's rest offsets (kernels/crease.py) are a force F on its particles: it adds
@@ -74,7 +77,7 @@ def linear_combination(coefficients: tuple, scalar):
 @functools.cache
 def bending_funcs(scalar):
     """The stage's value-level functions for ``scalar`` precision:
-    ``(stiffness_h2, descent_direction, descent_terms, descent_sums, descent_step, descent_move, relax,
+    ``(stiffness_h2, descent_direction, descent_terms, descent_motion, descent_step, descent_move, relax,
     mass_terms, crease_load)``."""
     _, vec3, _ = vec_types(scalar)
     zero3 = vec3(scalar(0.0), scalar(0.0), scalar(0.0))
@@ -104,28 +107,28 @@ def bending_funcs(scalar):
         return wp.cw_mul(cz, cz) * k_h2
 
     @wp.func
-    def descent_sums(z: vec3, w: scalar):
-        """A particle's terms of the free particles' sums m z (vec3) and m (kg), and 1 if it is
-        held (w = 0; its terms are 0)."""
+    def descent_motion(move: vec3, w: scalar):
+        """A particle's term of m |v h|^2 (``move``: its inertial move in the substep, m; 0 for a
+        held one)."""
         held = w <= scalar(0.0)
-        m = wp.where(held, scalar(0.0), scalar(1.0) / wp.where(held, scalar(1.0), w))
-        return z * m, m, wp.where(held, 1, 0)
+        return wp.where(held, scalar(0.0), wp.dot(move, move) / wp.where(held, scalar(1.0), w))
 
     @wp.func
-    def descent_step(num: vec3, curv: vec3, moment: vec3, mass: scalar, held: int):
-        """``(t, a)``: the step 2's free translation t = sum m z / sum m (m; zero where a particle
-        is held: the pins hold a flier's translation) and the step length a = r.z' / z'.Hz' of
-        the rest, z' = z - t, in [0, 1] (``num`` = r.z and ``curv`` = z.(h^2 K) z, per
-        coordinate; r.z' = r.z - m t.t, rounding clamped at 0)."""
+    def descent_step(num: vec3, curv: vec3, motion: scalar):
+        """``(each, a, b)`` of step 2 from its sums (``num`` = r.z and ``curv`` = z.(h^2 K) z, per
+        coordinate; ``motion`` = sum m |v h|^2): the lengths for each coordinate, the single length
+        and the blend toward the lengths for each coordinate (0 where z is 0)."""
         tiny = scalar(1.0e-30)
-        t = wp.where(held == 0, moment / wp.max(mass, tiny), zero3)
-        rest = wp.max(num[0] + num[1] + num[2] - mass * wp.dot(t, t), scalar(0.0))
-        return t, wp.min(rest / wp.max(rest + curv[0] + curv[1] + curv[2], tiny), scalar(1.0))
+        total = num[0] + num[1] + num[2]
+        a = total / wp.max(total + curv[0] + curv[1] + curv[2], tiny)
+        each = wp.cw_div(num, wp.max(num + curv, vec3(tiny, tiny, tiny)))
+        return each, a, motion / wp.max(motion + total, tiny)
 
     @wp.func
-    def descent_move(x: vec3, z: vec3, t: vec3, a: scalar, w: scalar):
-        """A particle after step 2, x + t + a (z - t) (m; a held one stays)."""
-        return wp.where(w > scalar(0.0), x + t + (z - t) * a, x)
+    def descent_move(x: vec3, z: vec3, each: vec3, a: scalar, b: scalar):
+        """A particle after step 2: x + a z at rest, x + each * z in motion, blended by ``b`` (m;
+        z is 0 for a held particle)."""
+        return x + z * a + (wp.cw_mul(each, z) - z * a) * b
 
     @wp.func
     def relax(x: vec3, xt: vec3, w: scalar, y: vec3, diag: scalar, omega: scalar):
@@ -138,5 +141,5 @@ def bending_funcs(scalar):
         substep of ``h`` s, w h^2 F (m; 0 for a held particle, w = 0)."""
         return force * (w * (h * h))
 
-    return (stiffness_h2, descent_direction, descent_terms, descent_sums, descent_step, descent_move, relax,
+    return (stiffness_h2, descent_direction, descent_terms, descent_motion, descent_step, descent_move, relax,
             mass_terms, crease_load)

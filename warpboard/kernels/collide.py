@@ -24,7 +24,7 @@ import functools
 
 import warp as wp
 
-from .sleep import ASLEEP, AWAKE
+from .sleep import ASLEEP, AWAKE, HELD
 
 wp.set_module_options({"enable_backward": False})
 
@@ -48,9 +48,12 @@ def transfer_kernels(scalar):
     vec3 = wp.types.vector(3, scalar)
 
     @wp.kernel
-    def gather(pos: wp.array2d(dtype=vec3), inv_mass: wp.array2d(dtype=scalar), slots: wp.array(dtype=int), base: int,
-               with_w: int, x: wp.array(dtype=wp.vec3d), w: wp.array(dtype=wp.float64)):
-        p, i = wp.tid()
+    def gather(pos: wp.array2d(dtype=vec3), inv_mass: wp.array2d(dtype=scalar), slots: wp.array(dtype=int),
+               pick: wp.array(dtype=int), base: int, with_w: int, x: wp.array(dtype=wp.vec3d),
+               w: wp.array(dtype=wp.float64)):
+        """The particles of the group's fliers ``pick`` (indices i into ``slots``)."""
+        p, j = wp.tid()
+        i = pick[j]
         v = base + i * pos.shape[0] + p
         x[v] = wp.vec3d(pos[p, slots[i]])
         if with_w != 0:  # inverse masses change only between frames: read once, with the end positions
@@ -665,6 +668,31 @@ def wake_touched(touched: wp.array(dtype=int), first: int, slots: wp.array(dtype
             state[f] = AWAKE
         rest[f] = 0
 
+
+
+#: what a flier's state (kernels/sleep.py) is raised by while it is set aside for part of a frame
+#: (:func:`park_fliers`): no stage steps it then
+PARKED = wp.constant(8)
+
+
+@wp.kernel
+def park_fliers(sweeping: wp.array(dtype=int), first: int, slots: wp.array(dtype=int), want: int,
+                state: wp.array(dtype=int)):
+    """Set aside the awake or held fliers of a group whose flag in ``sweeping`` (0 or 1: in
+    contact this frame) is ``want``: their state is raised by PARKED, which the step kernels skip."""
+    i = wp.tid()
+    f = slots[i]
+    s = state[f]
+    if wp.where(sweeping[first + i] != 0, 1, 0) == want and (s == AWAKE or s == HELD):
+        state[f] = s + PARKED
+
+
+@wp.kernel
+def unpark_fliers(slots: wp.array(dtype=int), state: wp.array(dtype=int)):
+    """Every set-aside flier of a group back to its state."""
+    f = slots[wp.tid()]
+    if state[f] >= PARKED:
+        state[f] = state[f] - PARKED
 
 
 # ------------------------------------------------------------------------ impact zones

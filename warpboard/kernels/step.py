@@ -225,7 +225,7 @@ def bending_stage(scalar, families: tuple, types, creases: bool = False):
     in ``p.target``, h^2 K x and z in ``p.delta``, h^2 K_ii in ``p.diag``; ``creases``: with the
     creases' force of a creased flier in its prediction (kernels/crease.py)."""
     _, vec3, _ = vec_types(scalar)
-    (stiffness_h2, descent_direction, descent_terms, descent_sums, descent_step, descent_move, relax, _,
+    (stiffness_h2, descent_direction, descent_terms, descent_motion, descent_step, descent_move, relax, _,
      crease_load) = bending_funcs(scalar)
     zero3 = vec3(scalar(0.0), scalar(0.0), scalar(0.0))
     linear = [(k, fam[1], fam[5]) for k, fam in enumerate(families) if fam[5] is not None]
@@ -326,9 +326,7 @@ def bending_stage(scalar, families: tuple, types, creases: bool = False):
             p.diag[q, f] = scalar(0.0)
         wp.static(grad_diag)(f, m, s.pos, p)
         num = zero3
-        moment = zero3
-        mass = scalar(0.0)
-        held = int(0)
+        motion = scalar(0.0)
         for q in range(n):  # 2. steepest descent, preconditioned by M
             load = p.accel_h2
             if wp.static(creases):
@@ -337,13 +335,10 @@ def bending_stage(scalar, families: tuple, types, creases: bool = False):
             z, t = wp.static(descent_direction)(m.inv_mass[q, f], p.delta[q, f], load)
             p.delta[q, f] = z
             num = num + t
-            mz, mq, hq = wp.static(descent_sums)(z, m.inv_mass[q, f])
-            moment = moment + mz
-            mass = mass + mq
-            held = held + hq
-        drift, alen = wp.static(descent_step)(num, wp.static(curv)(f, m, p.delta, p), moment, mass, held)
+            motion = motion + wp.static(descent_motion)(s.pos[q, f] - s.prev[q, f], m.inv_mass[q, f])
+        each, alen, blend = wp.static(descent_step)(num, wp.static(curv)(f, m, p.delta, p), motion)
         for q in range(n):
-            s.pos[q, f] = wp.static(descent_move)(s.pos[q, f], p.delta[q, f], drift, alen, m.inv_mass[q, f])
+            s.pos[q, f] = wp.static(descent_move)(s.pos[q, f], p.delta[q, f], each, alen, blend)
             p.delta[q, f] = zero3
         wp.static(grad)(f, m, s.pos, p)
         for q in range(n):  # 3. a damped Jacobi sweep

@@ -518,7 +518,7 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
                 _store_vec3(tx, q_, x, ok)  # a thread's own particles
             wp.tile_scatter_masked(tx, 0, wp.vec3(0.0), False)  # the barrier
 
-    (stiffness_h2, descent_direction, descent_terms, descent_sums, descent_step, descent_move, relax, mass_terms,
+    (stiffness_h2, descent_direction, descent_terms, descent_motion, descent_step, descent_move, relax, mass_terms,
      crease_load) = bending_funcs(wp.float32)
 
     def linear_term(groups):
@@ -660,27 +660,23 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
             wp.tile_scatter_masked(tx, 0, wp.vec3(0.0), False)
             if lane == 0:  # the sums in the generic order
                 num = wp.vec3(0.0)
-                moment = wp.vec3(0.0)
-                mass = float(0.0)
-                held = int(0)
+                motion = float(0.0)
                 for q_ in range(n):
                     num = num + mass_terms(p.delta[q_, f], tw[q_])
-                    mz, mq, hq = descent_sums(p.delta[q_, f], tw[q_])
-                    moment = moment + mz
-                    mass = mass + mq
-                    held = held + hq
-                drift, alen = descent_step(num, curv_terms(f, p, tr, p.bend_lin.shape[0]), moment, mass, held)
-                p.target[n, f] = drift
-                p.target[n + 1, f] = wp.vec3(alen, 0.0, 0.0)
+                    motion = motion + descent_motion(tx[q_] - tq[q_], tw[q_])
+                each, alen, blend = descent_step(num, curv_terms(f, p, tr, p.bend_lin.shape[0]), motion)
+                p.target[n, f] = each
+                p.target[n + 1, f] = wp.vec3(alen, blend, 0.0)
             wp.tile_scatter_masked(tx, 0, wp.vec3(0.0), False)
-            drift = p.target[n, f]
+            each = p.target[n, f]
             alen = p.target[n + 1, f][0]
+            blend = p.target[n + 1, f][1]
             for r in range(0, n, bd):
                 q_ = r + lane
                 ok = q_ < n
                 x = wp.vec3(0.0)
                 if ok:
-                    x = descent_move(tx[q_], p.delta[q_, f], drift, alen, tw[q_])
+                    x = descent_move(tx[q_], p.delta[q_, f], each, alen, blend)
                 _store_vec3(tx, q_, x, ok)
             wp.tile_scatter_masked(tx, 0, wp.vec3(0.0), False)
             for r in range(0, n, bd):  # 3. a damped Jacobi sweep, from every position before it

@@ -148,9 +148,7 @@ class _Emit:
             self.out(d, f"g{p} = float(0.0)")
         self._linear_pass(d, "diag")
         self.out(d, "num = wp.vec3(0.0)")
-        self.out(d, "moment = wp.vec3(0.0)")
-        self.out(d, "mass = float(0.0)")
-        self.out(d, "held = int(0)")
+        self.out(d, "motion = float(0.0)")
         for p in range(n):
             self.out(d, "load = accel_h2")
             if creases:
@@ -158,18 +156,15 @@ class _Emit:
                 self.out(d + 1, f"load = load + F.crease_load(w{p}, s.crease_force[{p}, f], h)")
             self.out(d, f"y{p}, tt = F.descent_direction(w{p}, y{p}, load)")
             self.out(d, "num = num + tt")
-            self.out(d, f"mz, mq, hq = F.descent_sums(y{p}, w{p})")
-            self.out(d, "moment = moment + mz")
-            self.out(d, "mass = mass + mq")
-            self.out(d, "held = held + hq")
+            self.out(d, f"motion = motion + F.descent_motion(x{p} - q{p}, w{p})")
         self._linear_pass(d, "curv")
         linear = [k for k, fam in enumerate(self.topo.families) if fam.linear]
         total = f"acc{linear[-1]}"
         for k in reversed(linear[:-1]):  # right-nested, as step.bending_stage's chain sums
             total = f"(acc{k} + {total})"
-        self.out(d, f"drift, alen = F.descent_step(num, {total}, moment, mass, held)")
+        self.out(d, f"each, alen, blend = F.descent_step(num, {total}, motion)")
         for p in range(n):
-            self.out(d, f"x{p} = F.descent_move(x{p}, y{p}, drift, alen, w{p})")
+            self.out(d, f"x{p} = F.descent_move(x{p}, y{p}, each, alen, blend)")
             self.out(d, f"y{p} = wp.vec3(0.0)")
         self._linear_pass(d, "grad")
         for p in range(n):

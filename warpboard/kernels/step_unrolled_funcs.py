@@ -20,7 +20,7 @@ _move = verlet_move(wp.float32)
 carried = carried_sum(wp.float32)
 _, _, grid_distance, pair_slack, attach_paper = attacher(wp.float32, True)
 attach_chords = attacher(wp.float32, False)[4]
-(stiffness_h2, descent_direction, descent_terms, descent_sums, descent_step, descent_move, relax, _,
+(stiffness_h2, descent_direction, descent_terms, descent_motion, descent_step, descent_move, relax, _,
  crease_load) = bending_funcs(wp.float32)
 step_move = _move  # the Verlet move alone: the impact takes its reach before the step (step_unrolled.py)
 

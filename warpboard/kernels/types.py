@@ -109,7 +109,7 @@ def group_structs(scalar):
         sleep_frames: int
         delta: wp.array2d(dtype=vec3)  #: Jacobi corrections, or the bending's h^2 K x and z (else (1, 1))
         #: the bending's x_t, the Verlet prediction, m, and (the tiled design's, in rows n and n + 1)
-        #: its step 2's translation and step length (else (1, 1))
+        #: its step 2's lengths for each coordinate, and its single length and blend (else (1, 1))
         target: wp.array2d(dtype=vec3)
         bend_lin: wp.array2d(dtype=int)  #: the tiled design's linear constraints, (C, 2) packed (else (1, 2))
         bend_inc: wp.array2d(dtype=int)  #: the tiled design's particles' linear constraints (n, k) (else (1, 1))
