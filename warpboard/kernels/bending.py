@@ -22,7 +22,7 @@
 #        forces (r = -J^T lambda) is a fixed point at the true balance. With the lengths for each
 #        coordinate the fixed point is another balance: a clamped 10 cm strip drooped 3.3 % short
 #        of the elastica, 8.7 % short with the sweeps converged. With one length in motion too,
-#        fliers in a gust peaked at 6.4 % stretch (3.8 % blended): the load along one coordinate
+#        fliers in a gust peaked at 6.4 % stretch (3.0 % blended): the load along one coordinate
 #        sets the length, too long for the rough modes along the others (CPU, 2026-12-21).
 #      Both are exact for a load in the rigid and affine modes (K z = 0: free fall, a swing);
 #   3. one damped Jacobi sweep, x_i -= omega (m_i (x_i - x_t,i) + h^2 (K x)_i) / (m_i + h^2 K_ii),
@@ -41,9 +41,9 @@ from .types import vec_types
 
 #: the Jacobi sweep's damping: its iteration matrix's spectrum reaches about 2.7 for the
 #: curvature's (1, -4, 6, -4, 1) rows, so omega under 0.74 converges. With 0.5 (against 0) the
-#: breeze's worst stretch is 1.66 % (3.06 %) and a held fold's RMS 0.070 % (0.061 %); the
-#: clamped strips are within 1 % of the elastica either way (CPU, 2026-12-21, accuracy.py's
-#: scenes)
+#: breeze's worst stretch was 1.66 % (3.06 %) and a held fold's RMS 0.070 % (0.061 %), and the
+#: clamped strips within 1 % of the elastica either way (CPU, 2026-12-21, accuracy.py's scenes,
+#: with the descent step's single length everywhere, commit fa9d3a6)
 BEND_OMEGA = 0.5
 
 
