@@ -104,6 +104,37 @@ def test_collisions_cost_nothing_where_nothing_meets():
     assert all(board.positions(f)[..., 1].mean() < 0.55 for f in fliers)
 
 
+def test_a_flier_that_touches_nothing_runs_as_without_collisions_while_its_group_is_in_contact():
+    """Three A4 fliers of one group: a loose one dropped onto a pinned one (in contact in most
+    frames) and a third swinging far from both. The far one runs the group's own design and is
+    set aside while the pair sweeps in contact: its bits are those of the board without
+    collisions, frame by frame, it never sweeps in contact, and the copies between sweeps never
+    gather its particles (its part of the snapshot stays zero)."""
+    def board_for(coll):
+        board = wb.Board(config=wb.SimConfig(collisions=coll), device="cpu")
+        board.add_flier(scenes.A4, (512, 512), center=(0.5, 0.6), pins=[(0, 1), (1, 1)])
+        board.add_flier(scenes.A4, (512, 512), center=(0.55, 0.62))  # loose, on the pinned one
+        board.add_flier(scenes.A4, (512, 512), center=(1.5, 0.6), pins=[(0, 1)])  # swings
+        return board
+
+    with_c, without = board_for(True), board_for(False)
+    assert len({f.key for f in with_c.fliers}) == 1  # one group
+    far = with_c.fliers[2]
+    contact_frames = 0
+    for _ in range(40):
+        with_c.step()
+        without.step()
+        sweeping = with_c._collider.sweeping.numpy()
+        contact_frames += int(sweeping[:2].any())
+        assert sweeping[2] == 0
+        assert with_c.positions(far).tobytes() == without.positions(without.fliers[2]).tobytes()
+    assert contact_frames >= 30  # the pair swept in contact in most frames
+    assert wb.penetrations(with_c) == {"self": 0, "between": 0}
+    c = with_c._collider
+    snap = c.xs.numpy()
+    assert not snap[c.vstart[2]:c.vstart[3]].any() and snap[c.vstart[0]:c.vstart[2]].any()
+
+
 def test_collisions_are_deterministic():
     a, _ = play("stack_drag", True, frames=60)
     b, _ = play("stack_drag", True, frames=60)
