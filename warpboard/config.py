@@ -14,9 +14,9 @@ MODELS = ("paper", "chords")
 #: (substeps, iterations) when left out: the paper model's, and the seed's 1 x 15
 DEFAULT_SWEEPS = {"paper": (7, 2), "chords": (3, 4), "seed": (1, 15)}
 #: SimConfig.tolerance by model: the paper model sweeps on (up to 4 x 2 sweeps a substep) while a
-#: sweep still corrects a stretch pair by 0.5 % of its length. On the CPU (2026-12-21) that
-#: takes the breeze's worst stretch from 6.97 % to 1.57 % and the demo's from 43 % to 19 % for
-#: 1.1-1.4x the time of 200 A4 fliers in wind (benchmarks/RESULTS.md, section 0)
+#: sweep still corrects a stretch pair by 0.5 % of its length. On the CPU (2026-12-21, commit
+#: 61eb266) that takes the breeze's worst stretch from 7.08 % to 1.41 % for 1.2x the time of 256
+#: A4 fliers in wind (benchmarks/RESULTS.md, section 0)
 DEFAULT_TOLERANCE = {"paper": 0.005, "chords": 0.0, "seed": 0.0}
 #: bending stiffness of 80 g/m^2 office paper, N m: D = E t^3 / (12 (1 - nu^2)) with E = 2.92 GPa,
 #: t = 110 um, nu = 0.3 (printing paper, Sci. Rep. 4, 6275 (2014), table 2): 3.6e-4 N m
