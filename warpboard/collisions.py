@@ -67,17 +67,19 @@ class Contacts:
         those of the candidates, Collider._sweep_candidates) or the others, so that a step kernel
         of the group runs only the rest (collide.park_fliers)."""
         c = self.collider
-        for group, state, slots, _, k, first in c.parts:
-            if group.key == key:
-                wp.launch(collide.park_fliers, dim=k, device=c.board.device,
-                          inputs=[c.sweeping, first, slots, int(sweeping)], outputs=[state.active])
+        _, state, slots, _, k, first = self._part(key)
+        wp.launch(collide.park_fliers, dim=k, device=c.board.device,
+                  inputs=[c.sweeping, first, slots, int(sweeping)], outputs=[state.active])
 
     def unpark(self, key) -> None:
         """The group ``key``'s fliers set aside by :meth:`park` back to their states."""
-        c = self.collider
-        for group, state, slots, _, k, _ in c.parts:
-            if group.key == key:
-                wp.launch(collide.unpark_fliers, dim=k, device=c.board.device, inputs=[slots], outputs=[state.active])
+        _, state, slots, _, k, _ = self._part(key)
+        wp.launch(collide.unpark_fliers, dim=k, device=self.collider.board.device, inputs=[slots],
+                  outputs=[state.active])
+
+    def _part(self, key) -> tuple:
+        """The collider's part (Collider.parts) of the group ``key``."""
+        return next(part for part in self.collider.parts if part[0].key == key)
 
     def substep_start(self, r: int) -> None:
         """Round ``r`` of the frame's substeps starts: the fail-safe after it checks the motion
