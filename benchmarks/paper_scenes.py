@@ -1,7 +1,9 @@
 """Issue 32's scenes (warpboard/accuracy.py) for the paper model at its default and with the sweeps
-fixed (``tolerance=0``): the figures of benchmarks/RESULTS.md, section 0, and docs/stability.md.
+fixed (``tolerance=0``), and the demo's board in its breeze for 5 s at the default, with the
+demo's wind seed and three others (the flights are chaotic: one seed's worst frame says little):
+the figures of benchmarks/RESULTS.md, section 0, and docs/stability.md.
 
-    python benchmarks/paper_scenes.py            # about 2 minutes on a 2-core CPU
+    python benchmarks/paper_scenes.py            # about 4 minutes on a 2-core CPU
 
 The scenes are deterministic on the CPU: any machine gives the same figures. Printed: a table,
 last; written: ``results/paper_scenes_<device>.json``.
@@ -10,6 +12,7 @@ last; written: ``results/paper_scenes_<device>.json``.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 
@@ -18,7 +21,7 @@ import warp as wp
 wp.config.log_level = wp.LOG_WARNING
 
 import warpboard as wb  # noqa: E402
-from warpboard import accuracy  # noqa: E402
+from warpboard import accuracy, demo  # noqa: E402
 from warpboard._files import atomic_write_bytes  # noqa: E402
 
 COLUMNS = {"default": {}, "fixed": {"tolerance": 0.0}}
@@ -46,21 +49,48 @@ def scenes(config: wb.SimConfig, device) -> dict:
     return out
 
 
+def demo_breeze(config: wb.SimConfig, wind_seed: int, device, frames: int = 300) -> dict:
+    """The demo's board (demo.place_fliers, no pictures) in the demo's breeze with gust seed
+    ``wind_seed`` for ``frames`` frames from its start: the worst constraint over all frames
+    (and its frame), the mean of the frames' RMS, and how many flier-frames pass 2 %."""
+    wind = wb.Wind(velocity=(1.5, 0.0, 0.3), gust=0.8, seed=wind_seed)  # as demo.build_board
+    board = demo.place_fliers(wb.Board(size=(2.0, 1.2), config=dataclasses.replace(config, wind=wind), device=device),
+                              pictures=False)
+    worst, at, rms, over = 0.0, 0, [], 0
+    for k in range(frames):
+        board.step()
+        s = wb.stretch(board)
+        rms.append(s["rms"])
+        over += sum(wb.flier_stretch(board, f)["max"] > 0.02 for f in board.fliers)
+        if s["max"] > worst:
+            worst, at = s["max"], k
+    return {"wind_seed": wind_seed, "max": worst, "frame": at, "mean_rms": float(sum(rms) / len(rms)),
+            "flier_frames_over_2pct": int(over)}
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--device", default="cpu")
+    ap.add_argument("--demo-seeds", default="1,2,3,4", help="wind seeds of the demo's breeze (1: the demo's own; '': none)")
     ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "results"))
     args = ap.parse_args(argv)
     rows = {name: scenes(wb.SimConfig(**kw), args.device) for name, kw in COLUMNS.items()}
+    breezes = [demo_breeze(wb.SimConfig(), int(seed), args.device) for seed in args.demo_seeds.split(",") if seed]
     os.makedirs(args.out, exist_ok=True)
     path = os.path.join(args.out, f"paper_scenes_{str(args.device).replace(':', '')}.json")
     atomic_write_bytes(path, json.dumps({"warp": wp.__version__, "device": args.device, "columns": COLUMNS,
-                                         "figures": rows}, indent=1).encode())
+                                         "figures": rows,
+                                         "demo_breeze": breezes}, indent=1).encode())
     print(f"wrote {path}\n")
     print(f"{'figure':26s}" + "".join(f" {name:>10s}" for name in rows))
     for key in rows["default"]:
         scale = 1.0 if key.endswith("_m") else 100.0
         print(f"{key + ('' if key.endswith('_m') else ' %'):26s}" + "".join(f" {rows[n][key] * scale:10.3f}" for n in rows))
+    if breezes:
+        print(f"\n{'demo breeze, wind seed':26s} {'worst %':>10s} {'frame':>6s} {'mean RMS %':>11s} {'over 2 %':>9s}")
+        for b in breezes:
+            print(f"{b['wind_seed']:<26d} {b['max'] * 100:10.3f} {b['frame']:6d} {b['mean_rms'] * 100:11.4f} "
+                  f"{b['flier_frames_over_2pct']:9d}")
 
 
 if __name__ == "__main__":

@@ -112,6 +112,32 @@ def test_a_sheet_dropped_on_the_ledge_keeps_its_shape_and_lies_down(angle):
     assert board.is_asleep(f)
 
 
+def test_a_sheet_swinging_flat_into_the_frame_stops_as_a_body():
+    """An A5 sheet on one pin at its top centre, flat on the board, turns about the pin at 12 rad/s:
+    its bottom corner strikes the frame's left side at 2.6 m/s, 6 mm a substep, a quarter of a
+    cell. The whole sheet stops at the impact and keeps its shape (its worst strain stays under
+    0.2 %). Stopped by moving each particle back out of the side by the corner's depth, which
+    stops a translation but not a turn, its bottom row was pressed 5.6 % short (2.3 % at 8 rad/s;
+    the demo's breeze showed 21 %)."""
+    board = wb.Board(device="cpu")
+    f = board.add_flier((0.148, 0.210), (1024, 1024), center=(0.12, 0.6), pins=[(0.5, 1.0)])
+    x = board.positions(f).astype(np.float64)
+    r = x - x[-1, x.shape[1] // 2]  # from the pin
+    omega, h = -12.0, board.model.groups[f.key].h
+    v = np.stack([-omega * r[..., 1], omega * r[..., 0], np.zeros_like(r[..., 0])], axis=-1)
+    board.set_positions(f, x.astype(np.float32), (x - v * h).astype(np.float32))
+    worst, nearest = 0.0, 1.0
+    for _ in range(30):
+        board.step()
+        worst = max(worst, wb.flier_stretch(board, f)["max"])
+        nearest = min(nearest, float(board.positions(f)[..., 0].min()))
+    assert np.abs(v[..., 0]).max() > 2.5
+    assert nearest < 1e-3  # it reached the side
+    assert worst < 0.002, worst
+    assert np.abs(board.positions(f)[..., 2]).max() < 1e-3  # flat on the board all along
+    assert_finite(board)
+
+
 @pytest.mark.parametrize("kernel", ["generic", "unrolled", "tiled"])
 def test_paper_far_from_the_origin_falls_and_slows_at_any_substep(kernel):
     """At 1/240 s in 50 substeps gravity moves paper 6.8e-8 m a substep, under half the float32

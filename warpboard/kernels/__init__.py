@@ -2,8 +2,8 @@
 
 - :mod:`.integrate`: Verlet integration (Jakobsen 2001).
 - :mod:`.constraints`: distance-constraint projection (Jakobsen 2001; Provot 1995).
-- :mod:`.board_contact`: the board, its ledge, its frame and its glass; a flier that hits the frame
-  faster than a row of its grid a substep stops whole.
+- :mod:`.board_contact`: the board, its ledge, its frame and its glass; a flier that strikes the
+  frame faster than 2 % of a cell a substep stops as a body at the time of impact.
 - :mod:`.wind`: drag of a gusty wind on each vertex, by the area and normal of its triangles.
 - :mod:`.grab`: kinematic particles held by fingers and pins.
 - :mod:`.sleep`: resting fliers fall asleep; paper at rest turned over or crushed flat buckles out.

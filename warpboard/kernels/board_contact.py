@@ -13,7 +13,8 @@
 # The board plane and the glass are frictionless.
 #
 # A flier that moves more than IMPACT_DEPTH of a cell past the ledge or a side of the frame in one
-# substep stops there as a whole, after the Verlet step and before the sweeps (frame_impact_funcs).
+# substep stops there as a whole, at its earliest time of impact, after the Verlet step and before
+# the sweeps (frame_impact_funcs).
 import functools
 
 import warp as wp
@@ -49,7 +50,7 @@ def board_contact_func(scalar):
 
 
 #: share of a flier's smaller cell side that its particles may go into the ledge or the frame's
-#: sides in one substep; deeper, the whole flier stops (frame_impact_shift)
+#: sides in one substep; deeper, the whole flier stops (frame_impact_funcs)
 IMPACT_DEPTH = 0.02
 #: and in gravity's (and the push's) moves of a substep: a resting flier never stops as a whole
 RESTING_REACH = 4.0
@@ -57,69 +58,84 @@ RESTING_REACH = 4.0
 
 @functools.cache
 def frame_impact_funcs(scalar):
-    """``(frame_reach, frame_impact_shift, frame_impact_move)`` for ``scalar`` precision.
+    """``(frame_allow, frame_reach, frame_impact_move)`` for ``scalar`` precision.
 
-    A flier that moves into the ledge (or a side of the frame) in a substep by more than
-    IMPACT_DEPTH of a cell stops there as a whole: after the Verlet step the flier's free
-    particles' deepest reach past each of the four sides is measured, and where it passes that
-    (and RESTING_REACH times gravity's move of a substep), the flier's free particles are moved
-    back by all of it (each by no more than its own move into the frame in that substep): an
-    inelastic impact (their previous positions do not move, so the velocity into the frame is
-    what goes). Why: stopped particle by particle, the rows that had not reached the frame yet
-    ran on into the stopped ones. An A4 sheet dropped 0.1 m onto the ledge at a tilt of 0.3 rad
-    squashed the cell at its corner by 17.6 % (34 % from 0.6 m, 13 % flat from 0.6 m); stopped as
-    a whole it keeps 2.9 %, 2.7 % and 0.5 % (with half a cell of reach allowed, the rule before
-    2026-12-21: a flier 4.5 cm a substep past the ledge had been squashed into a line). A flier
-    resting on the ledge reaches past it by gravity's move alone and is stopped particle by
-    particle, so that one landing on a corner topples and lies down."""
+    A flier that moves into the ledge (or a side or the top of the frame) in a substep by more
+    than IMPACT_DEPTH of a cell (and RESTING_REACH times gravity's move of a substep) stops there
+    as a whole: after the Verlet step, every free particle's move of the substep is cut to the
+    share ``keep`` of it that takes the first of those particles to the frame (the earliest time
+    of impact, each particle moving on its straight line), so that the flier's shape between its
+    start and its end is kept (a rotation's chords shorten by (omega h)^2 / 8 at most) and all of
+    its motion, not only the part into the frame, stops at the impact: an inelastic impact of
+    the flier as a body (its previous positions do not move, so the velocity left is ``keep``
+    times what it was).
+
+    Why a body: stopped particle by particle, the rows that had not reached the frame yet ran on
+    into the stopped ones. An A4 sheet dropped 0.1 m onto the ledge at a tilt of 0.3 rad squashed
+    the cell at its corner by 17.6 % (34 % from 0.6 m, 13 % flat from 0.6 m). And why all of the
+    motion: the rule before 2026-12-21 moved each particle back out of the frame by the deepest
+    particle's depth (no more than its own move into it), which stops a translation but not a
+    rotation. A sheet on one pin, swinging flat on the board, struck the frame's side with its
+    corner at 2 m/s and went on turning: its bottom row was pressed 21 % short against the side
+    (the demo's breeze, wind seed 4, 2026-12-21). A flier resting on the ledge reaches past it
+    by gravity's move alone and is stopped particle by particle, so that one landing on a corner
+    topples and lies down."""
     _, vec3, vec4 = vec_types(scalar)
+    zero, one = scalar(0.0), scalar(1.0)
 
     @wp.func
-    def frame_reach(x: vec3, w: scalar, bounds: vec3, reach: vec4):
-        """``reach`` (past the left side, right side, ledge, top) updated with particle ``x``
-        when it is free (``w > 0``)."""
-        r = wp.max(reach, vec4(-x[0], x[0] - bounds[0], -x[1], x[1] - bounds[1]))
-        return wp.where(w > scalar(0.0), r, reach)
+    def frame_allow(cell: scalar, accel_h2: vec3):
+        """How far a particle may move past the frame in a substep before its flier stops as a
+        whole, m: IMPACT_DEPTH of the flier's smaller ``cell`` side, or RESTING_REACH times the
+        substep's ``accel_h2``, whichever is more."""
+        return wp.max(scalar(IMPACT_DEPTH) * cell, scalar(RESTING_REACH) * wp.length(accel_h2))
 
     @wp.func
-    def frame_impact_shift(reach: vec4, cell: scalar, accel_h2: vec3):
-        """The translation that takes back a flier's reach past each side (``reach``, m) where it
-        passes IMPACT_DEPTH of its smaller ``cell`` side and RESTING_REACH times the substep's
-        ``accel_h2``, m."""
-        z = scalar(0.0)
-        allow = wp.max(scalar(IMPACT_DEPTH) * cell, scalar(RESTING_REACH) * wp.length(accel_h2))
-        sx = wp.where(reach[0] > allow, reach[0], z) - wp.where(reach[1] > allow, reach[1], z)
-        sy = wp.where(reach[2] > allow, reach[2], z) - wp.where(reach[3] > allow, reach[3], z)
-        return vec3(sx, sy, z)
+    def side_keep(after: scalar, before: scalar, allow: scalar, keep: scalar):
+        """``keep`` with a particle's depth past one side at the substep's end (``after``) and
+        start (``before``, m; negative inside): the share of its move that ends on the side,
+        where it went deeper than ``allow`` and deeper than it started."""
+        hit = after > allow and after > before
+        share = wp.clamp(-before / wp.where(hit, after - before, one), zero, one)
+        return wp.where(hit, wp.min(keep, share), keep)
 
     @wp.func
-    def frame_impact_move(shift: vec3, x: vec3, q: vec3):
-        """A particle's part of the flier's ``shift``: no more than takes back its own move of
-        the substep, ``x - q``, so that the impact only removes motion into the frame. (A flier
-        that the impact deforms, one sweep a substep, has particles coming back out; moving them
-        too fed its rebound: a 1 cm flier bounced from a 0.6 m fall to the board's top.)"""
-        z = vec3(scalar(0.0), scalar(0.0), scalar(0.0))
-        back = q - x
-        return wp.min(wp.max(shift, wp.min(z, back)), wp.max(z, back))
+    def frame_reach(x: vec3, q: vec3, w: scalar, bounds: vec3, allow: scalar, keep: scalar):
+        """``keep``, the share of the substep's motion that the flier keeps (1: it strikes
+        nothing), updated with particle ``x`` (at the substep's start ``q``) when it is free
+        (``w > 0``): past the left side, the right side, the ledge and the top."""
+        k = side_keep(-x[0], -q[0], allow, keep)
+        k = side_keep(x[0] - bounds[0], q[0] - bounds[0], allow, k)
+        k = side_keep(-x[1], -q[1], allow, k)
+        k = side_keep(x[1] - bounds[1], q[1] - bounds[1], allow, k)
+        return wp.where(w > zero, k, keep)
 
-    return frame_reach, frame_impact_shift, frame_impact_move
+    @wp.func
+    def frame_impact_move(keep: scalar, x: vec3, q: vec3):
+        """A free particle's move (added to ``x``) when its flier keeps the share ``keep`` of the
+        substep's motion: back along its own move ``x - q`` (the impact only removes motion; a
+        1 cm flier that the impact deformed had fed its rebound when particles coming back out
+        of the frame moved too, and bounced from a 0.6 m fall to the board's top)."""
+        return (keep - one) * (x - q)
+
+    return frame_allow, frame_reach, frame_impact_move
 
 
 @functools.cache
 def frame_impact_stage(scalar):
-    """``stop_flier(f, n, shift, inv_mass, pos, prev)`` for ``scalar`` precision: a flier in
-    memory whose ``frame_impact_shift`` is ``shift`` stopped on the frame, each free particle
-    moved by its part of it (``frame_impact_move``); nothing where ``shift`` is zero."""
+    """``stop_flier(f, n, keep, inv_mass, pos, prev)`` for ``scalar`` precision: a flier in
+    memory that keeps the share ``keep`` of its substep's motion (frame_impact_funcs), each free
+    particle moved by ``frame_impact_move``; nothing where ``keep`` is 1."""
     _, vec3, _ = vec_types(scalar)
     _, _, frame_impact_move = frame_impact_funcs(scalar)
 
     @wp.func
-    def stop_flier(f: int, n: int, shift: vec3, inv_mass: wp.array2d(dtype=scalar), pos: wp.array2d(dtype=vec3),
+    def stop_flier(f: int, n: int, keep: scalar, inv_mass: wp.array2d(dtype=scalar), pos: wp.array2d(dtype=vec3),
                    prev: wp.array2d(dtype=vec3)):
-        if shift[0] != scalar(0.0) or shift[1] != scalar(0.0):  # the flier hit the frame as a whole
+        if keep < scalar(1.0):  # the flier hit the frame as a whole
             for p in range(n):
                 if inv_mass[p, f] > scalar(0.0):
                     x = pos[p, f]
-                    pos[p, f] = x + frame_impact_move(shift, x, prev[p, f])
+                    pos[p, f] = x + frame_impact_move(keep, x, prev[p, f])
 
     return stop_flier

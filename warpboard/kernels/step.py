@@ -48,7 +48,7 @@ def generic_stages(scalar, flags: StepFlags, families: tuple):
     GroupModel, GroupState, GroupControl, StepParams = group_structs(scalar)
     verlet_particle = verlet_integrator(scalar, flags.carried)
     board_contact = board_contact_func(scalar)
-    frame_reach, frame_impact_shift, _ = frame_impact_funcs(scalar)
+    frame_allow, frame_reach, _ = frame_impact_funcs(scalar)
     stop_flier = frame_impact_stage(scalar)
     attach_particles, anchor_slack = attacher(scalar, flags.paper_attach)[:2]
     settle_flier = sleep_stage(scalar)
@@ -62,11 +62,11 @@ def generic_stages(scalar, flags: StepFlags, families: tuple):
     @wp.func
     def frame_impact(f: int, m: GroupModel, s: GroupState, c: GroupControl, p: StepParams):
         n = m.nx * m.ny
-        reach = vec4(scalar(-1.0e30), scalar(-1.0e30), scalar(-1.0e30), scalar(-1.0e30))
+        allow = wp.static(frame_allow)(wp.min(m.cell[0, f], m.cell[1, f]), p.accel_h2)
+        keep = scalar(1.0)
         for q in range(n):
-            reach = wp.static(frame_reach)(s.pos[q, f], m.inv_mass[q, f], m.bounds, reach)
-        shift = wp.static(frame_impact_shift)(reach, wp.min(m.cell[0, f], m.cell[1, f]), p.accel_h2)
-        wp.static(stop_flier)(f, n, shift, m.inv_mass, s.pos, s.prev)
+            keep = wp.static(frame_reach)(s.pos[q, f], s.prev[q, f], m.inv_mass[q, f], m.bounds, allow, keep)
+        wp.static(stop_flier)(f, n, keep, m.inv_mass, s.pos, s.prev)
 
     @wp.func
     def reset_multipliers(f: int, m: GroupModel, s: GroupState, c: GroupControl, p: StepParams):

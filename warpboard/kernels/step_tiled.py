@@ -41,7 +41,7 @@ INDEX_BITS = 10
 _MASK = (1 << INDEX_BITS) - 1
 
 _contact = board_contact_func(wp.float32)
-_reach, _impact_shift, _impact_move = frame_impact_funcs(wp.float32)
+_allow, _reach, _impact_move = frame_impact_funcs(wp.float32)
 _move = verlet_move(wp.float32)
 _, _, _grid_distance, _pair_slack, _ = attacher(wp.float32, True)
 _carried = carried_sum(wp.float32)
@@ -56,9 +56,10 @@ _SharedFloat = wp.tile(dtype=float, shape=(MAX_PARTICLES,), storage="shared")
 
 
 @wp.func
-def _max4(a: wp.vec4, b: wp.vec4):
-    """Componentwise maximum (the block's reduction of the frame reach)."""
-    return wp.max(a, b)
+def _min1(a: float, b: float):
+    """The smaller (the block's reduction of the share of its motion that a flier keeps at the
+    frame's impact)."""
+    return wp.min(a, b)
 
 
 @wp.func_native("if (ok) t.data(wp::tile_coord(i)) = v;")
@@ -252,14 +253,14 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
                      slots0: wp.array2d(dtype=int), slots1: wp.array2d(dtype=int), tx: TileX, tq: TileX, tw: TileW,
                      tr: TileR, tl: TileL, tc: TileC):
         n = s.pos.shape[0]
-        reach = wp.vec4(-1.0e30)  # the flier's impact on the frame (board_contact.py)
+        allow = _allow(wp.min(m.cell[0, f], m.cell[1, f]), p.accel_h2)
+        keep = float(1.0)  # the flier's impact on the frame (board_contact.py)
         for r in range(0, n, bd):
             q_ = r + lane
             if q_ < n:
-                reach = _reach(tx[q_], tw[q_], m.bounds, reach)
-        shift = _impact_shift(wp.tile_reduce(_max4, wp.tile(reach, preserve_type=True))[0],
-                              wp.min(m.cell[0, f], m.cell[1, f]), p.accel_h2)
-        if shift[0] != 0.0 or shift[1] != 0.0:  # the same in every lane: the block branches together
+                keep = _reach(tx[q_], tq[q_], tw[q_], m.bounds, allow, keep)
+        keep = wp.tile_reduce(_min1, wp.tile(keep))[0]
+        if keep < 1.0:  # the same in every lane: the block branches together
             for r in range(0, n, bd):
                 q_ = r + lane
                 ok = q_ < n
@@ -267,7 +268,7 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
                 if ok:
                     x = tx[q_]
                     if tw[q_] > 0.0:
-                        x = x + _impact_move(shift, x, tq[q_])
+                        x = x + _impact_move(keep, x, tq[q_])
                 _store_vec3(tx, q_, x, ok)
             wp.tile_scatter_masked(tx, 0, wp.vec3(0.0), False)  # the barrier
 

@@ -86,22 +86,22 @@ class _Emit:
 
     def verlet(self, d: int) -> None:  # with the frame's impact (see the banner)
         carried = self.flags.carried
-        self.out(d, "reach = wp.vec4(-1.0e30)")
+        self.out(d, "allow = F.frame_allow(cell_min, accel_h2)")
+        self.out(d, "keep = float(1.0)")
         for p in range(self.n):
             if carried:
                 self.out(d, f"y, _ = F.carried(x{p}, F.step_move(x{p}, q{p}, damp, accel_h2, max_move), c{p})")
-                self.out(d, f"reach = F.frame_reach(y, w{p}, bounds, reach)")
+                self.out(d, f"keep = F.frame_reach(y, x{p}, w{p}, bounds, allow, keep)")
             else:
-                self.out(d, f"reach = F.frame_reach(x{p} + F.step_move(x{p}, q{p}, damp, accel_h2, max_move), w{p}, "
-                            "bounds, reach)")
-        self.out(d, "shift = F.frame_impact_shift(reach, cell_min, accel_h2)")
-        self.out(d, "hit = shift[0] != 0.0 or shift[1] != 0.0")
+                self.out(d, f"keep = F.frame_reach(x{p} + F.step_move(x{p}, q{p}, damp, accel_h2, max_move), x{p}, w{p}, "
+                            "bounds, allow, keep)")
+        self.out(d, "hit = keep < 1.0")
         for p in range(self.n):
             if carried:
                 self.out(d, f"x{p}, q{p}, c{p} = F.verlet_carried(x{p}, q{p}, c{p}, w{p}, damp, accel_h2, max_move)")
             else:
                 self.out(d, f"x{p}, q{p} = F.verlet(x{p}, q{p}, w{p}, damp, accel_h2, max_move)")
-            self.out(d, f"x{p} = wp.where(hit and w{p} > 0.0, x{p} + F.frame_impact_move(shift, x{p}, q{p}), x{p})")
+            self.out(d, f"x{p} = wp.where(hit and w{p} > 0.0, x{p} + F.frame_impact_move(keep, x{p}, q{p}), x{p})")
 
     def frame_impact(self, d: int) -> None:
         pass  # emitted with the Verlet step
