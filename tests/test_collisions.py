@@ -16,7 +16,8 @@ FRAMES = 120  # 2 s at 60 frames/s
 
 
 def play(scene, collisions, frames=FRAMES, **cfg):
-    board, script = scenes.SCENES[scene](wb.SimConfig(model="chords", collisions=collisions, **cfg))
+    cfg = {"model": "chords", **cfg}
+    board, script = scenes.SCENES[scene](wb.SimConfig(collisions=collisions, **cfg))
     player = gestures.Player(board, script)
     per_frame = []
     for _ in range(frames):
@@ -31,10 +32,13 @@ def play(scene, collisions, frames=FRAMES, **cfg):
     return board, np.array(per_frame)
 
 
-@pytest.mark.parametrize("scene", ["drag_across", "stack_drag", "crumple"])
-def test_no_paper_passes_through_paper(scene):
-    _, free = play(scene, False)
-    board, guarded = play(scene, True)
+@pytest.mark.parametrize("scene, model", [("drag_across", "chords"), ("stack_drag", "chords"), ("crumple", "paper")])
+def test_no_paper_passes_through_paper(scene, model):
+    """Each scene passes paper through paper without collisions, and not with them. The crumpled
+    strip runs the paper model: since a flier striking the frame stops as a body (4414964), the
+    chords' strip no longer folds through itself on the ledge without collisions."""
+    _, free = play(scene, False, model=model)
+    board, guarded = play(scene, True, model=model)
     assert free.sum() > 0, "the scene must make paper pass through paper without collisions"
     assert guarded.max() == 0, f"penetrations at frames {np.flatnonzero(guarded).tolist()}"
     assert all(np.isfinite(board.positions(f)).all() for f in board.fliers)

@@ -10,9 +10,10 @@
 # start or where both are headed at their last frame's velocities, the nearest first. A
 # triangle of another flier lists the particles that have it as a candidate too (rcand), so that
 # each side of a contact takes its part. The side kept is the one a particle starts on where it
-# is clearly on one (over the face and more than a thickness from it), else the stacking order
-# of the two fliers on the board; an edge's, the one it starts on where the two edges' closest
-# points are inside both, else the one it is headed to.
+# is clearly on one (over the face and more than half a thickness from its plane: nearer that
+# side of the gap than its middle), else the stacking order of the two fliers on the board; an
+# edge's, the one it starts on where the two edges' closest points are inside both, else the one
+# it is headed to.
 #
 # A frame with candidates launches its substeps' sweeps one by one (step.sweep_kernels), every
 # group of fliers with candidates in turn, and copies the particles of every flier into the
@@ -160,9 +161,14 @@ def find_candidates(x0: wp.array(dtype=wp.vec3d), x1: wp.array(dtype=wp.vec3d), 
     SELF_RING, within ``margin`` and the two's moves over the frame (at their last frame's
     velocities ``v0``) of it, the nearest (at the start or where the two are headed) first.
     Each is kept on the side of the face's plane the particle starts on or, where that is not
-    clear (within ``thickness`` of it), below the face of a flier stacked above its own
-    (``flier_z``). Each other flier's triangle lists the particle too (``rcand``, its part of the
-    contact: a pinned or held particle moves only triangles). A particle faster than
+    clear (not over the face, or within half a ``thickness`` of its plane), below the face of a
+    flier stacked above its own (``flier_z``). Why half: a loose sheet blown onto a pinned one
+    stacked above it on the board rests a thickness in front of its faces, and the stacking
+    order put it behind them, so that its contacts pushed it through. With a whole thickness,
+    in the demo's breeze with collisions, 3,701 of the 5,860 crossings of candidate pairs that
+    the continuous check found in 40 frames were of candidates kept on the side the particle did
+    not start on (2026-12-21). Each other flier's triangle lists the particle too (``rcand``, its
+    part of the contact: a pinned or held particle moves only triangles). A particle faster than
     ``wake_speed`` (the sleep speed) wakes its candidates' fliers: resting paper on resting paper
     falls asleep."""
     j = wp.tid()
@@ -199,7 +205,7 @@ def find_candidates(x0: wp.array(dtype=wp.vec3d), x1: wp.array(dtype=wp.vec3d), 
         below = d0 < wp.float64(0.0)
         if ft == f and d0 == wp.float64(0.0):
             continue
-        if ft != f and not (over0 and wp.abs(d0) > wp.float64(thickness)):
+        if ft != f and not (over0 and wp.abs(d0) > wp.float64(0.5 * thickness)):
             # not clearly on one side at the start (paper on paper): the stacking order on the
             # board decides, as it does where the two lie flat
             below = flier_z[f] < flier_z[ft] or (flier_z[f] == flier_z[ft] and f < ft)
