@@ -146,6 +146,32 @@ def test_collisions_are_deterministic():
         assert a.positions(fa).tobytes() == b.positions(fb).tobytes()
 
 
+def test_a_finger_slides_off_paper_that_other_paper_blocks():
+    """``stack_drag`` at the defaults: the finger drags the lower sheet's free part, lifted,
+    toward the upper sheet pinned over its other end, and on past it. The upper sheet's edge
+    holds the lifted paper back: once the finger is more than its reach (``grab_radius``) ahead of
+    the paper it held, it slides off (the grab ends, ``slipped``), and the paper, let go, is back
+    within 0.5 % of its shape within half a second, through it all never through the other
+    sheet. (Held on, the glide toward the finger collided in every substep and the whole sheet
+    went back to its start: it stayed frozen 16-50 % stretched, the finger 28 cm ahead, until the
+    finger let go.)"""
+    board, script = scenes.stack_drag(wb.SimConfig(collisions=True))
+    player = gestures.Player(board, script)
+    slipped_at, grab = None, None
+    for k in range(90):
+        player.apply_due()
+        grab = grab or player.fingers.get(0)
+        board.step()
+        assert wb.penetrations(board) == {"self": 0, "between": 0}
+        if slipped_at is None and grab is not None and grab.slipped:
+            slipped_at = k
+        if slipped_at is not None and k >= slipped_at + 30:
+            break
+    assert slipped_at is not None and slipped_at < 30  # during the drag (it lasts 1 s, from frame 0)
+    assert not grab.alive and not board.grabs
+    assert wb.stretch(board)["max"] < 0.005
+
+
 def test_moving_paper_wakes_sleeping_paper():
     board = wb.Board(config=wb.SimConfig(model="chords", collisions=True))
     low = board.add_flier((0.4, 0.3), (1024, 768), center=(1.0, 0.4), pins=[(0, 1), (1, 1), (0, 0), (1, 0)])

@@ -124,9 +124,11 @@ class Grab:
     from its pins and the flier's other fingers without stretching (the grab lags behind a finger
     pulled beyond that reach, and follows it again once it comes back). With the paper model a
     finger lifts the paper over LIFT_TIME rather than in the frame that it touches: ``lifted`` is
-    the share of ``SimConfig.lift`` reached."""
+    the share of ``SimConfig.lift`` reached. With collisions, a finger slides off paper that other
+    paper holds back from it by more than its reach (``grab_radius``, at least MIN_SLIP): the
+    grab ends as if released, and ``slipped`` is True."""
 
-    __slots__ = ("board", "flier", "particles", "offsets", "point", "held", "lifted", "_alive")
+    __slots__ = ("board", "flier", "particles", "offsets", "point", "held", "lifted", "slipped", "_alive")
 
     def __init__(self, board, flier, particles, offsets, point):
         self.board = board
@@ -136,6 +138,7 @@ class Grab:
         self.point = point
         self.held = point
         self.lifted = 1.0 if board.config.model == "chords" else 0.0
+        self.slipped = False
         self._alive = True
 
     @property
@@ -955,8 +958,26 @@ class Board:
                 if self._collider.retry:  # its motion collided: again, with contacts (Collider.finish)
                     self.solver.step(self.model, self.state, self.control, self._config.dt)
                     self._collider.finish()
+                if self._grabs:
+                    self._slip_held_back()
             self.frame += 1
             self.time = self.frame * self._config.dt
+
+    def _slip_held_back(self) -> None:
+        """After a frame with collisions: a finger lets go of paper that the fail-safe held back
+        from where it holds it by more than its reach (``grab_radius``, at least MIN_SLIP, m), as a
+        finger slides off paper that other paper blocks. Held on, its glide toward a target ever
+        further ahead collided again in every substep and sent the whole flier back to its start:
+        the lower sheet of ``scenes.stack_drag``, its finger 28 cm ahead, stayed frozen 16-50 %
+        stretched until the finger let go (CPU, 2026-12-21)."""
+        reach = max(self._config.grab_radius, MIN_SLIP)
+        size = np.asarray(self.size, dtype=np.float64)
+        for g in list(self._grabs):
+            xy = self.positions(g.flier).reshape(-1, 3)[g.particles, :2].astype(np.float64)
+            want = np.clip(np.asarray(g.held, dtype=np.float64) + g.offsets, 0.0, size)
+            if np.hypot(xy[:, 0] - want[:, 0], xy[:, 1] - want[:, 1]).max() > reach:
+                g.slipped = True
+                self._drop_grab(g, restore=True)
 
     @property
     def collision_stats(self) -> dict:
@@ -1036,6 +1057,8 @@ class Board:
             yield gm, slots, gs.pos.numpy()[:, slots], gs.prev.numpy()[:, slots]
 
 
+#: m: the least reach of a finger (Grab.slipped); paper held back further from it slips off
+MIN_SLIP = 0.01
 #: seconds a finger takes to lift the paper by ``SimConfig.lift`` (the paper model): a lift in
 #: one frame jerks the paper next to the finger by the whole lift in a frame
 LIFT_TIME = 0.1

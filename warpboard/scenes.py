@@ -32,7 +32,8 @@ def drag_across(config: SimConfig, device="cpu"):
 
 def stack_drag(config: SimConfig, device="cpu"):
     """The lower of two overlapping fliers dragged by its free part 0.4 m under the upper one,
-    which is pinned at its four corners: the lifted paper must stay under it."""
+    which is pinned at its four corners: the lifted paper must stay under it (at the defaults
+    the upper sheet's edge holds it back, and the finger slides off: Grab.slipped)."""
     board = Board(config=config, device=device)
     board.add_flier(A4, (512, 512), center=(0.8, 0.6))
     board.add_flier((0.3, 0.2), (1024, 768), center=(1.0, 0.6), pins=[(0, 1), (1, 1), (0, 0), (1, 0)])
