@@ -31,6 +31,7 @@ import warp as wp
 from .kernels import crease
 from .kernels import grab as grab_kernels
 from .kernels import shape_checks, step_tiled, step_unrolled
+from .kernels import sleep as sleep_kernels
 from .kernels.frame import StepFlags
 from .kernels.integrate import carries
 from .kernels.step import advance_clock, projections, step_kernel, sweep_kernels
@@ -170,6 +171,18 @@ class _GroupPlan:
         args = [self.m, self.s, self.c, self.params] + ([it] if kind == "sweep" else [])
         wp.launch(kernel, dim=self.model.capacity, device=self.model.device, inputs=args)
 
+    def swept(self, it: int) -> bool:
+        """Whether, after sweep ``it`` of a frame cut at its sweeps, no flier of the group that
+        steps sweeps again in this substep (step.sweep_kernels: its turn flag, set where the
+        tolerance is met; or ``it`` is its last sweep)."""
+        if it + 1 >= self.params.sweeps_max:
+            return True
+        if not self.flags.converge:
+            return False
+        active = self.state.active.numpy()
+        stepping = (active == sleep_kernels.AWAKE) | (active == sleep_kernels.HELD)
+        return bool((self.params.turn.numpy()[:, 0][stepping] != 0).all())
+
     def run(self) -> None:
         """The step kernel."""
         gm = self.model
@@ -270,11 +283,16 @@ class Solver:
             contacts.snapshot(start=True)
             for plan in part:
                 plan.launch_split("substep")
+            least = max(plan.params.iterations for plan in part)
             for it in range(max(plan.params.sweeps_max for plan in part)):
                 contacts.snapshot()
                 for plan in part:
                     if it < plan.params.sweeps_max:
                         plan.launch_split("sweep", it)
+                # on the CPU, where reading the flags back costs nothing: once every flier has met
+                # the tolerance, the later sweeps would return at once and their copies go unread
+                if self.device.is_cpu and it + 1 >= least and all(plan.swept(it) for plan in part):
+                    break
             contacts.substep_end(r == rounds - 1)
         for key, plan in zip(keys, plans):
             plan.launch_split("end")
