@@ -172,6 +172,34 @@ def test_a_finger_slides_off_paper_that_other_paper_blocks():
     assert wb.stretch(board)["max"] < 0.005
 
 
+def test_contact_sweeps_stop_once_converged_to_the_same_bits(monkeypatch):
+    """On the CPU a contact frame's substep stops sweeping once every flier in contact has met the
+    tolerance (solver._GroupPlan.swept): fewer sweep launches, and the very positions of running
+    every sweep to ``sweeps_max`` (where the later ones return at once)."""
+    from warpboard import solver
+
+    launched = []
+    split = solver._GroupPlan.launch_split
+
+    def counting(self, kind, it=0):
+        launched.append(kind)
+        split(self, kind, it)
+
+    monkeypatch.setattr(solver._GroupPlan, "launch_split", counting)
+
+    def run():
+        launched.clear()
+        board, script = scenes.card_slide(wb.SimConfig(collisions=True))
+        board.step(30)
+        return np.concatenate([board.positions(f).ravel() for f in board.fliers]), launched.count("sweep")
+
+    early, early_sweeps = run()
+    monkeypatch.setattr(solver._GroupPlan, "swept", lambda self, it: it + 1 >= self.params.sweeps_max)
+    full, full_sweeps = run()
+    assert early.tobytes() == full.tobytes()
+    assert 0 < early_sweeps < full_sweeps
+
+
 def test_moving_paper_wakes_sleeping_paper():
     board = wb.Board(config=wb.SimConfig(model="chords", collisions=True))
     low = board.add_flier((0.4, 0.3), (1024, 768), center=(1.0, 0.4), pins=[(0, 1), (1, 1), (0, 0), (1, 0)])
