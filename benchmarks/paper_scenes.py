@@ -12,7 +12,6 @@ last; written: ``results/paper_scenes_<device>.json``.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import os
 
@@ -49,13 +48,11 @@ def scenes(config: wb.SimConfig, device) -> dict:
     return out
 
 
-def demo_breeze(config: wb.SimConfig, wind_seed: int, device, frames: int = 300) -> dict:
-    """The demo's board (demo.place_fliers, no pictures) in the demo's breeze with gust seed
-    ``wind_seed`` for ``frames`` frames from its start: the worst constraint over all frames
-    (and its frame), the mean of the frames' RMS, and how many flier-frames pass 2 %."""
-    wind = wb.Wind(velocity=(1.5, 0.0, 0.3), gust=0.8, seed=wind_seed)  # as demo.build_board
-    board = demo.place_fliers(wb.Board(size=(2.0, 1.2), config=dataclasses.replace(config, wind=wind), device=device),
-                              pictures=False)
+def demo_breeze(wind_seed: int, device, frames: int = 300) -> dict:
+    """The demo's board (no pictures) in its breeze with gust seed ``wind_seed`` for ``frames``
+    frames from its start: the worst constraint over all frames (and its frame), the mean of the
+    frames' RMS, and how many flier-frames pass 2 %."""
+    board = demo.build_board(device=device, pictures=False, wind_seed=wind_seed)
     worst, at, rms, over = 0.0, 0, [], 0
     for k in range(frames):
         board.step()
@@ -75,7 +72,7 @@ def main(argv=None):
     ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "results"))
     args = ap.parse_args(argv)
     rows = {name: scenes(wb.SimConfig(**kw), args.device) for name, kw in COLUMNS.items()}
-    breezes = [demo_breeze(wb.SimConfig(), int(seed), args.device) for seed in args.demo_seeds.split(",") if seed]
+    breezes = [demo_breeze(int(seed), args.device) for seed in args.demo_seeds.split(",") if seed]
     os.makedirs(args.out, exist_ok=True)
     path = os.path.join(args.out, f"paper_scenes_{str(args.device).replace(':', '')}.json")
     atomic_write_bytes(path, json.dumps({"warp": wp.__version__, "device": args.device, "columns": COLUMNS,

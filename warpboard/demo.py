@@ -31,10 +31,13 @@ _PAPERS = [
 ]
 
 
-def build_board(device=None, wind: bool = True, collisions: bool = False, pictures: bool = True) -> Board:
+def build_board(device=None, wind: bool = True, collisions: bool = False, pictures: bool = True,
+                wind_seed: int = 1) -> Board:
     """The demo board: 4 rows of 5 fliers, each a poster (warpboard.posters, unless ``pictures`` is
-    False); the last flier of every other row has no pin and falls."""
-    cfg = SimConfig(wind=Wind(velocity=(1.5, 0.0, 0.3), gust=0.8, seed=1) if wind else None, collisions=collisions)
+    False); the last flier of every other row has no pin and falls. ``wind_seed``: the gusts'
+    seed (Wind.seed)."""
+    cfg = SimConfig(wind=Wind(velocity=(1.5, 0.0, 0.3), gust=0.8, seed=wind_seed) if wind else None,
+                    collisions=collisions)
     return place_fliers(Board(size=(2.0, 1.2), config=cfg, device=device), pictures=pictures)
 
 

@@ -972,8 +972,9 @@ class Board:
         stretched until the finger let go (CPU, 2026-12-21)."""
         reach = max(self._config.grab_radius, MIN_SLIP)
         size = np.asarray(self.size, dtype=np.float64)
+        where = {g.flier.id: self.positions(g.flier).reshape(-1, 3) for g in self._grabs}  # one read a flier
         for g in list(self._grabs):
-            xy = self.positions(g.flier).reshape(-1, 3)[g.particles, :2].astype(np.float64)
+            xy = where[g.flier.id][g.particles, :2].astype(np.float64)
             want = np.clip(np.asarray(g.held, dtype=np.float64) + g.offsets, 0.0, size)
             if np.hypot(xy[:, 0] - want[:, 0], xy[:, 1] - want[:, 1]).max() > reach:
                 g.slipped = True

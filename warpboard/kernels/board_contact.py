@@ -80,7 +80,7 @@ def frame_impact_funcs(scalar):
     (the demo's breeze, wind seed 4, 2026-12-21). A flier resting on the ledge reaches past it
     by gravity's move alone and is stopped particle by particle, so that one landing on a corner
     topples and lies down."""
-    _, vec3, vec4 = vec_types(scalar)
+    _, vec3, _ = vec_types(scalar)
     zero, one = scalar(0.0), scalar(1.0)
 
     @wp.func

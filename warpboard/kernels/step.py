@@ -44,7 +44,7 @@ def projections(families, scalar) -> tuple:
 def generic_stages(scalar, flags: StepFlags, families: tuple):
     """Every stage of kernels/frame.py for the generic design, as ``stage(f, m, s, c, p)`` functions
     of flier ``f`` in memory; ``families`` as :func:`projections` gives them."""
-    _, vec3, vec4 = vec_types(scalar)
+    _, vec3, _ = vec_types(scalar)
     GroupModel, GroupState, GroupControl, StepParams = group_structs(scalar)
     verlet_particle = verlet_integrator(scalar, flags.carried)
     board_contact = board_contact_func(scalar)
