@@ -18,6 +18,16 @@ DEFAULT_SWEEPS = {"paper": (7, 2), "chords": (3, 4), "seed": (1, 15)}
 #: 61eb266) that takes the breeze's worst stretch from 7.08 % to 1.41 % for 1.2x the time of 256
 #: A4 fliers in wind (benchmarks/RESULTS.md, section 0)
 DEFAULT_TOLERANCE = {"paper": 0.005, "chords": 0.0, "seed": 0.0}
+#: past TIGHT_SWEEPS x ``iterations`` sweeps a substep, a converging solve sweeps on (up to
+#: ``max_iterations``) only while a sweep corrects a pair by more than LOOSE_TOLERANCE times the
+#: tolerance: paper that strikes the board edge-on is stopped particle by particle, and the
+#: sweeps carry the stop along the sheet a few rows at a time. The demo's breeze peaked at
+#: 2.3-4.1 % at four gust seeds with 8 sweeps at most, at 0.8-0.9 % with up to 64 past 8 at twice
+#: the tolerance, for 1.02x the time of 200 A4 fliers in wind (CPU, 2026-12-21)
+TIGHT_SWEEPS = 4
+LOOSE_TOLERANCE = 2.0
+#: the most sweeps a substep of a converging solve, times ``iterations`` (SimConfig.max_iterations)
+MAX_SWEEPS = 32
 #: bending stiffness of 80 g/m^2 office paper, N m: D = E t^3 / (12 (1 - nu^2)) with E = 2.92 GPa,
 #: t = 110 um, nu = 0.3 (printing paper, Sci. Rep. 4, 6275 (2014), table 2): 3.6e-4 N m
 PAPER_BENDING_STIFFNESS = 2.92e9 * 110e-6 ** 3 / (12.0 * (1.0 - 0.3 ** 2))
@@ -124,12 +134,14 @@ class SimConfig:
     substeps: int | None = None
     iterations: int | None = None  #: constraint-relaxation sweeps per substep (None: see ``substeps``)
     #: the stretch solve's tolerance: a flier's substep runs at least ``iterations`` sweeps, then
-    #: sweeps on, up to ``max_iterations``, until a sweep's largest stretch correction is under
-    #: ``tolerance`` times its constraint's rest length (over-relaxed: 1.5 times the stretch it
-    #: finds). 0: every substep runs ``iterations`` sweeps. None: DEFAULT_TOLERANCE (0.005 for
-    #: the paper model, 0 for the chords and the seed)
+    #: sweeps on until a sweep's largest stretch correction is under ``tolerance`` times its
+    #: constraint's rest length (over-relaxed: 1.5 times the stretch it finds), and past
+    #: TIGHT_SWEEPS x ``iterations`` sweeps while it is over LOOSE_TOLERANCE times that, up to
+    #: ``max_iterations``. 0: every substep runs ``iterations`` sweeps. None: DEFAULT_TOLERANCE
+    #: (0.005 for the paper model, 0 for the chords and the seed)
     tolerance: float | None = None
-    max_iterations: int | None = None  #: the most sweeps a substep with a ``tolerance`` (None: 4 x ``iterations``)
+    #: the most sweeps a substep with a ``tolerance`` (None: MAX_SWEEPS x ``iterations``)
+    max_iterations: int | None = None
     #: the paper's bending stiffness D, N m (the paper model): 80 g/m^2 office paper's, 3.6e-4
     #: (PAPER_BENDING_STIFFNESS); 0 bends freely
     bending_stiffness: float = PAPER_BENDING_STIFFNESS
@@ -336,8 +348,16 @@ class SimConfig:
 
     @property
     def sweep_limit(self) -> int:
-        """The most sweeps a substep with a ``tolerance``: ``max_iterations``, or 4 x ``iterations``."""
-        return 4 * self.iterations if self.max_iterations is None else self.max_iterations
+        """The most sweeps a substep with a ``tolerance``: ``max_iterations``, or MAX_SWEEPS x
+        ``iterations``."""
+        return MAX_SWEEPS * self.iterations if self.max_iterations is None else self.max_iterations
+
+    @property
+    def sweep_tight(self) -> int:
+        """The sweeps a substep with a ``tolerance`` runs on to while a correction is over it:
+        TIGHT_SWEEPS x ``iterations`` (no more than ``sweep_limit``); past them only while one is
+        over LOOSE_TOLERANCE times it."""
+        return min(TIGHT_SWEEPS * self.iterations, self.sweep_limit)
 
     @property
     def substep_dt(self) -> float:

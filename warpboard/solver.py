@@ -28,6 +28,7 @@ import math
 import numpy as np
 import warp as wp
 
+from .config import LOOSE_TOLERANCE
 from .kernels import crease
 from .kernels import grab as grab_kernels
 from .kernels import shape_checks, step_tiled, step_unrolled
@@ -110,6 +111,8 @@ class _GroupPlan:
         p.sleep_frames = cfg.sleep_frames
         p.sweeps_max = cfg.sweep_limit if self.flags.converge else cfg.iterations
         p.tol2 = (cfg.tolerance * cfg.tolerance)
+        p.sweeps_tight = cfg.sweep_tight if self.flags.converge else cfg.iterations
+        p.tol2_loose = (LOOSE_TOLERANCE * cfg.tolerance) ** 2
         p.residual = wp.zeros(gm.capacity if self.flags.converge else 1, dtype=sc, device=gm.device)
         p.contact_gap, p.contact_mu = cfg.thickness, cfg.paper_friction
         cells = gm.cell_host[:2][gm.cell_host[:2] > 0.0]
@@ -284,10 +287,14 @@ class Solver:
             for plan in part:
                 plan.launch_split("substep")
             least = max(plan.params.iterations for plan in part)
-            for it in range(max(plan.params.sweeps_max for plan in part)):
+            # on CUDA, where each sweep is launched (and snapshot) whether or not a flier still
+            # sweeps, no further than the sweeps under the tight tolerance (SimConfig.tolerance)
+            most = {id(plan): plan.params.sweeps_max if self.device.is_cpu else plan.params.sweeps_tight
+                    for plan in part}
+            for it in range(max(most.values())):
                 contacts.snapshot()
                 for plan in part:
-                    if it < plan.params.sweeps_max:
+                    if it < most[id(plan)]:
                         plan.launch_split("sweep", it)
                 # on the CPU, where reading the flags back costs nothing: once every flier has met
                 # the tolerance, the later sweeps would return at once and their copies go unread

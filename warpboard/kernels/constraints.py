@@ -109,6 +109,14 @@ def distance_projection(scalar, mode: str):
 
 
 @wp.func
+def sweeps_done(it: int, iterations: int, tight: int, residual: Any, tol2: Any, tol2_loose: Any):
+    """Whether sweep ``it`` is a converging substep's last (SimConfig.tolerance): at least
+    ``iterations`` sweeps, and its largest correction ``residual`` (over rest, squared) under
+    ``tol2``, or past ``tight`` sweeps under ``tol2_loose``."""
+    return it + 1 >= iterations and (residual < tol2 or (it + 1 >= tight and residual < tol2_loose))
+
+
+@wp.func
 def sweeps_turn(now: bool, it: int, iterations: int, residual: Any, last: Any):
     """Whether the substep's sweeps after sweep ``it`` take the current directions (frame.py):
     they do from the first sweep past ``iterations`` whose largest correction ``residual`` is no

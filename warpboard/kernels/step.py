@@ -23,7 +23,7 @@ wp.set_module_options({"enable_backward": False})  # no gradients: half the code
 
 from .bending import BEND_OMEGA, bending_funcs, linear_combination
 from .board_contact import board_contact_func, frame_impact_funcs, frame_impact_stage
-from .constraints import attacher, sweeps_turn
+from .constraints import attacher, sweeps_done, sweeps_turn
 from .frame import FRAME_END, FRAME_START, SUBSTEP, SWEEP, StepFlags, stages, sweeps_on
 from .integrate import verlet_integrator
 from .paper_contact import contact_stages
@@ -424,7 +424,7 @@ def step_kernel(flags: StepFlags, families: tuple):
                 wp.static(one_sweep)(f, m, s, c, p, now)
                 if wp.static(flags.converge):
                     res = p.residual[f]
-                    if it + 1 >= p.iterations and res < p.tol2:
+                    if sweeps_done(it, p.iterations, p.sweeps_tight, res, p.tol2, p.tol2_loose):
                         break
                     if wp.static(later):
                         now = sweeps_turn(now, it, p.iterations, res, last)
@@ -477,7 +477,7 @@ def sweep_kernels(flags: StepFlags, families: tuple):
         wp.static(one_sweep)(f, m, s, c, p, now)
         if wp.static(flags.converge):
             res = p.residual[f]
-            if it + 1 >= p.iterations and res < p.tol2:
+            if sweeps_done(it, p.iterations, p.sweeps_tight, res, p.tol2, p.tol2_loose):
                 t[0] = 1
             elif wp.static(later):
                 now = sweeps_turn(now, it, p.iterations, res, p.turn_last[f])

@@ -29,7 +29,7 @@ import warp as wp
 wp.set_module_options({"enable_backward": False})  # no gradients: half the code to compile
 
 from .board_contact import board_contact_func, frame_impact_funcs
-from .constraints import ATTACH_SLACK, MAX_ATTACH, attacher, sweeps_turn
+from .constraints import ATTACH_SLACK, MAX_ATTACH, attacher, sweeps_done, sweeps_turn
 from .frame import FRAME_END, SUBSTEP, SWEEP, StepFlags, stages, sweeps_on
 from .integrate import carried_sum, verlet_move
 from .sleep import ASLEEP, AWAKE, HELD, settle
@@ -784,7 +784,7 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
                     wp.static(sweep)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc)
                 if wp.static(flags.converge):  # the same value in every lane: the block leaves together
                     res = p.residual[f]
-                    if it + 1 >= p.iterations and res < p.tol2:
+                    if sweeps_done(it, p.iterations, p.sweeps_tight, res, p.tol2, p.tol2_loose):
                         break
                     if wp.static(later):
                         now = sweeps_turn(now, it, p.iterations, res, last)

@@ -4,7 +4,7 @@ import warp as wp
 
 from .bending import BEND_OMEGA, bending_funcs  # noqa: F401 (BEND_OMEGA: used by generated code)
 from .board_contact import board_contact_func, frame_impact_funcs
-from .constraints import MAX_ATTACH, attacher, sweeps_turn  # noqa: F401 (MAX_ATTACH, sweeps_turn: used by generated code)
+from .constraints import MAX_ATTACH, attacher, sweeps_done, sweeps_turn  # noqa: F401 (MAX_ATTACH, sweeps_done, sweeps_turn: used by generated code)
 from .integrate import carried_sum, verlet_move
 from .sleep import ASLEEP, AWAKE, HELD, settle  # noqa: F401 (used by generated code)
 from .wind import gust_field, tri_cross_func, vertex_drag_func
