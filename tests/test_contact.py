@@ -137,12 +137,17 @@ def test_paper_meeting_paper_neither_passes_through_nor_freezes(scene):
     and the worst stretch stays within 12 and 6 times that of the run without collisions, where
     paper passes through paper (10.9 and 2.9 times at the bending step's blend, 2026-12-21; 4.6
     and 3.3 times with its lengths for each coordinate; 160 and 140 times when particles stopped
-    short one by one over the frame; issue 33 asks for 1.25 times)."""
+    short one by one over the frame; issue 33 asks for 1.25 times). That run sweeps no more than
+    the sweeps in contact do (``sweep_tight``: past it a flier that no finger holds sweeps on
+    while a sweep corrects by more than twice the tolerance, which took the gust's worst from
+    2.97 % to 0.92 %)."""
     from warpboard.collisions import MAX_ROUNDS
 
     worst = {}
+    tight = wb.SimConfig().sweep_tight
     for coll in (False, True):
-        board, script = scenes.SCENES[scene](wb.SimConfig(collisions=coll), device="cpu")
+        cfg = wb.SimConfig(collisions=True) if coll else wb.SimConfig(max_iterations=tight)
+        board, script = scenes.SCENES[scene](cfg, device="cpu")
         player = gestures.Player(board, script) if script else None
         worst[coll] = 0.0
         for _ in range(120):

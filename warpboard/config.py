@@ -20,10 +20,14 @@ DEFAULT_SWEEPS = {"paper": (7, 2), "chords": (3, 4), "seed": (1, 15)}
 DEFAULT_TOLERANCE = {"paper": 0.005, "chords": 0.0, "seed": 0.0}
 #: past TIGHT_SWEEPS x ``iterations`` sweeps a substep, a converging solve sweeps on (up to
 #: ``max_iterations``) only while a sweep corrects a pair by more than LOOSE_TOLERANCE times the
-#: tolerance: paper that strikes the board edge-on is stopped particle by particle, and the
-#: sweeps carry the stop along the sheet a few rows at a time. The demo's breeze peaked at
-#: 2.3-4.1 % at four gust seeds with 8 sweeps at most, at 0.8-0.9 % with up to 64 past 8 at twice
-#: the tolerance, for 1.02x the time of 200 A4 fliers in wind (CPU, 2026-12-21)
+#: tolerance, and only where no finger holds the flier: paper that strikes the board edge-on is
+#: stopped particle by particle, and the sweeps carry the stop along the sheet a few rows at a
+#: time. The demo's breeze peaked at 2.3-4.1 % at four gust seeds with 8 sweeps at most, at
+#: 0.7-0.9 % with up to 64 past 8 at twice the tolerance (CPU, 2026-12-21). Held paper stops at
+#: TIGHT_SWEEPS: a finger's pull can be more than the paper reaches, and swept on, a corner
+#: folded by a finger creased into a shape that never fell asleep. So do the sweeps in paper
+#: contact (SimConfig.collisions), each a launch, where more sweeps pressed harder against the
+#: contacts (a gust over overlapping fliers: 14.4 % at 64, 8.7 % at 8).
 TIGHT_SWEEPS = 4
 LOOSE_TOLERANCE = 2.0
 #: the most sweeps a substep of a converging solve, times ``iterations`` (SimConfig.max_iterations)

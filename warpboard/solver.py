@@ -178,7 +178,7 @@ class _GroupPlan:
         """Whether, after sweep ``it`` of a frame cut at its sweeps, no flier of the group that
         steps sweeps again in this substep (step.sweep_kernels: its turn flag, set where the
         tolerance is met; or ``it`` is its last sweep)."""
-        if it + 1 >= self.params.sweeps_max:
+        if it + 1 >= self.params.sweeps_tight:
             return True
         if not self.flags.converge:
             return False
@@ -287,14 +287,12 @@ class Solver:
             for plan in part:
                 plan.launch_split("substep")
             least = max(plan.params.iterations for plan in part)
-            # on CUDA, where each sweep is launched (and snapshot) whether or not a flier still
-            # sweeps, no further than the sweeps under the tight tolerance (SimConfig.tolerance)
-            most = {id(plan): plan.params.sweeps_max if self.device.is_cpu else plan.params.sweeps_tight
-                    for plan in part}
-            for it in range(max(most.values())):
+            # no further than the sweeps at the tight tolerance (SimConfig.tolerance): each sweep
+            # is a launch (and a snapshot) whether or not a flier still sweeps
+            for it in range(max(plan.params.sweeps_tight for plan in part)):
                 contacts.snapshot()
                 for plan in part:
-                    if it < most[id(plan)]:
+                    if it < plan.params.sweeps_tight:
                         plan.launch_split("sweep", it)
                 # on the CPU, where reading the flags back costs nothing: once every flier has met
                 # the tolerance, the later sweeps would return at once and their copies go unread

@@ -109,11 +109,12 @@ def distance_projection(scalar, mode: str):
 
 
 @wp.func
-def sweeps_done(it: int, iterations: int, tight: int, residual: Any, tol2: Any, tol2_loose: Any):
+def sweeps_done(it: int, iterations: int, tight: int, free: bool, residual: Any, tol2: Any, tol2_loose: Any):
     """Whether sweep ``it`` is a converging substep's last (SimConfig.tolerance): at least
-    ``iterations`` sweeps, and its largest correction ``residual`` (over rest, squared) under
-    ``tol2``, or past ``tight`` sweeps under ``tol2_loose``."""
-    return it + 1 >= iterations and (residual < tol2 or (it + 1 >= tight and residual < tol2_loose))
+    ``iterations`` sweeps and its largest correction ``residual`` (over rest, squared) under
+    ``tol2``; past ``tight`` sweeps, under ``tol2_loose`` for a ``free`` flier (no finger holds
+    it), and at once for a held one."""
+    return it + 1 >= iterations and (residual < tol2 or (it + 1 >= tight and (not free or residual < tol2_loose)))
 
 
 @wp.func

@@ -424,7 +424,7 @@ def step_kernel(flags: StepFlags, families: tuple):
                 wp.static(one_sweep)(f, m, s, c, p, now)
                 if wp.static(flags.converge):
                     res = p.residual[f]
-                    if sweeps_done(it, p.iterations, p.sweeps_tight, res, p.tol2, p.tol2_loose):
+                    if sweeps_done(it, p.iterations, p.sweeps_tight, state == AWAKE, res, p.tol2, p.tol2_loose):
                         break
                     if wp.static(later):
                         now = sweeps_turn(now, it, p.iterations, res, last)
@@ -477,7 +477,7 @@ def sweep_kernels(flags: StepFlags, families: tuple):
         wp.static(one_sweep)(f, m, s, c, p, now)
         if wp.static(flags.converge):
             res = p.residual[f]
-            if sweeps_done(it, p.iterations, p.sweeps_tight, res, p.tol2, p.tol2_loose):
+            if sweeps_done(it, p.iterations, p.sweeps_tight, s.active[f] == AWAKE, res, p.tol2, p.tol2_loose):
                 t[0] = 1
             elif wp.static(later):
                 now = sweeps_turn(now, it, p.iterations, res, p.turn_last[f])

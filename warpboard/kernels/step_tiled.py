@@ -784,7 +784,7 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
                     wp.static(sweep)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc)
                 if wp.static(flags.converge):  # the same value in every lane: the block leaves together
                     res = p.residual[f]
-                    if sweeps_done(it, p.iterations, p.sweeps_tight, res, p.tol2, p.tol2_loose):
+                    if sweeps_done(it, p.iterations, p.sweeps_tight, state == AWAKE, res, p.tol2, p.tol2_loose):
                         break
                     if wp.static(later):
                         now = sweeps_turn(now, it, p.iterations, res, last)

@@ -293,7 +293,7 @@ class _Emit:
         for name in stages(SWEEP, flags):
             getattr(self, name)(3)
         if flags.converge:
-            self.out(3, "if F.sweeps_done(it, iterations, p.sweeps_tight, res, p.tol2, p.tol2_loose):")
+            self.out(3, "if F.sweeps_done(it, iterations, p.sweeps_tight, state == F.AWAKE, res, p.tol2, p.tol2_loose):")
             self.out(4, "break")
             if self.later:
                 self.out(3, "now = F.sweeps_turn(now, it, iterations, res, last)")

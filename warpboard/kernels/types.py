@@ -117,8 +117,8 @@ def group_structs(scalar):
         lam: wp.array2d(dtype=scalar)  #: XPBD multipliers, (constraints, slots) (else (1, 1))
         sweeps_max: int  #: the most sweeps a substep (StepFlags.converge; else ``iterations``)
         tol2: scalar  #: (tolerance)^2: a sweep whose largest stretch correction over rest is under it is the last
-        sweeps_tight: int  #: past this many sweeps a substep, ``tol2_loose`` in place of ``tol2``
-        tol2_loose: scalar  #: (LOOSE_TOLERANCE x tolerance)^2
+        sweeps_tight: int  #: past this many sweeps a substep, only a flier that no finger holds sweeps on
+        tol2_loose: scalar  #: (LOOSE_TOLERANCE x tolerance)^2: and then while a correction is over it
         residual: wp.array(dtype=scalar)  #: (slots,) the sweep's largest (correction / rest)^2 (else (1,))
         contact_gap: scalar  #: paper-paper contacts: the distance paper keeps from paper (its thickness), m
         contact_depth: scalar  #: deepest a particle may be behind a candidate's face and be pushed out, m
