@@ -31,6 +31,7 @@ VARIANTS = {
     "seed (1 x 15)": dict(solver="seed"),
     "chords 3 x 4": dict(model="chords"),
 }
+SEED = "seed (1 x 15)"
 
 
 def main(argv=None):
@@ -39,13 +40,21 @@ def main(argv=None):
     ap.add_argument("--fliers", default="200", help="comma-separated flier counts")
     ap.add_argument("--frames", type=int, default=10, help="frames a round")
     ap.add_argument("--rounds", type=int, default=5)
+    ap.add_argument("--variants", default=",".join(VARIANTS),
+                    help="comma-separated variant names (the seed's is always run)")
     args = ap.parse_args(argv)
+    names = [v.strip() for v in args.variants.split(",") if v.strip()]
+    unknown = [v for v in names if v not in VARIANTS]
+    if unknown:
+        raise SystemExit(f"unknown variants {unknown}; known: {list(VARIANTS)}")
+    names = [v for v in VARIANTS if v in names or v == SEED]
     wp.config.log_level = wp.LOG_WARNING
     dev = wp.get_device(args.device)
     print(f"device {dev} ({dev.name}), warp {wp.__version__}, {time.strftime('%Y-%m-%d')}")
     for n in (int(x) for x in args.fliers.split(",")):
         boards = {}
-        for name, kw in VARIANTS.items():
+        for name in names:
+            kw = VARIANTS[name]
             t0 = time.perf_counter()
             boards[name] = timing_board(n, wb.SimConfig(**kw), dev)
             boards[name].step(3)
@@ -59,7 +68,7 @@ def main(argv=None):
                 board.step(args.frames)
                 wp.synchronize_device(dev)
                 times[name].append(1e3 * (time.perf_counter() - t0) / args.frames)
-        seed = statistics.median(times["seed (1 x 15)"])
+        seed = statistics.median(times[SEED])
         print(f"\n{n} fliers on {dev.name}: ms per frame (median of {args.rounds} interleaved rounds)")
         for name, t in times.items():
             ms = statistics.median(t)

@@ -26,7 +26,8 @@
 #   profile (SECTIONS=profile): each kernel's GPU time in a frame of the unrolled and tiled designs
 #   at 1k and 10k fliers (benchmarks/frame_profile.py).
 #   paper (SECTIONS=paper, about 7 minutes with compiles): the paper model (the default) against the
-#   seed's scheme: benchmarks/default_cost.py at 1,000 and 100,000 fliers; every design at 512, 1024
+#   seed's scheme: benchmarks/default_cost.py at 1,000 and 100,000 fliers (COST_VARIANTS: which of
+#   its variants, beside the seed); every design at 512, 1024
 #   and 2048 px (1,000 fliers) at both qualities, with what kernel="auto" picks; 1M fliers of 7x7 at
 #   the defaults with wind and four grabs.
 set -u
@@ -42,7 +43,7 @@ if [[ $SECTIONS == *collisions* ]]; then
 fi
 if [[ $SECTIONS == *paper* ]]; then
     timeout ${COST_LIMIT:-170} python3 benchmarks/default_cost.py --device cuda:0 --fliers ${COST_SIZES:-1000,100000} \
-        > "$OUT/default_cost.log" 2>&1
+        ${COST_VARIANTS:+--variants "$COST_VARIANTS"} > "$OUT/default_cost.log" 2>&1
     echo "default_cost rc $?"
     tail -12 "$OUT/default_cost.log"
     timeout ${MILLION_LIMIT:-170} python3 benchmarks/gpu_scale.py --device cuda:0 --frames 50 --sections designs \
