@@ -40,10 +40,10 @@ def main(argv=None):
     ap.add_argument("--fliers", default="200", help="comma-separated flier counts")
     ap.add_argument("--frames", type=int, default=10, help="frames a round")
     ap.add_argument("--rounds", type=int, default=5)
-    ap.add_argument("--variants", default=",".join(VARIANTS),
-                    help="comma-separated variant names (the seed's is always run)")
+    ap.add_argument("--variants", default=";".join(VARIANTS),
+                    help="semicolon-separated variant names (the seed's is always run)")
     args = ap.parse_args(argv)
-    names = [v.strip() for v in args.variants.split(",") if v.strip()]
+    names = [v.strip() for v in args.variants.split(";") if v.strip()]
     unknown = [v for v in names if v not in VARIANTS]
     if unknown:
         raise SystemExit(f"unknown variants {unknown}; known: {list(VARIANTS)}")
