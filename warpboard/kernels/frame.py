@@ -4,8 +4,10 @@
 #
 #   frame:        FRAME_START, then `substeps` x (SUBSTEP, then `iterations` x SWEEP), then FRAME_END
 #
-# With StepFlags.converge a substep sweeps on past `iterations`, up to `sweeps_max`, while its
-# last sweep's largest stretch correction is over the tolerance (SimConfig.tolerance). From the
+# With StepFlags.converge a substep sweeps on past `iterations`, up to `sweeps_tight`, while its
+# last sweep's largest stretch correction is over the tolerance (SimConfig.tolerance), and a
+# flier that no finger holds on up to `sweeps_max` while it is over twice that
+# (constraints.sweeps_done; the sweeps in paper contact stop at `sweeps_tight`). From the
 # first of those later sweeps whose correction is no smaller than the sweep's before it, the
 # substep's sweeps run "constraints_now" in place of "constraints": the same projections, given
 # the current positions where they read the substep's start ones (sweeps_on). A projection along
