@@ -20,7 +20,7 @@ import warp as wp
 wp.config.log_level = wp.LOG_WARNING
 
 import warpboard as wb  # noqa: E402
-from warpboard import accuracy, demo  # noqa: E402
+from warpboard import accuracy  # noqa: E402
 from warpboard._files import atomic_write_bytes  # noqa: E402
 
 COLUMNS = {"default": {}, "fixed": {"tolerance": 0.0}}
@@ -48,23 +48,6 @@ def scenes(config: wb.SimConfig, device) -> dict:
     return out
 
 
-def demo_breeze(wind_seed: int, device, frames: int = 300) -> dict:
-    """The demo's board (no pictures) in its breeze with gust seed ``wind_seed`` for ``frames``
-    frames from its start: the worst constraint over all frames (and its frame), the mean of the
-    frames' RMS, and how many flier-frames pass 2 %."""
-    board = demo.build_board(device=device, pictures=False, wind_seed=wind_seed)
-    worst, at, rms, over = 0.0, 0, [], 0
-    for k in range(frames):
-        board.step()
-        s = wb.stretch(board)
-        rms.append(s["rms"])
-        over += sum(wb.flier_stretch(board, f)["max"] > 0.02 for f in board.fliers)
-        if s["max"] > worst:
-            worst, at = s["max"], k
-    return {"wind_seed": wind_seed, "max": worst, "frame": at, "mean_rms": float(sum(rms) / len(rms)),
-            "flier_frames_over_2pct": int(over)}
-
-
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--device", default="cpu")
@@ -72,7 +55,7 @@ def main(argv=None):
     ap.add_argument("--out", default=os.path.join(os.path.dirname(__file__), "results"))
     args = ap.parse_args(argv)
     rows = {name: scenes(wb.SimConfig(**kw), args.device) for name, kw in COLUMNS.items()}
-    breezes = [demo_breeze(int(seed), args.device) for seed in args.demo_seeds.split(",") if seed]
+    breezes = [accuracy.demo_breeze(int(seed), device=args.device) for seed in args.demo_seeds.split(",") if seed]
     os.makedirs(args.out, exist_ok=True)
     path = os.path.join(args.out, f"paper_scenes_{str(args.device).replace(':', '')}.json")
     atomic_write_bytes(path, json.dumps({"warp": wp.__version__, "device": args.device, "columns": COLUMNS,

@@ -117,6 +117,18 @@ def test_bending_leaves_free_fall_exact_and_a_bent_sheet_straightens():
     assert bent[..., 2].mean() == pytest.approx(flat[..., 2].mean() + 0.02 * 2 / np.pi, abs=2e-3)
 
 
+def test_the_demos_breeze_keeps_its_paper_within_two_percent():
+    """The demo's 20 fliers in its gusty breeze for 5 s (issue "paper that stays paper": worst
+    constraint 2 %, RMS 0.2 %). Sheets flapping on one pin strike the board edge-on; with at most
+    8 sweeps a substep (``max_iterations=8``, the rule before config.LOOSE_TOLERANCE) they were
+    pressed 3.2 % short there (CPU, 2026-12-21), and now the sweeps go on while one still
+    corrects by twice the tolerance."""
+    got = accuracy.demo_breeze(1)
+    assert got["max"] <= 0.02, got
+    assert got["mean_rms"] <= 0.002, got
+    assert got["flier_frames_over_2pct"] == 0, got
+
+
 @pytest.mark.parametrize("size", [A4, (0.2, 0.2)], ids=["a4", "square"])
 def test_paper_on_two_top_pins_hangs_without_stretching(size):
     got = accuracy.hang_stretch(wb.SimConfig(), size=size)

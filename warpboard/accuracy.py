@@ -195,6 +195,27 @@ def scene_stretch(config: SimConfig, *, seconds: float = 2.0, device="cpu") -> d
     return {"max": worst, "rms": float(np.mean(rms))}
 
 
+def demo_breeze(wind_seed: int = 1, *, frames: int = 300, device="cpu") -> dict:
+    """The demo's board (warpboard.demo, no pictures, its defaults) in its breeze with gust seed
+    ``wind_seed`` (1: the demo's own) for ``frames`` frames from its start: ``max``, the worst
+    constraint over all frames, and its ``frame``; ``mean_rms``, the mean of the frames' RMS;
+    ``flier_frames_over_2pct``, how many fliers' frames pass 2 %."""
+    from . import demo
+    from .metrics import flier_stretch
+
+    board = demo.build_board(device=device, pictures=False, wind_seed=wind_seed)
+    worst, at, rms, over = 0.0, 0, [], 0
+    for k in range(frames):
+        board.step()
+        s = stretch(board)
+        rms.append(s["rms"])
+        over += sum(flier_stretch(board, f)["max"] > 0.02 for f in board.fliers)
+        if s["max"] > worst:
+            worst, at = s["max"], k
+    return {"wind_seed": wind_seed, "max": worst, "frame": at, "mean_rms": float(sum(rms) / len(rms)),
+            "flier_frames_over_2pct": int(over)}
+
+
 # ---------------------------------------------------------------------------- paper that stays paper
 # The scenes of "paper that stays paper": each returns plain floats for a SimConfig (its wind, when
 # a scene has one, is the scene's own). Stretch figures are those of warpboard.stretch: the stretch
