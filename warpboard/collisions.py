@@ -124,7 +124,7 @@ class Collider:
         self.parts = []  # (group, its slots on the device, first vertex, flier count, first flier index)
         # per group key, the indices into its slots of all its fliers, and of those that sweep in
         # contact this frame (_sweep_candidates)
-        self._every, self._picked = {}, {}
+        self._every, self._picked, self._snapshots = {}, {}, {}
         tris, edges, tri_f, edge_f, vert_f = [], [], [], [], []
         vstart, tstart, estart = [0], [0], [0]
         self.owner = []  # flier index -> (group, slot)
@@ -234,10 +234,23 @@ class Collider:
         for group, state, slots, base, k, _ in self.parts:
             if (keys is not None and group.key not in keys) or group.key not in picks:
                 continue
-            pick = picks[group.key]
-            gather = collide.transfer_kernels(group.scalar)[0]
-            wp.launch(gather, dim=(group.n, pick.shape[0]), device=self.board.device,
-                      inputs=[state.pos, group.inv_mass, slots, pick, base, int(with_w)], outputs=[x, self.w])
+            if sweeping:  # a sweep's copy: the same launch every sweep of the frame, recorded
+                key = (group.key, x.ptr, with_w)
+                cmd = self._snapshots.get(key)
+                if cmd is None:
+                    cmd = self._snapshots[key] = self._gather(group, state, slots, picks[group.key], base, with_w, x,
+                                                              record=True)
+                cmd.launch()
+            else:
+                self._gather(group, state, slots, picks[group.key], base, with_w, x)
+
+    def _gather(self, group, state, slots, pick, base, with_w: bool, x, record: bool = False):
+        """Launch (or with ``record``, return as a wp.Launch to replay) the copy of the ``pick``
+        fliers of ``group`` into ``x`` (collide.transfer_kernels)."""
+        gather = collide.transfer_kernels(group.scalar)[0]
+        return wp.launch(gather, dim=(group.n, pick.shape[0]), device=self.board.device,
+                         inputs=[state.pos, group.inv_mass, slots, pick, base, int(with_w)], outputs=[x, self.w],
+                         record_cmd=record)
 
     # -------------------------------------------------------------------- per frame
     def begin(self) -> None:
@@ -336,6 +349,7 @@ class Collider:
         self._candidates = 1
         wp.copy(self.sweeping, self.active)  # act's flags, which the checks after each substep overwrite
         self._picked = {}
+        self._snapshots = {}  # the sweeps' copies of the picked fliers, recorded on first use (_transfer)
         for group, _, _, _, k, first in self.parts:
             local = act[(act >= first) & (act < first + k)] - first
             if len(local):

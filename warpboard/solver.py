@@ -166,13 +166,23 @@ class _GroupPlan:
         """The fingers' holds (before the step)."""
         grab_kernels.launch_hold(self.control, self.state, self.model.substeps if self.glide else 0)
 
+    def record_split(self) -> None:
+        """Record the launches of a frame cut at its sweeps (step.sweep_kernels) for
+        :meth:`launch_split` to replay (a wp.Launch skips the packing of the arguments, most of a
+        small launch's cost): once a frame, as the arguments' arrays may change between frames."""
+        kernels = dict(zip(("start", "substep", "sweep", "end"), self.split_kernels))
+        args = [self.m, self.s, self.c, self.params]
+        self._split = {kind: wp.launch(kernel, dim=self.model.capacity, device=self.model.device,
+                                       inputs=args + ([0] if kind == "sweep" else []), record_cmd=True)
+                       for kind, kernel in kernels.items()}
+
     def launch_split(self, kind: str, it: int = 0) -> None:
-        """One launch of the frame cut at its sweeps (step.sweep_kernels): ``kind`` "start",
-        "substep", "sweep" (sweep ``it`` of the substep) or "end"."""
-        start, substep, sweep, end = self.split_kernels
-        kernel = {"start": start, "substep": substep, "sweep": sweep, "end": end}[kind]
-        args = [self.m, self.s, self.c, self.params] + ([it] if kind == "sweep" else [])
-        wp.launch(kernel, dim=self.model.capacity, device=self.model.device, inputs=args)
+        """One launch of the frame cut at its sweeps, as :meth:`record_split` recorded it this
+        frame: ``kind`` "start", "substep", "sweep" (sweep ``it`` of the substep) or "end"."""
+        cmd = self._split[kind]
+        if kind == "sweep":
+            cmd.set_param_by_name("it", it)
+        cmd.launch()
 
     def swept(self, it: int) -> bool:
         """Whether, after sweep ``it`` of a frame cut at its sweeps, no flier of the group that
@@ -278,6 +288,7 @@ class Solver:
         candidates sweep so (the group's others ran its own design, :meth:`_launch`, and are set
         aside until the frame's end)."""
         for plan in plans:  # the holds are done (_launch)
+            plan.record_split()
             plan.launch_split("start")
         rounds = max(plan.model.substeps for plan in plans)
         for r in range(rounds):
