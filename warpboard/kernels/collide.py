@@ -545,24 +545,28 @@ def edge_edge_ccd(x0: wp.array(dtype=wp.vec3d), x1: wp.array(dtype=wp.vec3d), ed
                   bvh: wp.uint64, lower: wp.array(dtype=wp.vec3), upper: wp.array(dtype=wp.vec3),
                   dirty: wp.array(dtype=int), first: int, toi: wp.array(dtype=wp.float64),
                   touched: wp.array(dtype=int), hits: wp.array(dtype=int), pairs: wp.array(dtype=wp.vec4i)):
-    """Each edge of the active fliers against the edges whose swept boxes overlap its own (each
-    pair once; after the ``first`` round, only pairs with a particle moved by the last round)."""
+    """Each edge of the active fliers against the edges whose swept boxes overlap its own, each
+    pair once: in the ``first`` round from its edge of the lower index; after it, only pairs with
+    a particle moved by the last round (``dirty``), from such an edge (of the lower index where
+    both are), so that an edge with no moved particle does not walk the tree at all."""
     j = wp.tid()
     k = edge_ids[j]
     f = edge_flier[k]
     a = edges[k][0]
     b = edges[k][1]
+    if first == 0 and dirty[a] == 0 and dirty[b] == 0:
+        return  # its pairs with a moved edge are that edge's to test
     q = wp.bvh_query_aabb(bvh, lower[j], upper[j])
     m = int(0)
     while wp.bvh_query_next(q, m):
         k2 = edge_ids[m]
-        if k2 <= k or skip_pair(f, edge_flier[k2], folded):
+        if skip_pair(f, edge_flier[k2], folded):
             continue
         c = edges[k2][0]
         d = edges[k2][1]
+        if k2 <= k and (first != 0 or dirty[c] != 0 or dirty[d] != 0):
+            continue  # the other edge's thread tests the pair (or it is this edge)
         if c == a or c == b or d == a or d == b:
-            continue
-        if first == 0 and dirty[a] == 0 and dirty[b] == 0 and dirty[c] == 0 and dirty[d] == 0:
             continue
         if not differ(x0[a], x1[a]) and not differ(x0[b], x1[b]) and not differ(x0[c], x1[c]) and not differ(x0[d], x1[d]):
             continue
