@@ -175,7 +175,7 @@ def test_a_finger_slides_off_paper_that_other_paper_blocks():
 def test_contact_sweeps_stop_once_converged_to_the_same_bits(monkeypatch):
     """On the CPU a contact frame's substep stops sweeping once every flier in contact has met the
     tolerance (solver._GroupPlan.swept): fewer sweep launches, and the very positions of running
-    every sweep to ``sweeps_tight`` (where the later ones return at once)."""
+    every sweep to ``sweeps_max`` (where the later ones return at once)."""
     from warpboard import solver
 
     launched = []
@@ -194,7 +194,7 @@ def test_contact_sweeps_stop_once_converged_to_the_same_bits(monkeypatch):
         return np.concatenate([board.positions(f).ravel() for f in board.fliers]), launched.count("sweep")
 
     early, early_sweeps = run()
-    monkeypatch.setattr(solver._GroupPlan, "swept", lambda self, it: it + 1 >= self.params.sweeps_tight)
+    monkeypatch.setattr(solver._GroupPlan, "swept", lambda self, it: it + 1 >= self.params.sweeps_max)
     full, full_sweeps = run()
     assert early.tobytes() == full.tobytes()
     assert 0 < early_sweeps < full_sweeps

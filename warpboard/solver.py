@@ -113,6 +113,11 @@ class _GroupPlan:
         p.tol2 = (cfg.tolerance * cfg.tolerance)
         p.sweeps_tight = cfg.sweep_tight if self.flags.converge else cfg.iterations
         p.tol2_loose = (LOOSE_TOLERANCE * cfg.tolerance) ** 2
+        if contacts:
+            # sweeps in paper contact stop at the tight tolerance's count (config.TIGHT_SWEEPS):
+            # each is a launch and a copy whether or not a flier still sweeps, and more of them
+            # pressed harder against the contacts
+            p.sweeps_max = p.sweeps_tight
         p.residual = wp.zeros(gm.capacity if self.flags.converge else 1, dtype=sc, device=gm.device)
         p.contact_gap, p.contact_mu = cfg.thickness, cfg.paper_friction
         cells = gm.cell_host[:2][gm.cell_host[:2] > 0.0]
@@ -188,7 +193,7 @@ class _GroupPlan:
         """Whether, after sweep ``it`` of a frame cut at its sweeps, no flier of the group that
         steps sweeps again in this substep (step.sweep_kernels: its turn flag, set where the
         tolerance is met; or ``it`` is its last sweep)."""
-        if it + 1 >= self.params.sweeps_tight:
+        if it + 1 >= self.params.sweeps_max:
             return True
         if not self.flags.converge:
             return False
@@ -298,12 +303,10 @@ class Solver:
             for plan in part:
                 plan.launch_split("substep")
             least = max(plan.params.iterations for plan in part)
-            # no further than the sweeps at the tight tolerance (SimConfig.tolerance): each sweep
-            # is a launch (and a snapshot) whether or not a flier still sweeps
-            for it in range(max(plan.params.sweeps_tight for plan in part)):
+            for it in range(max(plan.params.sweeps_max for plan in part)):
                 contacts.snapshot()
                 for plan in part:
-                    if it < plan.params.sweeps_tight:
+                    if it < plan.params.sweeps_max:
                         plan.launch_split("sweep", it)
                 # on the CPU, where reading the flags back costs nothing: once every flier has met
                 # the tolerance, the later sweeps would return at once and their copies go unread
