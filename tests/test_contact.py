@@ -134,10 +134,10 @@ def test_paper_meeting_paper_neither_passes_through_nor_freezes(scene):
     overlapping fliers in a gust: no crossing in any frame; the fail-safe settles every frame with
     impact zones, never with the last resort that sends whole fliers back (before impact zones
     stayed in the board's box, the gust's fliers pressed on the glass took it in 66 frames of 120);
-    and the worst stretch stays within 12 and 6 times that of the run without collisions, where
-    paper passes through paper (10.9 and 2.9 times at the bending step's blend, 2026-12-21; 4.6
-    and 3.3 times with its lengths for each coordinate; 160 and 140 times when particles stopped
-    short one by one over the frame; issue 33 asks for 1.25 times). That run sweeps no more than
+    and the worst stretch stays within 3.5 and 2.5 times that of the run without collisions, where
+    paper passes through paper (2.5 and 2.0 times with the stretch repair after the impact zones,
+    2026-12-21; 10.9 and 2.9 times without it; 160 and 140 times when particles stopped short one
+    by one over the frame; issue 33 asks for 1.25 times). That run sweeps no more than
     the sweeps in contact do (``sweep_tight``: past it a flier that no finger holds sweeps on
     while a sweep corrects by more than twice the tolerance, which took the gust's worst from
     2.97 % to 0.92 %)."""
@@ -158,7 +158,7 @@ def test_paper_meeting_paper_neither_passes_through_nor_freezes(scene):
             if coll:
                 assert wb.penetrations(board) == {"self": 0, "between": 0}
                 assert board.collision_stats["rounds"] < MAX_ROUNDS
-    assert worst[True] < {"pull_out": 12.0, "gust_overlap": 6.0}[scene] * worst[False], worst
+    assert worst[True] < {"pull_out": 3.5, "gust_overlap": 2.5}[scene] * worst[False], worst
 
 
 def test_a_frame_whose_motion_collides_unforeseen_is_stepped_again_with_contacts():
@@ -210,3 +210,34 @@ def test_a_sheet_dropped_on_another_rests_a_thickness_above_it_and_both_sleep():
     z_low, z_top = board.positions(low)[..., 2], board.positions(top)[..., 2]
     assert np.allclose(z_low, 0.0, atol=1e-7)
     assert np.allclose(z_top, board.config.thickness, atol=1e-7)
+
+
+def test_the_stretch_repair_moves_only_free_paper_back_to_its_lengths():
+    """collide.repair_accumulate/repair_apply, the repair after the impact zones: a chain of four
+    particles stretched 20 % a pair from a particle that moved with its zone, and a pair
+    stretched as much from a particle sent back, take their lengths back by their free particles
+    alone; a pair that resists stretch only (the paper's shear diagonals) is left short."""
+    x = np.array([[0.0, 0, 0], [1.2, 0, 0], [2.4, 0, 0], [3.6, 0, 0], [0, 1, 0], [1.2, 1, 0], [0, 2, 0], [0.5, 2, 0]])
+    pairs = np.array([[0, 1], [1, 2], [2, 3], [4, 5], [6, 7]], dtype=np.int32)
+    zoned = np.array([1, 0, 0, 0, 0, 0, 0, 0], dtype=np.int32)
+    stopped = np.array([0, 0, 0, 0, 1, 0, 0, 0], dtype=np.int32)
+    d = "cpu"
+    x1 = wp.array(x, dtype=wp.vec3d, device=d)
+    ids = wp.array(np.arange(8, dtype=np.int32), dtype=int, device=d)
+    dx, count = wp.zeros(8, dtype=wp.vec3d, device=d), wp.zeros(8, dtype=int, device=d)
+    changed, dirty = wp.zeros(8, dtype=int, device=d), wp.zeros(8, dtype=int, device=d)
+    args = [wp.array(np.arange(5, dtype=np.int32), dtype=int, device=d), wp.array(pairs, dtype=wp.vec2i, device=d),
+            wp.array(np.ones(5), dtype=wp.float64, device=d), wp.array([0, 0, 0, 0, 1], dtype=int, device=d), x1,
+            wp.array(np.ones(8), dtype=wp.float64, device=d), wp.array(stopped, dtype=int, device=d),
+            wp.array(zoned, dtype=int, device=d)]
+    for _ in range(30):
+        wp.launch(collide.repair_accumulate, dim=5, device=d, inputs=args, outputs=[dx, count])
+        wp.launch(collide.repair_apply, dim=8, device=d, inputs=[ids, dx, count, wp.vec3d(9.0, 9.0, 9.0), 0],
+                  outputs=[x1, changed, dirty])
+    y = x1.numpy()
+    assert y[0].tobytes() == x[0].tobytes() and y[4].tobytes() == x[4].tobytes()  # the zone's, the sent back
+    assert np.array_equal(y[6:], x[6:])  # short, and resisting stretch only
+    lengths = np.linalg.norm(y[pairs[:4, 1]] - y[pairs[:4, 0]], axis=1)
+    assert np.abs(lengths - 1.0).max() < 0.02, lengths  # from 0.2 (Jacobi: 1.35 % after 30 passes)
+    assert np.allclose(y[:6, 1:], x[:6, 1:], atol=0.0)  # along their lines
+    assert changed.numpy().tolist() == [0, 1, 1, 1, 0, 1, 0, 0]

@@ -26,6 +26,7 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
+from . import metrics
 from .kernels import collide, paper_contact
 from .kernels import grab as grab_kernels
 
@@ -35,6 +36,12 @@ REBUILD_FRAMES = 60  #: frames between rebuilds of the flier BVH (refitted in be
 #: their velocities at the frame's start) become a contact of the frame's sweeps: what the motion
 #: can differ from that in a frame (gravity's g dt^2 / 2 is 1.4 mm at 60 frames/s)
 CANDIDATE_MARGIN = 0.003
+#: after the impact zones, Jacobi passes of the stretch repair (collide.repair_accumulate): the
+#: zones' rigid motions, the particles sent back and the pins hold still, the rest of the paper
+#: takes its lengths back, and the check runs again over the repaired motion
+REPAIR_PASSES = 10
+#: m: a zone whose pinned and held particles move apart by more than this goes back to its start
+FIXED_APART = 1e-6
 
 
 class Contacts:
@@ -126,6 +133,7 @@ class Collider:
         # contact this frame (_sweep_candidates)
         self._every, self._picked, self._snapshots = {}, {}, {}
         tris, edges, tri_f, edge_f, vert_f = [], [], [], [], []
+        sp, sl, su, pstart = [], [], [], [0]  # the stretch pairs (metrics.constraint_pairs), per flier
         vstart, tstart, estart = [0], [0], [0]
         self.owner = []  # flier index -> (group, slot)
         base = 0
@@ -143,6 +151,11 @@ class Collider:
             for i, slot in enumerate(slots.tolist()):
                 f = len(self.owner)
                 off = base + i * group.n
+                pl, prow, pone = metrics.constraint_pairs(group, unilateral=True)
+                sp.append(pl + off)
+                sl.append(group.rest_host[prow, slot].astype(np.float64))
+                su.append(pone.astype(np.int32))
+                pstart.append(pstart[-1] + len(pl))
                 tris.append(t_local + off)
                 edges.append(e_local + off)
                 tri_f.append(np.full(len(t_local), f, np.int32))
@@ -157,9 +170,14 @@ class Collider:
             self._every[key] = wp.array(np.arange(len(slots), dtype=np.int32), dtype=int, device=d)
             base += len(slots) * group.n
         self.n_fliers = len(self.owner)
+        self._index = {(group.key, slot): f for f, (group, slot) in enumerate(self.owner)}
         self.n_verts = base
         self.vstart, self.tstart, self.estart = (np.asarray(a, dtype=np.int64) for a in (vstart, tstart, estart))
         cat = lambda xs, shape: np.concatenate(xs) if xs else np.zeros(shape, np.int32)  # noqa: E731
+        self.pstart = np.asarray(pstart, dtype=np.int64)
+        self.spairs = wp.array(cat(sp, (0, 2)).astype(np.int32), dtype=wp.vec2i, device=d)
+        self.srest = wp.array(np.concatenate(sl) if sl else np.zeros(0), dtype=wp.float64, device=d)
+        self.sone = wp.array(cat(su, 0), dtype=int, device=d)
         self.tris = wp.array(cat(tris, (0, 3)).astype(np.int32), dtype=wp.vec3i, device=d)
         self.edges = wp.array(cat(edges, (0, 2)).astype(np.int32), dtype=wp.vec2i, device=d)
         self.tri_flier = wp.array(cat(tri_f, 0), dtype=int, device=d)
@@ -179,6 +197,7 @@ class Collider:
         self.active = wp.zeros(nf, dtype=int, device=d)
         self.sweeping = wp.zeros(nf, dtype=int, device=d)  # the fliers that sweep in contact this frame
         self.touched = wp.zeros(nf, dtype=int, device=d)
+        self.held_back = wp.zeros(nf, dtype=int, device=d)  # fliers the frame's checks moved with zones or sent back
         self.hits = wp.zeros(1, dtype=int, device=d)
         self.counts = wp.zeros(3, dtype=int, device=d)  # particles pushed, stopped and moved in zones this frame
         self._narrow = {}
@@ -201,6 +220,8 @@ class Collider:
         self.root = wp.zeros(nv, dtype=int, device=d)
         self.zoned = wp.zeros(nv, dtype=int, device=d)
         self.x_step = wp.zeros(nv, dtype=wp.vec3d, device=d)
+        self.r_dx = wp.zeros(nv, dtype=wp.vec3d, device=d)
+        self.r_count = wp.zeros(nv, dtype=int, device=d)
         self.z_mass = wp.zeros(nv, dtype=wp.float64, device=d)
         self.z_mx = wp.zeros(nv, dtype=wp.vec3d, device=d)
         self.z_mv = wp.zeros(nv, dtype=wp.vec3d, device=d)
@@ -211,6 +232,7 @@ class Collider:
         self.z_fixed_move = wp.zeros(nv, dtype=wp.vec3d, device=d)
         self.z_out = wp.zeros(nv, dtype=int, device=d)
         self.z_changed = wp.zeros(1, dtype=int, device=d)
+        self.z_split = wp.zeros(nv, dtype=int, device=d)
         self.pairs = wp.zeros(max(4 * nv, 1), dtype=wp.vec4i, device=d)
         self.xs = wp.zeros(nv, dtype=wp.vec3d, device=d)  # the sweeps' copy (Contacts.snapshot)
         self.xq = wp.zeros(nv, dtype=wp.vec3d, device=d)  # and the substep's start
@@ -266,6 +288,7 @@ class Collider:
         if not self.n_fliers:
             return
         self.counts.zero_()
+        self.held_back.zero_()
         self._check_from = self.x0  # the fail-safe's motion starts at the frame's start (Contacts.substep_start)
         self._transfer(self.x0)  # the frame's start, for the continuous check (a hold may jump from it)
         glide = board.config.model == "paper"  # as the solver's frame sets them (solver._GroupPlan)
@@ -452,6 +475,7 @@ class Collider:
         wp.launch(collide.write_pushed, dim=nv, device=d, inputs=[vert_ids, n["pushed"], single], outputs=[self.x1])
         # 2-3. continuous check and impact zones, until nothing collides
         zoned = False
+        repaired = False
         wp.copy(self.x_step, self.x1)
         wp.launch(collide.zone_reset, dim=nv, device=d, inputs=[vert_ids], outputs=[self.zone])
         for rounds in range(1, 10 * MAX_ROUNDS):
@@ -473,6 +497,19 @@ class Collider:
             self._rounds = max(self._rounds, rounds)
             hits = int(self.hits.numpy()[0])
             if hits == 0:
+                if zoned and not repaired:
+                    repaired = True
+                    self.dirty.zero_()
+                    for _ in range(REPAIR_PASSES):
+                        wp.launch(collide.repair_accumulate, dim=n["pairs"].shape[0], device=d,
+                                  inputs=[n["pairs"], self.spairs, self.srest, self.sone, self.x1, self.w,
+                                          self.stopped, self.zoned], outputs=[self.r_dx, self.r_count])
+                        wp.launch(collide.repair_apply, dim=nv, device=d,
+                                  inputs=[vert_ids, self.r_dx, self.r_count, bounds, single],
+                                  outputs=[self.x1, self.changed, self.dirty])
+                    wp.launch(collide.flag_folded, dim=self.tris.shape[0], device=d,
+                              inputs=[x0, self.x1, self.tris, self.tri_flier], outputs=[self.folded])
+                    continue
                 break
             if self._may_retry:
                 # a frame stepped without contacts whose motion collides: step it again from its
@@ -508,6 +545,8 @@ class Collider:
             raise RuntimeError("collision fail-safe did not settle")  # unreachable: fliers at their start cannot collide
         if zoned:
             wp.launch(collide.count_flags, dim=nv, device=d, inputs=[self.zoned, vert_ids, 2], outputs=[self.counts])
+        wp.launch(collide.flag_held_back, dim=nv, device=d, inputs=[vert_ids, self.vert_flier, self.zoned, self.stopped],
+                  outputs=[self.held_back])
         for group, state, slots, base, k, first in self.parts:
             scatter = collide.transfer_kernels(group.scalar)[1]
             wp.launch(scatter, dim=(group.n, k), device=d,
@@ -553,6 +592,12 @@ class Collider:
         wp.launch(collide.zone_inside, dim=nv, device=d,
                   inputs=[vert_ids, self.root, self.z_members, self.z_out, x0, self.w, single],
                   outputs=[self.x1])
+        self.z_split.zero_()  # a zone whose pins and holds move apart goes back (collide.zone_fixed_apart)
+        wp.launch(collide.zone_fixed_apart, dim=nv, device=d,
+                  inputs=[vert_ids, self.root, x0, self.x_step, self.w, self.z_members, self.z_fixed,
+                          self.z_fixed_move, FIXED_APART], outputs=[self.z_split])
+        wp.launch(collide.zone_back, dim=nv, device=d, inputs=[vert_ids, self.root, self.z_split, x0, single],
+                  outputs=[self.x1, self.stopped, self.changed, self.dirty, self.counts])
 
     def _narrow_arrays(self, act: np.ndarray, use: str) -> dict:
         """Index lists, boxes and BVHs of the narrow phase for active fliers ``act``, kept while the
@@ -565,13 +610,25 @@ class Collider:
         n = {"key": key,
              "verts": wp.array(_ranges(self.vstart, act), dtype=int, device=d),
              "tris": wp.array(_ranges(self.tstart, act), dtype=int, device=d),
-             "edges": wp.array(_ranges(self.estart, act), dtype=int, device=d)}
+             "edges": wp.array(_ranges(self.estart, act), dtype=int, device=d),
+             "pairs": wp.array(_ranges(self.pstart, act), dtype=int, device=d)}
         nt, ne = n["tris"].shape[0], n["edges"].shape[0]
         n["lo"], n["hi"] = wp.zeros(nt, dtype=wp.vec3, device=d), wp.zeros(nt, dtype=wp.vec3, device=d)
         n["elo"], n["ehi"] = wp.zeros(ne, dtype=wp.vec3, device=d), wp.zeros(ne, dtype=wp.vec3, device=d)
         n["pushed"] = wp.zeros(n["verts"].shape[0], dtype=wp.vec3d, device=d)
         self._narrow[use] = n
         return n
+
+    def held_back_fliers(self) -> set:
+        """The collision indices of the fliers that the last frame's checks moved with impact zones
+        or sent back (reads the flags back)."""
+        if not self._active:
+            return set()
+        return set(np.flatnonzero(self.held_back.numpy()).tolist())
+
+    def flier_index(self, flier) -> int:
+        """The collision index of ``flier`` (its place in ``owner``)."""
+        return self._index[(flier.key, flier.slot)]
 
     @property
     def stats(self) -> dict:

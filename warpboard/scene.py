@@ -31,6 +31,7 @@ from .kernels import edit, grab as grab_kernels
 from .kernels import sleep as sleep_kernels
 from .kernels.integrate import carries
 from .kernels.types import scalar_type
+from .metrics import flier_stretch
 from .model import ConstraintFamily, Model
 from .solver import Solver
 from .state import State, crease_count
@@ -125,8 +126,9 @@ class Grab:
     pulled beyond that reach, and follows it again once it comes back). With the paper model a
     finger lifts the paper over LIFT_TIME rather than in the frame that it touches: ``lifted`` is
     the share of ``SimConfig.lift`` reached. With collisions, a finger slides off paper that other
-    paper holds back from it by more than its reach (``grab_radius``, at least MIN_SLIP): the
-    grab ends as if released, and ``slipped`` is True."""
+    paper holds back from it by more than its reach (``grab_radius``, at least MIN_SLIP), or that
+    the fail-safe held back leaving it stretched by more than SLIP_STRETCH: the grab ends as if
+    released, and ``slipped`` is True."""
 
     __slots__ = ("board", "flier", "particles", "offsets", "point", "held", "lifted", "slipped", "_alive")
 
@@ -965,18 +967,22 @@ class Board:
 
     def _slip_held_back(self) -> None:
         """After a frame with collisions: a finger lets go of paper that the fail-safe held back
-        from where it holds it by more than its reach (``grab_radius``, at least MIN_SLIP, m), as a
-        finger slides off paper that other paper blocks. Held on, its glide toward a target ever
+        from where it holds it by more than its reach (``grab_radius``, at least MIN_SLIP, m), or
+        that the fail-safe held back (impact zones, particles sent back) leaving the flier
+        stretched by more than SLIP_STRETCH, as a finger slides off paper that other paper blocks. Held on, its glide toward a target ever
         further ahead collided again in every substep and sent the whole flier back to its start:
         the lower sheet of ``scenes.stack_drag``, its finger 28 cm ahead, stayed frozen 16-50 %
         stretched until the finger let go (CPU, 2026-12-21)."""
         reach = max(self._config.grab_radius, MIN_SLIP)
         size = np.asarray(self.size, dtype=np.float64)
         where = {g.flier.id: self.positions(g.flier).reshape(-1, 3) for g in self._grabs}  # one read a flier
+        held_back = self._collider.held_back_fliers()
         for g in list(self._grabs):
             xy = where[g.flier.id][g.particles, :2].astype(np.float64)
             want = np.clip(np.asarray(g.held, dtype=np.float64) + g.offsets, 0.0, size)
-            if np.hypot(xy[:, 0] - want[:, 0], xy[:, 1] - want[:, 1]).max() > reach:
+            if (np.hypot(xy[:, 0] - want[:, 0], xy[:, 1] - want[:, 1]).max() > reach
+                    or (self._collider.flier_index(g.flier) in held_back
+                        and flier_stretch(self, g.flier)["max"] > SLIP_STRETCH)):
                 g.slipped = True
                 self._drop_grab(g, restore=True)
 
@@ -1060,6 +1066,11 @@ class Board:
 
 #: m: the least reach of a finger (Grab.slipped); paper held back further from it slips off
 MIN_SLIP = 0.01
+#: a finger also slides off paper that the fail-safe held back in the frame (impact zones, sent
+#: back) where that left the flier stretched by more than this: no finger's grip pulls paper 3 %
+#: longer (the lower sheet of ``scenes.stack_drag`` tore to 20 % at worst before it slid off by
+#: its reach alone, CPU, 2026-12-21)
+SLIP_STRETCH = 0.03
 #: seconds a finger takes to lift the paper by ``SimConfig.lift`` (the paper model): a lift in
 #: one frame jerks the paper next to the finger by the whole lift in a frame
 LIFT_TIME = 0.1

@@ -518,6 +518,16 @@ def vertex_face_ccd(x0: wp.array(dtype=wp.vec3d), x1: wp.array(dtype=wp.vec3d), 
 
 
 @wp.kernel
+def flag_held_back(ids: wp.array(dtype=int), vert_flier: wp.array(dtype=int), zoned: wp.array(dtype=int),
+                   stopped: wp.array(dtype=int), held_back: wp.array(dtype=int)):
+    """The fliers with a particle that the check moved with its zone or sent back (``held_back``,
+    by flier)."""
+    v = ids[wp.tid()]
+    if zoned[v] != 0 or stopped[v] != 0:
+        held_back[vert_flier[v]] = 1
+
+
+@wp.kernel
 def count_flags(flags: wp.array(dtype=int), ids: wp.array(dtype=int), slot: int, counts: wp.array(dtype=int)):
     """Add the particles ``ids`` whose ``flags`` are set to ``counts[slot]``."""
     j = wp.tid()
@@ -829,6 +839,87 @@ def zone_move(vert_ids: wp.array(dtype=int), root: wp.array(dtype=int), x0: wp.a
     zoned[v] = 1
     changed[v] = 1
     dirty[v] = 1
+
+
+@wp.kernel
+def repair_accumulate(pair_ids: wp.array(dtype=int), pairs: wp.array(dtype=wp.vec2i), rest: wp.array(dtype=wp.float64),
+                      one_way: wp.array(dtype=int), x1: wp.array(dtype=wp.vec3d), w: wp.array(dtype=wp.float64),
+                      stopped: wp.array(dtype=int), zoned: wp.array(dtype=int), dx: wp.array(dtype=wp.vec3d),
+                      count: wp.array(dtype=int)):
+    """One Jacobi pass of the stretch repair after the impact zones: each stretch pair of the
+    active fliers (``pair_ids``) takes its length back to ``rest`` (a pair of ``one_way`` only
+    where it is stretched), moving only particles that are free, not in a zone and not sent
+    back (those stay where the check left them); the corrections are summed into ``dx``."""
+    k = pair_ids[wp.tid()]
+    e = pairs[k]
+    i = e[0]
+    j = e[1]
+    wi = w[i]
+    wj = w[j]
+    if stopped[i] != 0 or zoned[i] != 0:
+        wi = wp.float64(0.0)
+    if stopped[j] != 0 or zoned[j] != 0:
+        wj = wp.float64(0.0)
+    if wi + wj == wp.float64(0.0):
+        return
+    d = x1[j] - x1[i]
+    l = wp.length(d)
+    if l == wp.float64(0.0):
+        return
+    c = l - rest[k]
+    if one_way[k] != 0 and c < wp.float64(0.0):
+        return
+    corr = d * (c / (l * (wi + wj)))
+    if wi > wp.float64(0.0):
+        wp.atomic_add(dx, i, wi * corr)
+        wp.atomic_add(count, i, 1)
+    if wj > wp.float64(0.0):
+        wp.atomic_add(dx, j, -wj * corr)
+        wp.atomic_add(count, j, 1)
+
+
+@wp.kernel
+def repair_apply(vert_ids: wp.array(dtype=int), dx: wp.array(dtype=wp.vec3d), count: wp.array(dtype=int),
+                 bounds: wp.vec3d, single: int, x1: wp.array(dtype=wp.vec3d), changed: wp.array(dtype=int),
+                 dirty: wp.array(dtype=int)):
+    """Each particle moved by its pairs' mean correction (repair_accumulate), kept in the board's
+    box (``bounds``; not moved further out where it is out already); the sums reset. Why not
+    above its flier's floor: the sweeps after take it there, and held at its floor the repair
+    left the demo with collisions 31 % stretched at worst, against 12 % (CPU, 2026-12-21)."""
+    v = vert_ids[wp.tid()]
+    n = count[v]
+    if n == 0:
+        return
+    y = x1[v] + dx[v] / wp.float64(n)
+    zero = wp.float64(0.0)
+    y = wp.vec3d(wp.clamp(y[0], zero, bounds[0]), wp.clamp(y[1], zero, bounds[1]),
+                 wp.clamp(y[2], wp.min(zero, x1[v][2]), wp.max(bounds[2], x1[v][2])))
+    x = stored(y, single)
+    if differ(x, x1[v]):
+        x1[v] = x
+        changed[v] = 1
+        dirty[v] = 1
+    dx[v] = wp.vec3d(0.0, 0.0, 0.0)
+    count[v] = 0
+
+
+@wp.kernel
+def zone_fixed_apart(vert_ids: wp.array(dtype=int), root: wp.array(dtype=int), x0: wp.array(dtype=wp.vec3d),
+                     xs: wp.array(dtype=wp.vec3d), w: wp.array(dtype=wp.float64), members: wp.array(dtype=int),
+                     fixed: wp.array(dtype=int), fixed_move: wp.array(dtype=wp.vec3d), apart: float,
+                     back: wp.array(dtype=int)):
+    """Flag (at its root) each zone whose pinned or held particles do not move together (by more
+    than ``apart``, m, from their mean move: a held sheet and a pinned one in one zone). No
+    rigid motion keeps them all where they go; moved by their mean, its free particles would
+    tear from the held ones, and the tear would grow as the finger goes on (zone_back sends it
+    back instead)."""
+    v = vert_ids[wp.tid()]
+    r = root[v]
+    if members[r] < 2 or fixed[r] < 2 or w[v] != wp.float64(0.0):
+        return
+    mean = fixed_move[r] / wp.float64(fixed[r])
+    if wp.length((xs[v] - x0[v]) - mean) > wp.float64(apart):
+        back[r] = 1
 
 
 @wp.kernel
