@@ -134,10 +134,11 @@ def test_paper_meeting_paper_neither_passes_through_nor_freezes(scene):
     overlapping fliers in a gust: no crossing in any frame; the fail-safe settles every frame with
     impact zones, never with the last resort that sends whole fliers back (before impact zones
     stayed in the board's box, the gust's fliers pressed on the glass took it in 66 frames of 120);
-    and the worst stretch stays within 3.5 and 2.5 times that of the run without collisions, where
-    paper passes through paper (2.5 and 2.0 times with the stretch repair after the impact zones,
-    2026-12-21; 10.9 and 2.9 times without it; 160 and 140 times when particles stopped short one
-    by one over the frame; issue 33 asks for 1.25 times). That run sweeps no more than
+    and the worst stretch stays within 3.5 and 1.5 times that of the run without collisions, where
+    paper passes through paper (2.5 and 1.1 times, 2026-12-21; 2.5 and 2.0 times before a
+    particle in contact kept the side of a face it is on at the substep's start; 10.9 and 2.9
+    times before the stretch repair after the impact zones; 160 and 140 times when particles
+    stopped short one by one over the frame; issue 33 asks for 1.25 times). That run sweeps no more than
     the sweeps in contact do (``sweep_tight``: past it a flier that no finger holds sweeps on
     while a sweep corrects by more than twice the tolerance, which took the gust's worst from
     2.97 % to 0.92 %)."""
@@ -158,7 +159,7 @@ def test_paper_meeting_paper_neither_passes_through_nor_freezes(scene):
             if coll:
                 assert wb.penetrations(board) == {"self": 0, "between": 0}
                 assert board.collision_stats["rounds"] < MAX_ROUNDS
-    assert worst[True] < {"pull_out": 3.5, "gust_overlap": 2.5}[scene] * worst[False], worst
+    assert worst[True] < {"pull_out": 3.5, "gust_overlap": 1.5}[scene] * worst[False], worst
 
 
 def test_a_frame_whose_motion_collides_unforeseen_is_stepped_again_with_contacts():

@@ -19,7 +19,8 @@
 # group of fliers with candidates in turn, and copies the particles of every flier into the
 # collision arrays before each sweep. In the sweep each candidate is a one-sided constraint: the
 # particle (edge) stays `contact_gap` (a paper thickness) from the triangle's face (the other
-# edge) on its side. A triangle of the particle's own flier moves too (a Gauss-Seidel projection
+# edge) on its side (a particle off the face's plane at the substep's start, which the fail-safe
+# left crossing-free: the side it is on there). A triangle of the particle's own flier moves too (a Gauss-Seidel projection
 # of four particles, by inverse mass and barycentric weight). Another flier's is where the copy
 # has it, and the particle takes its share of the correction, w / (w + w_triangle): the other
 # flier's particles take theirs against this flier's triangles in the same sweep (Jacobi between
@@ -53,6 +54,9 @@ FACE_SLACK = 0.01
 #: particles of one flier closer than this many rows and columns in its grid are never candidates
 #: of each other (they lie in one another's triangles' planes where the flier is flat)
 SELF_RING = 2
+#: a particle further than this share of the gap from a candidate face's plane at the substep's
+#: start keeps the side of the plane it is on there (face_contact)
+SIDE_EPS = 0.01
 
 
 @wp.func
@@ -335,8 +339,14 @@ def face_contact(x: wp.vec3d, dx: wp.vec3d, wx: wp.float64, a: wp.vec3d, b: wp.v
                  db: wp.vec3d, dc: wp.vec3d, wa: wp.float64, wb: wp.float64,
                  wc: wp.float64, below: int, gap: wp.float64, depth: wp.float64, mu: wp.float64, press: wp.float64):
     """The projection of particle ``x`` (inverse mass ``wx``, moved ``dx`` since the substep's
-    start) out of triangle abc (``wa``..``wc``, moved ``da``..``dc``) to ``gap`` on its side
-    (``below``: 1 under the face): ``(corr, share)``, the particle moves by ``share[0] corr`` and
+    start) out of triangle abc (``wa``..``wc``, moved ``da``..``dc``) to ``gap`` on its side: the
+    side of the face's plane it is on at the substep's start, where it is off the plane there by
+    more than SIDE_EPS of the gap, else the candidate's (``below``: 1 under the face). Why the
+    start's: a particle that came over the face from beside it, or that the frame's start left
+    within half a thickness of it, was pushed through the face to the side the frame's start
+    chose, and the fail-safe's impact zones caught it there in every substep (the demo with
+    collisions at gust seeds 1-3: 12.3, 35.2 and 50.2 % worst stretch, against 9.9, 2.2 and
+    16.6 %, CPU, 2026-12-21). ``(corr, share)``: the particle moves by ``share[0] corr`` and
     the triangle's vertices by ``-share[1..3] corr``; shares all zero where the particle is not
     over the face, or further than ``gap`` from it, or more than ``depth`` behind it. ``corr``
     holds the push along the face's normal and the friction (``mu``) against the slip along it,
@@ -349,6 +359,11 @@ def face_contact(x: wp.vec3d, dx: wp.vec3d, wx: wp.float64, a: wp.vec3d, b: wp.v
     side = wp.float64(1.0)
     if below == 1:
         side = wp.float64(-1.0)
+    # off the face's plane at the substep's start, which the fail-safe left crossing-free: the side
+    # of the plane it is on there (the kept side stands for particles in the plane)
+    f0 = face_distance(x - dx, a - da, b - db, c - dc)
+    if wp.abs(f0[0]) > wp.float64(SIDE_EPS) * gap:
+        side = wp.sign(f0[0])
     d = side * fd[0]
     slack = wp.float64(-FACE_SLACK)
     if d <= -depth or fd[1] < slack or fd[2] < slack or fd[3] < slack:
