@@ -20,8 +20,8 @@
 # collision arrays before each sweep. In the sweep each candidate is a one-sided constraint: the
 # particle (edge) stays `contact_gap` (a paper thickness) from the triangle's face (the other
 # edge) on its side (a particle off the face's plane at the substep's start, which the fail-safe
-# left crossing-free: the side it is on there). A triangle of the particle's own flier moves too (a Gauss-Seidel projection
-# of four particles, by inverse mass and barycentric weight). Another flier's is where the copy
+# left crossing-free: the side it is on there). A triangle of the particle's own flier moves too
+# (a Gauss-Seidel projection of four particles, by inverse mass and barycentric weight). Another flier's is where the copy
 # has it, and the particle takes its share of the correction, w / (w + w_triangle): the other
 # flier's particles take theirs against this flier's triangles in the same sweep (Jacobi between
 # fliers, Gauss-Seidel within one). Friction removes up to `contact_mu` times the push of the
