@@ -11,7 +11,9 @@ grid shape at once, in two parts:
   step (:meth:`Collider.finish`): the fail-safe (kernels/collide.py). A proximity push to half a
   thickness, then the continuous check of the straight-line motions since the substep's start
   (the frame's, in a frame without contacts): colliding particles move rigidly with their impact
-  zones, and after MAX_ROUNDS whole fliers in contact go back to where they started.
+  zones, and after MAX_ROUNDS whole fliers in contact go back to where they started. Once nothing
+  collides, REPAIR_PASSES passes take the paper around the zones back toward its lengths, and
+  the check runs again over the repaired motion.
 
 The fliers' particles are copied into float64 arrays, flier-major, at the start and end of the
 frame and before each sweep of a frame with contacts; only the active fliers' particles, edges

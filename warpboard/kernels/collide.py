@@ -10,10 +10,16 @@
 #      checked as a state too (an edge through a triangle);
 #   3. response: the colliding pairs join impact zones (with those of earlier rounds) that move
 #      rigidly from the start, their momentum and angular momentum kept (Bridson et al. 2002,
-#      sec. 7.4; Harmon et al. 2008); 2-3 repeat until no collision is left, and in the end whole
-#      fliers in contact go back to where they started (the last resort). The start is free of
-#      crossings and only motions without collision are kept, so the end is too: paper never
-#      passes through paper. Why zones from the first round and a check per substep: particles
+#      sec. 7.4; Harmon et al. 2008); a zone whose pinned and held particles move apart goes back
+#      to its start; 2-3 repeat until no collision is left, and in the end whole fliers in contact
+#      go back to where they started (the last resort);
+#   4. repair: once nothing collides, Jacobi passes over the stretch pairs take the paper around
+#      the zones back toward its lengths, the zones, the particles sent back and the pins held
+#      still (repair_accumulate), and 2-3 run again over the repaired motion. The zones' rigid
+#      motions tore the paper at their borders, where their neighbours kept the sweeps' motion
+#      (the demo with collisions: 34.4 % worst stretch before, CPU, 2026-12-21).
+#   The start is free of crossings and only motions without collision are kept, so the end is
+#   too: paper never passes through paper. Why zones from the first round and a check per substep: particles
 #      stopped short of their contacts one by one, over a frame's motion, tore the paper they left
 #      behind, and held it torn (a loose sheet pulled out of a stack of three: 1336 % worst
 #      stretch; now 17.1 %, against 1.56 % without collisions, CPU, 2026-12-21, commit 1fd8f0b).
