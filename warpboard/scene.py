@@ -969,10 +969,11 @@ class Board:
         """After a frame with collisions: a finger lets go of paper that the fail-safe held back
         from where it holds it by more than its reach (``grab_radius``, at least MIN_SLIP, m), or
         that the fail-safe held back (impact zones, particles sent back) leaving the flier
-        stretched by more than SLIP_STRETCH, as a finger slides off paper that other paper blocks. Held on, its glide toward a target ever
-        further ahead collided again in every substep and sent the whole flier back to its start:
-        the lower sheet of ``scenes.stack_drag``, its finger 28 cm ahead, stayed frozen 16-50 %
-        stretched until the finger let go (CPU, 2026-12-21)."""
+        stretched by more than SLIP_STRETCH, as a finger slides off paper that other paper
+        blocks. Held on, its glide toward a target ever further ahead collided again in every
+        substep and sent the whole flier back to its start: the lower sheet of
+        ``scenes.stack_drag``, its finger 28 cm ahead, stayed frozen 16-50 % stretched until the
+        finger let go (CPU, 2026-12-21)."""
         reach = max(self._config.grab_radius, MIN_SLIP)
         size = np.asarray(self.size, dtype=np.float64)
         where = {g.flier.id: self.positions(g.flier).reshape(-1, 3) for g in self._grabs}  # one read a flier

@@ -19,10 +19,10 @@
 #      motions tore the paper at their borders, where their neighbours kept the sweeps' motion
 #      (the demo with collisions: 34.4 % worst stretch before, CPU, 2026-12-21).
 #   The start is free of crossings and only motions without collision are kept, so the end is
-#   too: paper never passes through paper. Why zones from the first round and a check per substep: particles
-#      stopped short of their contacts one by one, over a frame's motion, tore the paper they left
-#      behind, and held it torn (a loose sheet pulled out of a stack of three: 1336 % worst
-#      stretch; now 17.1 %, against 1.56 % without collisions, CPU, 2026-12-21, commit 1fd8f0b).
+#   too: paper never passes through paper. Why zones from the first round and a check per
+#   substep: particles stopped short of their contacts one by one, over a frame's motion, tore
+#   the paper they left behind, and held it torn (a loose sheet pulled out of a stack of three:
+#   1336 % worst stretch; now 3.85 %, against 1.56 % without collisions, CPU, 2026-12-21).
 # Broad phase: a box per flier (start and end of the frame); only fliers whose boxes overlap
 # another moving flier's, or that are folded (a triangle facing away from the viewer or edge
 # on), take part, and a BVH over triangles' swept boxes finds the candidate pairs.

@@ -21,8 +21,9 @@
 # particle (edge) stays `contact_gap` (a paper thickness) from the triangle's face (the other
 # edge) on its side (a particle off the face's plane at the substep's start, which the fail-safe
 # left crossing-free: the side it is on there). A triangle of the particle's own flier moves too
-# (a Gauss-Seidel projection of four particles, by inverse mass and barycentric weight). Another flier's is where the copy
-# has it, and the particle takes its share of the correction, w / (w + w_triangle): the other
+# (a Gauss-Seidel projection of four particles, by inverse mass and barycentric weight). Another
+# flier's is where the copy has it, and the particle takes its share of the correction,
+# w / (w + w_triangle): the other
 # flier's particles take theirs against this flier's triangles in the same sweep (Jacobi between
 # fliers, Gauss-Seidel within one). Friction removes up to `contact_mu` times the push of the
 # particle's slip along the face since the substep's start (all of a smaller slip: it sticks),
@@ -344,9 +345,10 @@ def face_contact(x: wp.vec3d, dx: wp.vec3d, wx: wp.float64, a: wp.vec3d, b: wp.v
     more than SIDE_EPS of the gap, else the candidate's (``below``: 1 under the face). Why the
     start's: a particle that came over the face from beside it, or that the frame's start left
     within half a thickness of it, was pushed through the face to the side the frame's start
-    chose, and the fail-safe's impact zones caught it there in every substep (the demo with
-    collisions at gust seeds 1-3: 12.3, 35.2 and 50.2 % worst stretch, against 9.9, 2.2 and
-    16.6 %, CPU, 2026-12-21). ``(corr, share)``: the particle moves by ``share[0] corr`` and
+    chose, and the fail-safe's impact zones caught it there in every substep. It is not better
+    on every breeze: the demo with collisions at gust seeds 1-4, 12.3, 29.9, 16.1 and 11.5 %
+    worst stretch before, 9.9, 2.2, 16.6 and 24.4 % with it; the gust over overlapping fliers
+    6.05 -> 3.36 % (CPU, 2026-12-21). ``(corr, share)``: the particle moves by ``share[0] corr`` and
     the triangle's vertices by ``-share[1..3] corr``; shares all zero where the particle is not
     over the face, or further than ``gap`` from it, or more than ``depth`` behind it. ``corr``
     holds the push along the face's normal and the friction (``mu``) against the slip along it,
