@@ -242,3 +242,35 @@ def test_the_stretch_repair_moves_only_free_paper_back_to_its_lengths():
     assert np.abs(lengths - 1.0).max() < 0.02, lengths  # from 0.2 (Jacobi: 1.35 % after 30 passes)
     assert np.allclose(y[:6, 1:], x[:6, 1:], atol=0.0)  # along their lines
     assert changed.numpy().tolist() == [0, 1, 1, 1, 0, 1, 0, 0]
+
+
+def test_a_zone_whose_pins_and_holds_move_apart_goes_back():
+    """collide.zone_fixed_apart flags the zone of a pinned particle and a held one that moves (no
+    rigid motion keeps both where they go), and not a zone whose two held particles move
+    together (its free particles then translate with them)."""
+    d = "cpu"
+    # zone 0: particles 0 (pinned, still), 1 (held, moves 1 cm), 2 (free); zone 3: 3 and 4 held, moving
+    # together, 5 free
+    x0 = np.zeros((6, 3))
+    xs = x0.copy()
+    xs[1] = [0.01, 0.0, 0.0]
+    xs[3] = xs[4] = [0.0, 0.02, 0.0]
+    xs[2] = xs[5] = [0.005, 0.005, 0.0]
+    w = np.array([0.0, 0.0, 1.0, 0.0, 0.0, 1.0])
+    root = np.array([0, 0, 0, 3, 3, 3], dtype=np.int32)
+    members = np.zeros(6, dtype=np.int32)
+    fixed = np.zeros(6, dtype=np.int32)
+    fixed_move = np.zeros((6, 3))
+    for v in range(6):
+        members[root[v]] += 1
+        if w[v] == 0.0:
+            fixed[root[v]] += 1
+            fixed_move[root[v]] += xs[v] - x0[v]
+    back = wp.zeros(6, dtype=int, device=d)
+    wp.launch(collide.zone_fixed_apart, dim=6, device=d,
+              inputs=[wp.array(np.arange(6, dtype=np.int32), dtype=int, device=d), wp.array(root, dtype=int, device=d),
+                      wp.array(x0, dtype=wp.vec3d, device=d), wp.array(xs, dtype=wp.vec3d, device=d),
+                      wp.array(w, dtype=wp.float64, device=d), wp.array(members, dtype=int, device=d),
+                      wp.array(fixed, dtype=int, device=d), wp.array(fixed_move, dtype=wp.vec3d, device=d), 1e-6],
+              outputs=[back])
+    assert back.numpy().tolist() == [1, 0, 0, 0, 0, 0]
