@@ -338,17 +338,23 @@ def find_edge_candidates(x0: wp.array(dtype=wp.vec3d), x1: wp.array(dtype=wp.vec
 @wp.func
 def face_contact(x: wp.vec3d, dx: wp.vec3d, wx: wp.float64, a: wp.vec3d, b: wp.vec3d, c: wp.vec3d, da: wp.vec3d,
                  db: wp.vec3d, dc: wp.vec3d, wa: wp.float64, wb: wp.float64,
-                 wc: wp.float64, below: int, gap: wp.float64, depth: wp.float64, mu: wp.float64, press: wp.float64):
+                 wc: wp.float64, below: int, gap: wp.float64, depth: wp.float64, mu: wp.float64, press: wp.float64,
+                 own: bool):
     """The projection of particle ``x`` (inverse mass ``wx``, moved ``dx`` since the substep's
     start) out of triangle abc (``wa``..``wc``, moved ``da``..``dc``) to ``gap`` on its side: the
     side of the face's plane it is on at the substep's start, where it is off the plane there by
-    more than SIDE_EPS of the gap, else the candidate's (``below``: 1 under the face). Why the
+    more than SIDE_EPS of the gap (and, for a face of its ``own`` flier, over the face), else the
+    candidate's (``below``: 1 under the face). Why the
     start's: a particle that came over the face from beside it, or that the frame's start left
     within half a thickness of it, was pushed through the face to the side the frame's start
     chose, and the fail-safe's impact zones caught it there in every substep. It is not better
     on every breeze: the demo with collisions at gust seeds 1-4, 12.3, 29.9, 16.1 and 11.5 %
     worst stretch before, 9.9, 2.2, 16.6 and 24.4 % with it; the gust over overlapping fliers
-    6.05 -> 3.36 % (CPU, 2026-12-21). ``(corr, share)``: the particle moves by ``share[0] corr`` and
+    6.05 -> 3.36 % (CPU, 2026-12-21). Why over the face for its own flier: a fold brings a
+    particle round the border of its own sheet's face within a substep, and the plane's side
+    beside the face pushed it back through (the strip crumpled onto the ledge: the fail-safe in
+    91 of 120 frames, against 10, for the same stretch). ``(corr, share)``: the particle moves by
+    ``share[0] corr`` and
     the triangle's vertices by ``-share[1..3] corr``; shares all zero where the particle is not
     over the face, or further than ``gap`` from it, or more than ``depth`` behind it. ``corr``
     holds the push along the face's normal and the friction (``mu``) against the slip along it,
@@ -362,9 +368,11 @@ def face_contact(x: wp.vec3d, dx: wp.vec3d, wx: wp.float64, a: wp.vec3d, b: wp.v
     if below == 1:
         side = wp.float64(-1.0)
     # off the face's plane at the substep's start, which the fail-safe left crossing-free: the side
-    # of the plane it is on there (the kept side stands for particles in the plane)
+    # of the plane it is on there (the kept side stands for particles in the plane, and for those
+    # beside a face of their own flier)
     f0 = face_distance(x - dx, a - da, b - db, c - dc)
-    if wp.abs(f0[0]) > wp.float64(SIDE_EPS) * gap:
+    over0 = f0[1] >= zero and f0[2] >= zero and f0[3] >= zero
+    if wp.abs(f0[0]) > wp.float64(SIDE_EPS) * gap and (over0 or not own):
         side = wp.sign(f0[0])
     d = side * fd[0]
     slack = wp.float64(-FACE_SLACK)
@@ -437,7 +445,7 @@ def contact_stages(scalar, types):
                     corr, share = face_contact(x, dx, wq, a, b, cc, a - wp.vec3d(s.prev[ia, f]),
                                                b - wp.vec3d(s.prev[ib, f]), cc - wp.vec3d(s.prev[ic, f]),
                                                wp.float64(m.inv_mass[ia, f]), wp.float64(m.inv_mass[ib, f]),
-                                               wp.float64(m.inv_mass[ic, f]), code % 2, gap, depth, mu, zero)
+                                               wp.float64(m.inv_mass[ic, f]), code % 2, gap, depth, mu, zero, True)
                     if share[0] > zero or share[1] + share[2] + share[3] > zero:
                         s.pos[q, f] = vec3(x + share[0] * corr)
                         s.pos[ia, f] = vec3(a - share[1] * corr)
@@ -450,7 +458,7 @@ def contact_stages(scalar, types):
                     corr, share = face_contact(x, dx, wq, a, b, cc, a - c.obst_q[tri[0]], b - c.obst_q[tri[1]],
                                                cc - c.obst_q[tri[2]], c.obst_w[tri[0]], c.obst_w[tri[1]],
                                                c.obst_w[tri[2]], code % 2, gap, depth, mu,
-                                               wp.max(zf - x[2], zero) * wp.float64(1 - code % 2))
+                                               wp.max(zf - x[2], zero) * wp.float64(1 - code % 2), False)
                     if share[0] > zero:
                         s.pos[q, f] = vec3(x + share[0] * corr)
         # the flier's triangles against the other fliers' particles that have them as candidates
@@ -476,7 +484,8 @@ def contact_stages(scalar, types):
                 corr, share = face_contact(x, x - c.obst_q[v], c.obst_w[v], a, b, cc, a - wp.vec3d(s.prev[ia, f]),
                                            b - wp.vec3d(s.prev[ib, f]), cc - wp.vec3d(s.prev[ic, f]), wa, wb, wc,
                                            code % 2, gap, depth, mu,
-                                           wp.max(c.flier_z[c.vert_flier[v]] - x[2], zero) * wp.float64(1 - code % 2))
+                                           wp.max(c.flier_z[c.vert_flier[v]] - x[2], zero) * wp.float64(1 - code % 2),
+                                           False)
                 if share[1] + share[2] + share[3] > zero:
                     s.pos[ia, f] = vec3(a - share[1] * corr)
                     s.pos[ib, f] = vec3(b - share[2] * corr)
