@@ -344,23 +344,24 @@ def face_contact(x: wp.vec3d, dx: wp.vec3d, wx: wp.float64, a: wp.vec3d, b: wp.v
     start) out of triangle abc (``wa``..``wc``, moved ``da``..``dc``) to ``gap`` on its side: the
     side of the face's plane it is on at the substep's start, where it is off the plane there by
     more than SIDE_EPS of the gap (and, for a face of its ``own`` flier, over the face), else the
-    candidate's (``below``: 1 under the face). Why the
-    start's: a particle that came over the face from beside it, or that the frame's start left
-    within half a thickness of it, was pushed through the face to the side the frame's start
+    candidate's (``below``: 1 under the face).
+
+    Why the start's: a particle that came over the face from beside it, or that the frame's start
+    left within half a thickness of it, was pushed through the face to the side the frame's start
     chose, and the fail-safe's impact zones caught it there in every substep. It is not better
     on every breeze: the demo with collisions at gust seeds 1-4, 12.3, 29.9, 16.1 and 11.5 %
     worst stretch before, 9.9, 2.2, 16.6 and 24.4 % with it; the gust over overlapping fliers
     6.05 -> 3.36 % (CPU, 2026-12-21). Why over the face for its own flier: a fold brings a
     particle round the border of its own sheet's face within a substep, and the plane's side
     beside the face pushed it back through (the strip crumpled onto the ledge: the fail-safe in
-    91 of 120 frames, against 10, for the same stretch). ``(corr, share)``: the particle moves by
-    ``share[0] corr`` and
-    the triangle's vertices by ``-share[1..3] corr``; shares all zero where the particle is not
-    over the face, or further than ``gap`` from it, or more than ``depth`` behind it. ``corr``
-    holds the push along the face's normal and the friction (``mu``) against the slip along it,
-    for a load of the push and ``press`` (where the particle rests on the face, within twice
-    the gap: what its floor on the board took of it this sweep, the push toward the board that
-    paper on paper bears)."""
+    91 of 120 frames, against 10, for the same stretch).
+
+    ``(corr, share)``: the particle moves by ``share[0] corr`` and the triangle's vertices by
+    ``-share[1..3] corr``; shares all zero where the particle is not over the face, or further
+    than ``gap`` from it, or more than ``depth`` behind it. ``corr`` holds the push along the
+    face's normal and the friction (``mu``) against the slip along it, for a load of the push and
+    ``press`` (where the particle rests on the face, within twice the gap: what its floor on the
+    board took of it this sweep, the push toward the board that paper on paper bears)."""
     zero = wp.float64(0.0)
     none = wp.vec4d(0.0, 0.0, 0.0, 0.0)
     fd = face_distance(x, a, b, c)
