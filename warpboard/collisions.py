@@ -150,13 +150,14 @@ class Collider:
             if len(slots) == 0:
                 continue
             t_local, e_local = group.topology.triangles, group.topology.edges
+            pl, prow, pone = metrics.constraint_pairs(group, unilateral=True)  # the same for each flier
+            pone = pone.astype(np.int32)
             for i, slot in enumerate(slots.tolist()):
                 f = len(self.owner)
                 off = base + i * group.n
-                pl, prow, pone = metrics.constraint_pairs(group, unilateral=True)
                 sp.append(pl + off)
                 sl.append(group.rest_host[prow, slot].astype(np.float64))
-                su.append(pone.astype(np.int32))
+                su.append(pone)
                 pstart.append(pstart[-1] + len(pl))
                 tris.append(t_local + off)
                 edges.append(e_local + off)
