@@ -128,11 +128,11 @@ class _GroupPlan:
             self.unrolled = can_tile = always_tiled = False
         self.tiled = can_tile and (always_tiled or gm.count <= AUTO_TILED_MAX_FLIERS)
         cap, d = gm.capacity, gm.device
-        # the bending's scratch in memory: the generic and tiled designs' (the unrolled one keeps
-        # it in registers)
-        scratch = self.flags.primal and (self.tiled or not self.unrolled)
+        # the bending's scratch in memory: the generic design's (the unrolled one keeps it in
+        # registers, the tiled one in shared memory)
+        scratch = self.flags.primal and not (self.tiled or self.unrolled)
         p.delta = wp.zeros((gm.n, cap) if self.flags.jacobi or scratch else (1, 1), dtype=vec3, device=d)
-        p.target = wp.zeros((gm.n + 2, cap) if scratch else (1, 1), dtype=vec3, device=d)
+        p.target = wp.zeros((gm.n, cap) if scratch else (1, 1), dtype=vec3, device=d)
         p.diag = wp.zeros((gm.n, cap) if scratch else (1, 1), dtype=sc, device=d)
         p.bend_lin, p.bend_inc = step_tiled.bending_tables(topo, d)
         p.lam = wp.zeros((max(topo.constraint_count, 1), cap) if self.flags.xpbd else (1, 1), dtype=sc, device=d)

@@ -30,7 +30,10 @@
 # A creased flier's rest offsets (kernels/crease.py) are a force F on its particles: it adds
 # w h^2 F to the prediction x_t and to the load of step 2.
 # Then the sweeps hold the stretch. Every design runs these value-level functions in the same
-# order: the designs' bits agree on the CPU.
+# order: the designs' bits agree on the CPU. Step 2's sums (over the particles, and over the
+# linear constraints in their families' order) are each SUM_LANES interleaved partial sums, terms
+# j, j + SUM_LANES, ... in order, added in order: the tiled design's lanes take a partial each, and
+# the others add in that order too.
 import functools
 
 import warp as wp
@@ -45,6 +48,9 @@ from .types import vec_types
 #: clamped strips within 1 % of the elastica either way (CPU, 2026-12-21, accuracy.py's scenes,
 #: with the descent step's single length everywhere, commit fa9d3a6)
 BEND_OMEGA = 0.5
+#: the partial sums of step 2's sums (a warp's lanes in the tiled design, which sum them in
+#: parallel rather than in one lane); every design adds them in that order
+SUM_LANES = 32
 
 
 @functools.cache

@@ -21,7 +21,7 @@ import warp as wp
 
 wp.set_module_options({"enable_backward": False})  # no gradients: half the code to compile
 
-from .bending import BEND_OMEGA, bending_funcs, linear_combination
+from .bending import BEND_OMEGA, SUM_LANES, bending_funcs, linear_combination
 from .board_contact import board_contact_func, frame_impact_funcs, frame_impact_stage
 from .constraints import attacher, sweeps_done, sweeps_turn
 from .frame import FRAME_END, FRAME_START, SUBSTEP, SWEEP, StepFlags, stages, sweeps_on
@@ -243,10 +243,14 @@ def bending_stage(scalar, families: tuple, types, creases: bool = False):
         s0, s1, s2, s3 = (scalar(v * v) for v in bb)
 
         @wp.func
-        def run(f: int, m: Any, src: Any, p: Any):
+        def run(f: int, m: Any, src: Any, p: Any, lane: int, base: int, acc: Any):
             span = m.families[k]
-            acc = zero3
-            for q in range(span[1]):
+            first = int(0)
+            step = int(1)
+            if wp.static(mode == "curv"):  # partial sum ``lane``: the terms j = lane (mod SUM_LANES)
+                first = ((lane - base) % wp.static(SUM_LANES) + wp.static(SUM_LANES)) % wp.static(SUM_LANES)
+                step = wp.static(SUM_LANES)
+            for q in range(first, span[1], step):
                 con = span[0] + q
                 e = span[2] + q * wp.static(arity)
                 i0 = m.con_index[e]
@@ -284,12 +288,13 @@ def bending_stage(scalar, families: tuple, types, creases: bool = False):
                             p.diag[i2, f] = p.diag[i2, f] + kh2 * wp.static(s2)
                         if wp.static(arity >= 4):
                             p.diag[i3, f] = p.diag[i3, f] + kh2 * wp.static(s3)
-            return acc
+            return acc, base + span[1]
 
         return run
 
     def chain(mode: str):
-        """Every linear family's pass of ``mode`` in turn; the sum of what they return."""
+        """Every linear family's pass of ``mode`` in turn, ``acc`` carried through them (``base``:
+        the linear constraints before the family's, for the partial sums of "curv")."""
         passes = [family_pass(k, arity, b, mode) for k, arity, b in linear]
 
         def link(i):
@@ -298,9 +303,9 @@ def bending_stage(scalar, families: tuple, types, creases: bool = False):
             head, tail = passes[i], link(i + 1)
 
             @wp.func
-            def both(f: int, m: Any, src: Any, p: Any):
-                a = wp.static(head)(f, m, src, p)
-                return a + wp.static(tail)(f, m, src, p)
+            def both(f: int, m: Any, src: Any, p: Any, lane: int, base: int, acc: Any):
+                a, b = wp.static(head)(f, m, src, p, lane, base, acc)
+                return wp.static(tail)(f, m, src, p, lane, b, a)
 
             return both
 
@@ -324,23 +329,32 @@ def bending_stage(scalar, families: tuple, types, creases: bool = False):
             s.pos[q, f] = wp.where(m.inv_mass[q, f] > scalar(0.0), x - p.accel_h2, x)
             p.delta[q, f] = zero3
             p.diag[q, f] = scalar(0.0)
-        wp.static(grad_diag)(f, m, s.pos, p)
+        wp.static(grad_diag)(f, m, s.pos, p, 0, 0, zero3)
         num = zero3
         motion = scalar(0.0)
-        for q in range(n):  # 2. steepest descent, preconditioned by M
-            load = p.accel_h2
-            if wp.static(creases):
-                if creased:
-                    load = load + wp.static(crease_load)(m.inv_mass[q, f], s.crease_force[q, f], p.h)
-            z, t = wp.static(descent_direction)(m.inv_mass[q, f], p.delta[q, f], load)
-            p.delta[q, f] = z
-            num = num + t
-            motion = motion + wp.static(descent_motion)(s.pos[q, f] - s.prev[q, f], m.inv_mass[q, f])
-        each, alen, blend = wp.static(descent_step)(num, wp.static(curv)(f, m, p.delta, p), motion)
+        curv_sum = zero3
+        for lane in range(wp.static(SUM_LANES)):  # 2. steepest descent, preconditioned by M
+            part = zero3  # the partial sums (bending.SUM_LANES)
+            moved = scalar(0.0)
+            for q in range(lane, n, wp.static(SUM_LANES)):
+                load = p.accel_h2
+                if wp.static(creases):
+                    if creased:
+                        load = load + wp.static(crease_load)(m.inv_mass[q, f], s.crease_force[q, f], p.h)
+                z, t = wp.static(descent_direction)(m.inv_mass[q, f], p.delta[q, f], load)
+                p.delta[q, f] = z
+                part = part + t
+                moved = moved + wp.static(descent_motion)(s.pos[q, f] - s.prev[q, f], m.inv_mass[q, f])
+            num = num + part
+            motion = motion + moved
+        for lane in range(wp.static(SUM_LANES)):
+            part, _end = wp.static(curv)(f, m, p.delta, p, lane, 0, zero3)
+            curv_sum = curv_sum + part
+        each, alen, blend = wp.static(descent_step)(num, curv_sum, motion)
         for q in range(n):
             s.pos[q, f] = wp.static(descent_move)(s.pos[q, f], p.delta[q, f], each, alen, blend)
             p.delta[q, f] = zero3
-        wp.static(grad)(f, m, s.pos, p)
+        wp.static(grad)(f, m, s.pos, p, 0, 0, zero3)
         for q in range(n):  # 3. a damped Jacobi sweep
             s.pos[q, f] = wp.static(relax)(s.pos[q, f], p.target[q, f], m.inv_mass[q, f], p.delta[q, f],
                                            p.diag[q, f], scalar(BEND_OMEGA))

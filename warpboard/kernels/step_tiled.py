@@ -11,8 +11,8 @@
 #
 # It is the design for boards of few fliers: a 7x7 flier gives the card 32 threads instead of
 # one, so 1,000 fliers fill more of it. It covers float32 Gauss-Seidel, the bending solve (its
-# scratch in the step parameters' arrays in memory, its two sums in one lane, in the generic
-# kernel's order), long-range attachments
+# scratch in shared tiles, its sums bending.SUM_LANES partial sums, a lane each, added in the
+# order every design adds them), long-range attachments
 # (a thread's own particles against the anchors in the tile) and XPBD compliance too (a slot's
 # multiplier in a shared tile, where it fits in a block's 48 KB); the frame's wind impulse is a thread-per-particle launch before it
 # (wind.wind_particles_kernel, the fused kernels' own wind functions). A scene asks for it with
@@ -34,7 +34,7 @@ from .frame import FRAME_END, SUBSTEP, SWEEP, StepFlags, stages, sweeps_on
 from .integrate import carried_sum, verlet_move
 from .sleep import ASLEEP, AWAKE, HELD, settle
 from .types import group_structs
-from .bending import BEND_OMEGA, bending_funcs, linear_combination
+from .bending import BEND_OMEGA, SUM_LANES, bending_funcs, linear_combination
 
 MAX_PARTICLES = 1024  # particle indices are packed in 10 bits (see slot_tables)
 INDEX_BITS = 10
@@ -210,7 +210,7 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
     (:func:`family_rows`); with ``flags.xpbd``, a shared tile of ``lam_pad`` multipliers
     (:func:`lam_capacity`); with ``flags.carried``, the compensated Verlet step's carries in a
     shared tile; ``linear`` (:func:`linear_rows`), the bending stage's families (its scratch in
-    the step parameters' arrays, its tables :func:`bending_tables`)."""
+    two shared tiles, its tables :func:`bending_tables`)."""
     xpbd, carried = flags.xpbd, flags.carried
     r_pad = padded(max(rest_rows, 1))
     l_pad = max(lam_pad, 1) if xpbd else 1
@@ -223,10 +223,16 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
     TileR = wp.tile(dtype=float, shape=(r_pad,), storage="shared")
     TileL = wp.tile(dtype=float, shape=(l_pad,), storage="shared")
     TileC = wp.tile(dtype=wp.vec3, shape=(c_pad,), storage="shared")
+    # the bending stage's scratch: x_t, z (and the relaxed positions) and the partial sums of
+    # r.z and z.(h^2 K) z; h^2 K_ii and the partial sums of m |v h|^2
+    b_pad = 2 * n_pad + 2 * SUM_LANES if linear else 1
+    g_pad = n_pad + SUM_LANES if linear else 1
+    TileB = wp.tile(dtype=wp.vec3, shape=(b_pad,), storage="shared")
+    TileG = wp.tile(dtype=float, shape=(g_pad,), storage="shared")
 
     @wp.func
     def verlet(f: int, lane: int, bd: int, m: GroupModel, s: GroupState, c: GroupControl, p: StepParams, slots0: wp.array2d(dtype=int),
-               slots1: wp.array2d(dtype=int), tx: TileX, tq: TileX, tw: TileW, tr: TileR, tl: TileL, tc: TileC):
+               slots1: wp.array2d(dtype=int), tx: TileX, tq: TileX, tw: TileW, tr: TileR, tl: TileL, tc: TileC, tb: TileB, tg: TileG):
         n = s.pos.shape[0]
         for r in range(0, n, bd):
             q_ = r + lane
@@ -251,7 +257,7 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
     @wp.func
     def frame_impact(f: int, lane: int, bd: int, m: GroupModel, s: GroupState, c: GroupControl, p: StepParams,
                      slots0: wp.array2d(dtype=int), slots1: wp.array2d(dtype=int), tx: TileX, tq: TileX, tw: TileW,
-                     tr: TileR, tl: TileL, tc: TileC):
+                     tr: TileR, tl: TileL, tc: TileC, tb: TileB, tg: TileG):
         n = s.pos.shape[0]
         allow = _allow(wp.min(m.cell[0, f], m.cell[1, f]), p.accel_h2)
         keep = float(1.0)  # the flier's impact on the frame (board_contact.py)
@@ -275,7 +281,7 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
     @wp.func
     def reset_multipliers(f: int, lane: int, bd: int, m: GroupModel, s: GroupState, c: GroupControl, p: StepParams,
                           slots0: wp.array2d(dtype=int), slots1: wp.array2d(dtype=int), tx: TileX, tq: TileX,
-                          tw: TileW, tr: TileR, tl: TileL, tc: TileC):
+                          tw: TileW, tr: TileR, tl: TileL, tc: TileC, tb: TileB, tg: TileG):
         lanes = slots0.shape[1]
         for row in range(slots0.shape[0]):  # a thread its own slots'
             for l in range(lane, lanes, bd):
@@ -406,7 +412,7 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
         @wp.func
         def constraints(f: int, lane: int, bd: int, m: GroupModel, s: GroupState, c: GroupControl, p: StepParams,
                         slots0: wp.array2d(dtype=int), slots1: wp.array2d(dtype=int), tx: TileX, tq: TileX, tw: TileW,
-                        tr: TileR, tl: TileL, tc: TileC):
+                        tr: TileR, tl: TileL, tc: TileC, tb: TileB, tg: TileG):
             lanes = slots0.shape[1]
             worst = float(0.0)
             for row in range(slots0.shape[0]):  # a row's constraints share no particle: one per thread
@@ -444,7 +450,7 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
 
     @wp.func
     def contact(f: int, lane: int, bd: int, m: GroupModel, s: GroupState, c: GroupControl, p: StepParams, slots0: wp.array2d(dtype=int),
-                slots1: wp.array2d(dtype=int), tx: TileX, tq: TileX, tw: TileW, tr: TileR, tl: TileL, tc: TileC):
+                slots1: wp.array2d(dtype=int), tx: TileX, tq: TileX, tw: TileW, tr: TileR, tl: TileL, tc: TileC, tb: TileB, tg: TileG):
         n = s.pos.shape[0]
         zf = m.z_floor[f]
         for r in range(0, n, bd):  # board contact after each sweep
@@ -458,7 +464,7 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
 
     @wp.func
     def sleep(f: int, lane: int, bd: int, m: GroupModel, s: GroupState, c: GroupControl, p: StepParams, slots0: wp.array2d(dtype=int),
-              slots1: wp.array2d(dtype=int), tx: TileX, tq: TileX, tw: TileW, tr: TileR, tl: TileL, tc: TileC):
+              slots1: wp.array2d(dtype=int), tx: TileX, tq: TileX, tw: TileW, tr: TileR, tl: TileL, tc: TileC, tb: TileB, tg: TileG):
         # every lane reads the state and the count before the reduction's barrier, after which
         # lane 0 writes them (a lane reading the count lane 0 had written would decide apart)
         state = s.active[f]
@@ -485,7 +491,7 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
     @wp.func
     def long_range(f: int, lane: int, bd: int, m: GroupModel, s: GroupState, c: GroupControl, p: StepParams,
                    slots0: wp.array2d(dtype=int), slots1: wp.array2d(dtype=int), tx: TileX, tq: TileX, tw: TileW,
-                   tr: TileR, tl: TileL, tc: TileC):
+                   tr: TileR, tl: TileL, tc: TileC, tb: TileB, tg: TileG):
         # constraints.attacher's: a thread's own particles, the anchors read from the tile (they are
         # held, and no thread moves them), then the barrier
         if c.attach[0, f] >= 0:  # the same in every lane: the block branches together
@@ -568,8 +574,9 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
         return term
 
     def linear_curv(groups):
-        """``curv(f, p, tr, count)``: each family's terms of z.(h^2 K) z in turn, z in
-        ``p.delta``, summed as step.bending_stage's chain sums them."""
+        """``curv(c, p, src, tr) -> z.(h^2 K) z`` terms of linear constraint ``c`` (a row of
+        ``p.bend_lin``), z in tile ``src`` from ``n_pad`` on: the branch of its family among
+        ``groups`` (:func:`linear_rows`), by its rest row."""
         k, lo, hi = groups[0]
         arity, b = families[k][1], families[k][5]
         combine = linear_combination(b, wp.float32)
@@ -577,31 +584,31 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
         others = None if last else linear_curv(groups[1:])
 
         @wp.func
-        def curv(f: int, p: StepParams, tr: TileR, count: int):
+        def curv(c: int, p: StepParams, src: TileB, tr: TileR):
+            c0 = p.bend_lin[c, 0]
+            row = c0 >> wp.static(2 * INDEX_BITS)
             acc = wp.vec3(0.0)
-            for c in range(count):
-                c0 = p.bend_lin[c, 0]
-                row = c0 >> wp.static(2 * INDEX_BITS)
-                if row >= wp.static(lo) and row < wp.static(hi):
-                    c1 = p.bend_lin[c, 1]
-                    z0 = p.delta[c0 & wp.static(_MASK), f]
-                    z1 = p.delta[(c0 >> wp.static(INDEX_BITS)) & wp.static(_MASK), f]
-                    if wp.static(arity == 2):
-                        cz = wp.static(combine)(z0, z1)
-                    if wp.static(arity == 3):
-                        cz = wp.static(combine)(z0, z1, p.delta[c1 & wp.static(_MASK), f])
-                    if wp.static(arity == 4):
-                        cz = wp.static(combine)(z0, z1, p.delta[c1 & wp.static(_MASK), f],
-                                                p.delta[(c1 >> wp.static(INDEX_BITS)) & wp.static(_MASK), f])
-                    acc = acc + descent_terms(cz, stiffness_h2(tr[row], p.alpha[row]))
-            if wp.static(not last):
-                acc = acc + wp.static(others)(f, p, tr, count)
+            if row >= wp.static(lo) and row < wp.static(hi):
+                c1 = p.bend_lin[c, 1]
+                z0 = src[wp.static(n_pad) + (c0 & wp.static(_MASK))]
+                z1 = src[wp.static(n_pad) + ((c0 >> wp.static(INDEX_BITS)) & wp.static(_MASK))]
+                if wp.static(arity == 2):
+                    cz = wp.static(combine)(z0, z1)
+                if wp.static(arity == 3):
+                    cz = wp.static(combine)(z0, z1, src[wp.static(n_pad) + (c1 & wp.static(_MASK))])
+                if wp.static(arity == 4):
+                    cz = wp.static(combine)(z0, z1, src[wp.static(n_pad) + (c1 & wp.static(_MASK))],
+                                            src[wp.static(n_pad) + ((c1 >> wp.static(INDEX_BITS)) & wp.static(_MASK))])
+                acc = descent_terms(cz, stiffness_h2(tr[row], p.alpha[row]))
+            else:
+                if wp.static(not last):
+                    acc = wp.static(others)(c, p, src, tr)
             return acc
 
         return curv
 
     if linear:
-        gather_term, curv_terms = linear_term(linear), linear_curv(linear)
+        gather_term, curv_term = linear_term(linear), linear_curv(linear)
 
         def gather(diag: bool):
             """``gathered(q_, p, src, tr)``: a particle's h^2 (K x)_i and (``diag``) h^2 K_ii, its
@@ -627,8 +634,10 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
         @wp.func
         def bending(f: int, lane: int, bd: int, m: GroupModel, s: GroupState, c: GroupControl, p: StepParams,
                     slots0: wp.array2d(dtype=int), slots1: wp.array2d(dtype=int), tx: TileX, tq: TileX, tw: TileW,
-                    tr: TileR, tl: TileL, tc: TileC):
-            # step.bending_stage's, a thread's own particles at a time; the scratch in memory
+                    tr: TileR, tl: TileL, tc: TileC, tb: TileB, tg: TileG):
+            # step.bending_stage's, a thread's own particles at a time; the scratch in shared
+            # tiles: x_t in tb[0, n_pad), z and the relaxed positions in tb[n_pad, 2 n_pad), h^2 K_ii
+            # in tg[0, n_pad), the partial sums after them
             n = s.pos.shape[0]
             creased = False
             if wp.static(flags.creases):
@@ -637,61 +646,76 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
                 q_ = r + lane
                 ok = q_ < n
                 x = wp.vec3(0.0)
+                xt = wp.vec3(0.0)
                 if ok:
                     x = tx[q_]
                     xt = x
                     if wp.static(flags.creases):
                         if creased:
                             xt = x + crease_load(tw[q_], s.crease_force[q_, f], p.h)
-                    p.target[q_, f] = xt
                     x = wp.where(tw[q_] > 0.0, x - p.accel_h2, x)
+                _store_vec3(tb, q_, xt, ok)
                 _store_vec3(tx, q_, x, ok)
             wp.tile_scatter_masked(tx, 0, wp.vec3(0.0), False)  # the barrier
             for r in range(0, n, bd):  # 2. steepest descent: z, and h^2 K_ii
                 q_ = r + lane
-                if q_ < n:
+                ok = q_ < n
+                z = wp.vec3(0.0)
+                dg = float(0.0)
+                if ok:
                     y, dg = gathered_diag(q_, p, tx, tr)
                     load = p.accel_h2
                     if wp.static(flags.creases):
                         if creased:
                             load = load + crease_load(tw[q_], s.crease_force[q_, f], p.h)
                     z, _t = descent_direction(tw[q_], y, load)
-                    p.delta[q_, f] = z
-                    p.diag[q_, f] = dg
+                _store_vec3(tb, wp.static(n_pad) + q_, z, ok)
+                _store_float(tg, q_, dg, ok)
             wp.tile_scatter_masked(tx, 0, wp.vec3(0.0), False)
-            if lane == 0:  # the sums in the generic order
+            for w in range(lane, wp.static(SUM_LANES), bd):  # the partial sums (bending.SUM_LANES), a lane's own
                 num = wp.vec3(0.0)
                 motion = float(0.0)
-                for q_ in range(n):
-                    num = num + mass_terms(p.delta[q_, f], tw[q_])
+                for q_ in range(w, n, wp.static(SUM_LANES)):
+                    num = num + mass_terms(tb[wp.static(n_pad) + q_], tw[q_])
                     motion = motion + descent_motion(tx[q_] - tq[q_], tw[q_])
-                each, alen, blend = descent_step(num, curv_terms(f, p, tr, p.bend_lin.shape[0]), motion)
-                p.target[n, f] = each
-                p.target[n + 1, f] = wp.vec3(alen, blend, 0.0)
+                cv = wp.vec3(0.0)
+                for k in range(w, p.bend_lin.shape[0], wp.static(SUM_LANES)):
+                    cv = cv + curv_term(k, p, tb, tr)
+                _store_vec3(tb, wp.static(2 * n_pad) + w, num, True)
+                _store_vec3(tb, wp.static(2 * n_pad + SUM_LANES) + w, cv, True)
+                _store_float(tg, wp.static(n_pad) + w, motion, True)
             wp.tile_scatter_masked(tx, 0, wp.vec3(0.0), False)
-            each = p.target[n, f]
-            alen = p.target[n + 1, f][0]
-            blend = p.target[n + 1, f][1]
+            num = wp.vec3(0.0)  # every lane adds them in order, alike
+            curv = wp.vec3(0.0)
+            motion = float(0.0)
+            for w in range(wp.static(SUM_LANES)):
+                num = num + tb[wp.static(2 * n_pad) + w]
+                curv = curv + tb[wp.static(2 * n_pad + SUM_LANES) + w]
+                motion = motion + tg[wp.static(n_pad) + w]
+            each, alen, blend = descent_step(num, curv, motion)
             for r in range(0, n, bd):
                 q_ = r + lane
                 ok = q_ < n
                 x = wp.vec3(0.0)
                 if ok:
-                    x = descent_move(tx[q_], p.delta[q_, f], each, alen, blend)
+                    x = descent_move(tx[q_], tb[wp.static(n_pad) + q_], each, alen, blend)
                 _store_vec3(tx, q_, x, ok)
             wp.tile_scatter_masked(tx, 0, wp.vec3(0.0), False)
             for r in range(0, n, bd):  # 3. a damped Jacobi sweep, from every position before it
                 q_ = r + lane
-                if q_ < n:
-                    y, _dg = gathered(q_, p, tx, tr)  # h^2 K_ii is step 2's, in p.diag
-                    p.delta[q_, f] = relax(tx[q_], p.target[q_, f], tw[q_], y, p.diag[q_, f], float(BEND_OMEGA))
+                ok = q_ < n
+                x = wp.vec3(0.0)
+                if ok:
+                    y, _dg = gathered(q_, p, tx, tr)  # h^2 K_ii is step 2's
+                    x = relax(tx[q_], tb[q_], tw[q_], y, tg[q_], float(BEND_OMEGA))
+                _store_vec3(tb, wp.static(n_pad) + q_, x, ok)
             wp.tile_scatter_masked(tx, 0, wp.vec3(0.0), False)
             for r in range(0, n, bd):
                 q_ = r + lane
                 ok = q_ < n
                 x = wp.vec3(0.0)
                 if ok:
-                    x = p.delta[q_, f]
+                    x = tb[wp.static(n_pad) + q_]
                 _store_vec3(tx, q_, x, ok)
             wp.tile_scatter_masked(tx, 0, wp.vec3(0.0), False)
     impl = {"verlet": verlet, "frame_impact": frame_impact, "reset_multipliers": reset_multipliers,
@@ -705,7 +729,7 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
             @wp.func
             def nothing(f: int, lane: int, bd: int, m: GroupModel, s: GroupState, c: GroupControl, p: StepParams,
                         slots0: wp.array2d(dtype=int), slots1: wp.array2d(dtype=int), tx: TileX, tq: TileX,
-                        tw: TileW, tr: TileR, tl: TileL, tc: TileC):
+                        tw: TileW, tr: TileR, tl: TileL, tc: TileC, tb: TileB, tg: TileG):
                 pass
 
             return nothing
@@ -716,9 +740,9 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
         @wp.func
         def both(f: int, lane: int, bd: int, m: GroupModel, s: GroupState, c: GroupControl, p: StepParams,
                  slots0: wp.array2d(dtype=int), slots1: wp.array2d(dtype=int), tx: TileX, tq: TileX, tw: TileW,
-                 tr: TileR, tl: TileL, tc: TileC):
-            wp.static(head)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc)
-            wp.static(tail)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc)
+                 tr: TileR, tl: TileL, tc: TileC, tb: TileB, tg: TileG):
+            wp.static(head)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc, tb, tg)
+            wp.static(tail)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc, tb, tg)
 
         return both
 
@@ -743,6 +767,8 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
         tr = wp.tile_zeros(shape=r_pad, dtype=float, storage="shared")
         tl = wp.tile_zeros(shape=l_pad, dtype=float, storage="shared")
         tc = wp.tile_zeros(shape=c_pad, dtype=wp.vec3, storage="shared")
+        tb = wp.tile_zeros(shape=b_pad, dtype=wp.vec3, storage="shared")
+        tg = wp.tile_zeros(shape=g_pad, dtype=float, storage="shared")
         for r in range(0, wp.static(rest_rows), bd):  # rest data (the load's barrier covers it)
             k = r + lane
             ok = k < wp.static(rest_rows)
@@ -770,18 +796,18 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
                 _store_vec3(tc, q_, kept, ok)
         wp.tile_scatter_masked(tw, 0, 0.0, False)  # the barrier
         for _sub in range(p.substeps):
-            wp.static(substep)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc)
+            wp.static(substep)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc, tb, tg)
             if wp.static(later):  # frame.py: the later sweeps' directions
                 now = bool(False)
                 last = float(1.0e30)
             for it in range(p.sweeps_max):
                 if wp.static(later):
                     if now:
-                        wp.static(sweep_on)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc)
+                        wp.static(sweep_on)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc, tb, tg)
                     else:
-                        wp.static(sweep)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc)
+                        wp.static(sweep)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc, tb, tg)
                 else:
-                    wp.static(sweep)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc)
+                    wp.static(sweep)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc, tb, tg)
                 if wp.static(flags.converge):  # the same value in every lane: the block leaves together
                     res = p.residual[f]
                     if sweeps_done(it, p.iterations, p.sweeps_tight, state == AWAKE, res, p.tol2, p.tol2_loose):
@@ -789,7 +815,7 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
                     if wp.static(later):
                         now = sweeps_turn(now, it, p.iterations, res, last)
                         last = res
-        wp.static(end)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc)
+        wp.static(end)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc, tb, tg)
         for r in range(0, n, bd):  # store the flier once
             q_ = r + lane
             if q_ < n:
@@ -814,8 +840,9 @@ def supports(nx: int, ny: int, config, carried: bool = False, families=None) -> 
     families = families_for(config) if families is None else families
     xpbd = any(f.keeps_multiplier for f in families)
     if xpbd or carried:  # the multipliers' and carries' tiles beside the flier's (positions,
-        # previous ones, masses) and the block's two reductions, a lane each
+        # previous ones, masses), the bending stage's scratch and the block's two reductions, a lane each
         topo = topology(nx, ny, tuple(families), config.solver == "colored")
         lam = 4 * lam_capacity(topo) if xpbd else 0
-        return padded(nx * ny) * (40 if carried else 28) + lam + 20 * topo.lanes + 64 <= SHARED_BYTES
+        bend = 28 * (padded(nx * ny) + SUM_LANES) if any(f.linear for f in families) else 0
+        return padded(nx * ny) * (40 if carried else 28) + lam + bend + 20 * topo.lanes + 64 <= SHARED_BYTES
     return True

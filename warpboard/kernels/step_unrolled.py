@@ -29,7 +29,7 @@ import os
 import sys
 import tempfile
 
-from .bending import linear_combination
+from .bending import SUM_LANES, linear_combination
 from .constraints import ATTACH_SLACK, MAX_ATTACH
 from .frame import FRAME_END, FRAME_START, SUBSTEP, SWEEP, StepFlags, stages, sweeps_on
 from .wind import vertex_triangles
@@ -117,24 +117,28 @@ class _Emit:
     def _linear_pass(self, d: int, mode: str) -> None:
         """step.bending_stage's pass over the linear families, into registers: "diag" and "grad"
         add each constraint's b_a h^2 k C to y{p} (and "diag" h^2 k b_a^2 to g{p}); "curv" sums
-        each family's terms of z.(h^2 K) z into acc{k}, z in y{p}."""
+        the terms of z.(h^2 K) z into curv (bending.SUM_LANES partial sums), z in y{p}."""
         src = "y" if mode == "curv" else "x"
-        for k, (fam, index, rows) in enumerate(zip(self.topo.families, self.topo.index, self.topo.rest_rows)):
-            if not fam.linear:
-                continue
-            if mode == "curv":
-                self.out(d, f"acc{k} = wp.vec3(0.0)")
-            for parts, row in zip(index.tolist(), rows.tolist()):
-                self.out(d, f"cv = COMBINE{k}({', '.join(f'{src}{p}' for p in parts)})")
-                self.out(d, f"kh2 = F.stiffness_h2(r{row}, alpha{k})")
-                if mode == "curv":
-                    self.out(d, f"acc{k} = acc{k} + F.descent_terms(cv, kh2)")
-                    continue
-                self.out(d, "g = cv * kh2")
-                for b, p in zip(fam.coefficients, parts):
-                    self.out(d, f"y{p} = y{p} + g * float({float(b)!r})")
-                    if mode == "diag":
-                        self.out(d, f"g{p} = g{p} + kh2 * float({float(b) * float(b)!r})")
+        lin = [(k, fam, parts, row) for k, (fam, index, rows) in
+               enumerate(zip(self.topo.families, self.topo.index, self.topo.rest_rows)) if fam.linear
+               for parts, row in zip(index.tolist(), rows.tolist())]
+        if mode == "curv":  # SUM_LANES partial sums, each over the constraints j = lane (mod SUM_LANES)
+            self.out(d, "curv = wp.vec3(0.0)")
+            for lane in range(min(SUM_LANES, len(lin))):
+                self.out(d, "part = wp.vec3(0.0)")
+                for k, fam, parts, row in lin[lane::SUM_LANES]:
+                    self.out(d, f"cv = COMBINE{k}({', '.join(f'{src}{p}' for p in parts)})")
+                    self.out(d, f"part = part + F.descent_terms(cv, F.stiffness_h2(r{row}, alpha{k}))")
+                self.out(d, "curv = curv + part")
+            return
+        for k, fam, parts, row in lin:
+            self.out(d, f"cv = COMBINE{k}({', '.join(f'{src}{p}' for p in parts)})")
+            self.out(d, f"kh2 = F.stiffness_h2(r{row}, alpha{k})")
+            self.out(d, "g = cv * kh2")
+            for b, p in zip(fam.coefficients, parts):
+                self.out(d, f"y{p} = y{p} + g * float({float(b)!r})")
+                if mode == "diag":
+                    self.out(d, f"g{p} = g{p} + kh2 * float({float(b) * float(b)!r})")
 
     def bending(self, d: int) -> None:  # step.bending_stage, the prediction xt{p}, h^2 K x and z y{p}, h^2 K_ii g{p}
         n, creases = self.n, self.flags.creases
@@ -149,20 +153,21 @@ class _Emit:
         self._linear_pass(d, "diag")
         self.out(d, "num = wp.vec3(0.0)")
         self.out(d, "motion = float(0.0)")
-        for p in range(n):
-            self.out(d, "load = accel_h2")
-            if creases:
-                self.out(d, "if creased:")
-                self.out(d + 1, f"load = load + F.crease_load(w{p}, s.crease_force[{p}, f], h)")
-            self.out(d, f"y{p}, tt = F.descent_direction(w{p}, y{p}, load)")
-            self.out(d, "num = num + tt")
-            self.out(d, f"motion = motion + F.descent_motion(x{p} - q{p}, w{p})")
+        for lane in range(min(SUM_LANES, n)):  # the partial sums (bending.SUM_LANES)
+            self.out(d, "part = wp.vec3(0.0)")
+            self.out(d, "moved = float(0.0)")
+            for p in range(lane, n, SUM_LANES):
+                self.out(d, "load = accel_h2")
+                if creases:
+                    self.out(d, "if creased:")
+                    self.out(d + 1, f"load = load + F.crease_load(w{p}, s.crease_force[{p}, f], h)")
+                self.out(d, f"y{p}, tt = F.descent_direction(w{p}, y{p}, load)")
+                self.out(d, "part = part + tt")
+                self.out(d, f"moved = moved + F.descent_motion(x{p} - q{p}, w{p})")
+            self.out(d, "num = num + part")
+            self.out(d, "motion = motion + moved")
         self._linear_pass(d, "curv")
-        linear = [k for k, fam in enumerate(self.topo.families) if fam.linear]
-        total = f"acc{linear[-1]}"
-        for k in reversed(linear[:-1]):  # right-nested, as step.bending_stage's chain sums
-            total = f"(acc{k} + {total})"
-        self.out(d, f"each, alen, blend = F.descent_step(num, {total}, motion)")
+        self.out(d, "each, alen, blend = F.descent_step(num, curv, motion)")
         for p in range(n):
             self.out(d, f"x{p} = F.descent_move(x{p}, y{p}, each, alen, blend)")
             self.out(d, f"y{p} = wp.vec3(0.0)")

@@ -107,13 +107,11 @@ def group_structs(scalar):
         alpha: wp.array(dtype=scalar)  #: compliance / h^2 of each rest row's family, 1/kg
         sleep_move2: scalar  #: (sleep_speed h)^2, m^2
         sleep_frames: int
-        delta: wp.array2d(dtype=vec3)  #: Jacobi corrections, or the bending's h^2 K x and z (else (1, 1))
-        #: the bending's x_t, the Verlet prediction, m, and (the tiled design's, in rows n and n + 1)
-        #: its step 2's lengths for each coordinate, and its single length and blend (else (1, 1))
-        target: wp.array2d(dtype=vec3)
+        delta: wp.array2d(dtype=vec3)  #: Jacobi corrections, or the generic design's bending's h^2 K x and z (else (1, 1))
+        target: wp.array2d(dtype=vec3)  #: the generic design's bending's x_t, the Verlet prediction, m (else (1, 1))
         bend_lin: wp.array2d(dtype=int)  #: the tiled design's linear constraints, (C, 2) packed (else (1, 2))
         bend_inc: wp.array2d(dtype=int)  #: the tiled design's particles' linear constraints (n, k) (else (1, 1))
-        diag: wp.array2d(dtype=scalar)  #: the bending's h^2 K_ii, kg (else (1, 1))
+        diag: wp.array2d(dtype=scalar)  #: the generic design's bending's h^2 K_ii, kg (else (1, 1))
         lam: wp.array2d(dtype=scalar)  #: XPBD multipliers, (constraints, slots) (else (1, 1))
         sweeps_max: int  #: the most sweeps a substep (StepFlags.converge; else ``iterations``)
         tol2: scalar  #: (tolerance)^2: a sweep whose largest stretch correction over rest is under it is the last
