@@ -6,7 +6,7 @@
 For each flier count: boards of A4 fliers (7x7) on two top pins in a gusty breeze (the board of
 benchmarks/accuracy.py's timing), one a variant: the paper model (the default), its sweeps
 fixed at 2 a substep (``tolerance=0``), without its long-range attachments, in colour order
-(``solver="colored"``: the tiled kernel on CUDA, where ``kernel="auto"`` takes it), the seed
+(``solver="colored"``), the tiled kernel in grid and colour order (``kernel="tiled"``), the seed
 (``solver="seed"``) and the chords at 3 x 4. The boards are built and warmed up first, then timed in ``--rounds`` interleaved rounds of ``--frames`` frames
 each (synchronised), so that a shared machine's load falls on every variant alike; the median
 round is reported, with the ratio to the seed.
@@ -30,6 +30,9 @@ VARIANTS = {
     "paper 7 x 2, fixed sweeps": dict(tolerance=0.0),
     "paper 7 x 2, no long-range": dict(long_range=False),
     "paper 7 x 2, colour order": dict(solver="colored"),
+    "paper 7 x 2, tiled": dict(kernel="tiled"),
+    "paper 7 x 2, colour order, tiled": dict(solver="colored", kernel="tiled"),
+    "paper 7 x 2, tiled, fixed sweeps": dict(kernel="tiled", tolerance=0.0),
     "seed (1 x 15)": dict(solver="seed"),
     "chords 3 x 4": dict(model="chords"),
 }

@@ -29,7 +29,8 @@
 #   seed's scheme: benchmarks/default_cost.py at 1,000 and 100,000 fliers (COST_VARIANTS: which of
 #   its variants, beside the seed); every design at 512, 1024
 #   and 2048 px (1,000 fliers) at both qualities, with what kernel="auto" picks; 1M fliers of 7x7 at
-#   the defaults with wind and four grabs.
+#   the defaults with wind and four grabs (MILLION_KERNELS: which designs). COST_LIMIT, MILLION_LIMIT or
+#   PX_LIMIT=0 leaves that part out.
 set -u
 OUT=${OUT:-benchmarks/results}
 SECTIONS=${SECTIONS:-collisions}
@@ -42,15 +43,15 @@ if [[ $SECTIONS == *collisions* ]]; then
     tail -10 "$OUT/collisions_gpu.log"
 fi
 if [[ $SECTIONS == *paper* ]]; then
-    timeout ${COST_LIMIT:-170} python3 benchmarks/default_cost.py --device cuda:0 --fliers ${COST_SIZES:-1000,100000} \
+    [[ ${COST_LIMIT:-170} == 0 ]] || timeout ${COST_LIMIT:-170} python3 benchmarks/default_cost.py --device cuda:0 --fliers ${COST_SIZES:-1000,100000} \
         ${COST_VARIANTS:+--variants "$COST_VARIANTS"} > "$OUT/default_cost.log" 2>&1
     echo "default_cost rc $?"
     tail -12 "$OUT/default_cost.log"
-    timeout ${MILLION_LIMIT:-170} python3 benchmarks/gpu_scale.py --device cuda:0 --frames 50 --sections designs \
-        --design-sizes 1000000 --design-quality default --design-kernels auto --out "$OUT/million" > "$OUT/million.log" 2>&1
+    [[ ${MILLION_LIMIT:-170} == 0 ]] || timeout ${MILLION_LIMIT:-170} python3 benchmarks/gpu_scale.py --device cuda:0 --frames 50 --sections designs \
+        --design-sizes 1000000 --design-quality default --design-kernels ${MILLION_KERNELS:-auto} --out "$OUT/million" > "$OUT/million.log" 2>&1
     echo "million rc $?"
     tail -3 "$OUT/million.log"
-    timeout ${PX_LIMIT:-230} python3 benchmarks/gpu_scale.py --device cuda:0 --frames 50 --sections designs \
+    [[ ${PX_LIMIT:-230} == 0 ]] || timeout ${PX_LIMIT:-230} python3 benchmarks/gpu_scale.py --device cuda:0 --frames 50 --sections designs \
         --design-sizes 1000 --design-quality default,seed --design-textures ${PX_TEXTURES:-512,1024,2048} \
         --design-kernels ${PX_KERNELS:-generic,unrolled,tiled,tiled-grid,auto} --out "$OUT/px" > "$OUT/px.log" 2>&1
     echo "px rc $?"
