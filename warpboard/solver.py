@@ -134,7 +134,7 @@ class _GroupPlan:
         p.delta = wp.zeros((gm.n, cap) if self.flags.jacobi or scratch else (1, 1), dtype=vec3, device=d)
         p.target = wp.zeros((gm.n, cap) if scratch else (1, 1), dtype=vec3, device=d)
         p.diag = wp.zeros((gm.n, cap) if scratch else (1, 1), dtype=sc, device=d)
-        p.bend_lin, p.bend_inc = step_tiled.bending_tables(topo, d)
+        p.bend_lin, p.bend_inc, p.bend_coef = step_tiled.bending_tables(topo, d)
         p.lam = wp.zeros((max(topo.constraint_count, 1), cap) if self.flags.xpbd else (1, 1), dtype=sc, device=d)
         p.turn = wp.zeros(cap if self.flags.contacts else 1, dtype=wp.vec2i, device=d)
         p.turn_last = wp.zeros(cap if self.flags.contacts else 1, dtype=sc, device=d)

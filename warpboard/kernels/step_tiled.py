@@ -22,6 +22,7 @@
 # with wp.config.enable_cpu_blocks it runs a lane per slot as CUDA does, fibers that switch at each
 # barrier (a test runs it so, which proves the barriers).
 import functools
+from typing import Any
 
 import numpy as np
 import warp as wp
@@ -127,40 +128,46 @@ def slot_tables(topo, lanes: int, device) -> tuple:
     return _TABLES[key][1:]
 
 
-def bending_table(topo) -> tuple[np.ndarray, np.ndarray]:
-    """The linear families' constraints for the bending stage: ``(lin, inc)``, int32: ``lin``
-    (C, 2), each constraint packed as the slot table's two words (its rest row tells its family),
-    families in order; ``inc`` (n, k): each particle's constraints in that order, ``index | slot
-    << 16`` (slot: its place in the constraint), -1 past its last."""
+def bending_table(topo) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The linear families' constraints for the bending stage: ``(lin, inc, coef)``: ``lin``
+    (C, 2) int32, each constraint packed as the slot table's two words (its rest row tells its
+    family), families in order; ``inc`` (n, k) int32: each particle's constraints in that order,
+    ``index | slot << 16`` (slot: its place in the constraint), -1 past its last; ``coef`` (n, k,
+    2) float32: the particle's weight b_a in each of them, and b_a^2 (0 past its last)."""
     lin, per = [], [[] for _ in range(topo.n)]
     for fam, index, rows in zip(topo.families, topo.index, topo.rest_rows):
         if not fam.linear:
             continue
         for parts, row in zip(index.tolist(), rows.tolist()):
             for a, q in enumerate(parts):
-                per[q].append(len(lin) | a << 16)
+                b = float(fam.coefficients[a])
+                per[q].append((len(lin) | a << 16, b, b * b))
             parts = parts + [0] * (4 - len(parts))
             lin.append((parts[0] | parts[1] << INDEX_BITS | int(row) << (2 * INDEX_BITS), parts[2] | parts[3] << INDEX_BITS))
     width = max([len(v) for v in per] + [1])
     inc = np.full((topo.n, width), -1, dtype=np.int64)
+    coef = np.zeros((topo.n, width, 2), dtype=np.float32)
     for q, v in enumerate(per):
-        inc[q, :len(v)] = v
-    return np.asarray(lin or [(0, 0)], dtype=np.int32).reshape(-1, 2), inc.astype(np.int32)
+        inc[q, :len(v)] = [e for e, _, _ in v]
+        coef[q, :len(v)] = [(b, bb) for _, b, bb in v]
+    return np.asarray(lin or [(0, 0)], dtype=np.int32).reshape(-1, 2), inc.astype(np.int32), coef
 
 
 _BENDING: dict = {}
 
 
 def bending_tables(topo, device) -> tuple:
-    """:func:`bending_table` on ``device`` (made once per topology and device); (1, 2) and (1, 1)
-    stand-ins without linear families."""
+    """:func:`bending_table` on ``device`` (made once per topology and device); (1, 2), (1, 1) and
+    (1, 1) stand-ins without linear families."""
     key = (id(topo), str(device))
     if key not in _BENDING:
         if any(f.linear for f in topo.families):
-            lin, inc = bending_table(topo)
+            lin, inc, coef = bending_table(topo)
         else:
             lin, inc = np.zeros((1, 2), dtype=np.int32), np.full((1, 1), -1, dtype=np.int32)
-        _BENDING[key] = (topo, wp.array(lin, dtype=int, device=device), wp.array(inc, dtype=int, device=device))
+            coef = np.zeros((1, 1, 2), dtype=np.float32)
+        _BENDING[key] = (topo, wp.array(lin, dtype=int, device=device), wp.array(inc, dtype=int, device=device),
+                         wp.array(coef, dtype=wp.vec2, device=device))
     return _BENDING[key][1:]
 
 
@@ -190,9 +197,10 @@ def family_rows(topo) -> tuple:
 
 
 def linear_rows(topo) -> tuple:
-    """The linear families for the bending stage: ``((family index, first rest row, end), ...)``."""
-    return tuple((k, topo.rest_offset[k], topo.rest_offset[k] + fam.rest_count())
-                 for k, fam in enumerate(topo.families) if fam.linear)
+    """The linear families for the bending stage: ``((family index, first rest row, end,
+    constraints), ...)``."""
+    return tuple((k, topo.rest_offset[k], topo.rest_offset[k] + fam.rest_count(), len(index))
+                 for k, (fam, index) in enumerate(zip(topo.families, topo.index)) if fam.linear)
 
 
 #: shared memory the XPBD variant may take a block. Warp opts a tile kernel in to more dynamic
@@ -200,6 +208,7 @@ def linear_rows(topo) -> tuple:
 #: CU_FUNC_ATTRIBUTE_MAX_DYNAMIC_SHARED_SIZE_BYTES, up to 227 KB on an H100), but a block that
 #: large leaves a few on an SM; kept at the default until a card has timed bigger ones
 SHARED_BYTES = 48 * 1024
+MAX_REGISTERS = None
 
 
 @functools.cache
@@ -229,10 +238,13 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
     g_pad = n_pad + SUM_LANES if linear else 1
     TileB = wp.tile(dtype=wp.vec3, shape=(b_pad,), storage="shared")
     TileG = wp.tile(dtype=float, shape=(g_pad,), storage="shared")
+    n_lin = sum(count for *_, count in linear)  # the linear constraints, each its h^2 k C in a tile
+    k_pad = max(32 * -(-n_lin // 32), 1)
+    TileK = wp.tile(dtype=wp.vec3, shape=(k_pad,), storage="shared")
 
     @wp.func
     def verlet(f: int, lane: int, bd: int, m: GroupModel, s: GroupState, c: GroupControl, p: StepParams, slots0: wp.array2d(dtype=int),
-               slots1: wp.array2d(dtype=int), tx: TileX, tq: TileX, tw: TileW, tr: TileR, tl: TileL, tc: TileC, tb: TileB, tg: TileG):
+               slots1: wp.array2d(dtype=int), tx: TileX, tq: TileX, tw: TileW, tr: TileR, tl: TileL, tc: TileC, tb: TileB, tg: TileG, tk: TileK):
         n = s.pos.shape[0]
         for r in range(0, n, bd):
             q_ = r + lane
@@ -257,7 +269,7 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
     @wp.func
     def frame_impact(f: int, lane: int, bd: int, m: GroupModel, s: GroupState, c: GroupControl, p: StepParams,
                      slots0: wp.array2d(dtype=int), slots1: wp.array2d(dtype=int), tx: TileX, tq: TileX, tw: TileW,
-                     tr: TileR, tl: TileL, tc: TileC, tb: TileB, tg: TileG):
+                     tr: TileR, tl: TileL, tc: TileC, tb: TileB, tg: TileG, tk: TileK):
         n = s.pos.shape[0]
         allow = _allow(wp.min(m.cell[0, f], m.cell[1, f]), p.accel_h2)
         keep = float(1.0)  # the flier's impact on the frame (board_contact.py)
@@ -281,7 +293,7 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
     @wp.func
     def reset_multipliers(f: int, lane: int, bd: int, m: GroupModel, s: GroupState, c: GroupControl, p: StepParams,
                           slots0: wp.array2d(dtype=int), slots1: wp.array2d(dtype=int), tx: TileX, tq: TileX,
-                          tw: TileW, tr: TileR, tl: TileL, tc: TileC, tb: TileB, tg: TileG):
+                          tw: TileW, tr: TileR, tl: TileL, tc: TileC, tb: TileB, tg: TileG, tk: TileK):
         lanes = slots0.shape[1]
         for row in range(slots0.shape[0]):  # a thread its own slots'
             for l in range(lane, lanes, bd):
@@ -310,6 +322,8 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
             return (row >= wp.static(lo) and row < wp.static(hi)) or wp.static(rest_of)(row)
 
         return inside
+
+    linear_spans = in_spans([(lo, hi) for _, lo, hi, _ in linear])  # the bending stage's rest rows
 
     @wp.func
     def no_family(c0: int, c1: int, index: int, p: StepParams, tx: TileX, tq: TileX, tw: TileW, tr: TileR,
@@ -412,7 +426,7 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
         @wp.func
         def constraints(f: int, lane: int, bd: int, m: GroupModel, s: GroupState, c: GroupControl, p: StepParams,
                         slots0: wp.array2d(dtype=int), slots1: wp.array2d(dtype=int), tx: TileX, tq: TileX, tw: TileW,
-                        tr: TileR, tl: TileL, tc: TileC, tb: TileB, tg: TileG):
+                        tr: TileR, tl: TileL, tc: TileC, tb: TileB, tg: TileG, tk: TileK):
             lanes = slots0.shape[1]
             worst = float(0.0)
             for row in range(slots0.shape[0]):  # a row's constraints share no particle: one per thread
@@ -450,7 +464,7 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
 
     @wp.func
     def contact(f: int, lane: int, bd: int, m: GroupModel, s: GroupState, c: GroupControl, p: StepParams, slots0: wp.array2d(dtype=int),
-                slots1: wp.array2d(dtype=int), tx: TileX, tq: TileX, tw: TileW, tr: TileR, tl: TileL, tc: TileC, tb: TileB, tg: TileG):
+                slots1: wp.array2d(dtype=int), tx: TileX, tq: TileX, tw: TileW, tr: TileR, tl: TileL, tc: TileC, tb: TileB, tg: TileG, tk: TileK):
         n = s.pos.shape[0]
         zf = m.z_floor[f]
         for r in range(0, n, bd):  # board contact after each sweep
@@ -464,7 +478,7 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
 
     @wp.func
     def sleep(f: int, lane: int, bd: int, m: GroupModel, s: GroupState, c: GroupControl, p: StepParams, slots0: wp.array2d(dtype=int),
-              slots1: wp.array2d(dtype=int), tx: TileX, tq: TileX, tw: TileW, tr: TileR, tl: TileL, tc: TileC, tb: TileB, tg: TileG):
+              slots1: wp.array2d(dtype=int), tx: TileX, tq: TileX, tw: TileW, tr: TileR, tl: TileL, tc: TileC, tb: TileB, tg: TileG, tk: TileK):
         # every lane reads the state and the count before the reduction's barrier, after which
         # lane 0 writes them (a lane reading the count lane 0 had written would decide apart)
         state = s.active[f]
@@ -491,7 +505,7 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
     @wp.func
     def long_range(f: int, lane: int, bd: int, m: GroupModel, s: GroupState, c: GroupControl, p: StepParams,
                    slots0: wp.array2d(dtype=int), slots1: wp.array2d(dtype=int), tx: TileX, tq: TileX, tw: TileW,
-                   tr: TileR, tl: TileL, tc: TileC, tb: TileB, tg: TileG):
+                   tr: TileR, tl: TileL, tc: TileC, tb: TileB, tg: TileG, tk: TileK):
         # constraints.attacher's: a thread's own particles, the anchors read from the tile (they are
         # held, and no thread moves them), then the barrier
         if c.attach[0, f] >= 0:  # the same in every lane: the block branches together
@@ -528,116 +542,107 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
     (stiffness_h2, descent_direction, descent_terms, descent_motion, descent_step, descent_move, relax, mass_terms,
      crease_load) = bending_funcs(wp.float32)
 
-    def linear_term(groups):
-        """``term(e, p, src, tr) -> (b_a h^2 k C, h^2 k b_a^2)`` of incidence ``e`` (constraint
-        index | slot << 16 of bending_table), C of the positions in tile ``src``: the branch of
-        its family among ``groups`` (:func:`linear_rows`), by its rest row."""
-        k, lo, hi = groups[0]
-        arity, b = families[k][1], families[k][5]
-        combine = linear_combination(b, wp.float32)
-        bb = tuple(float(v) for v in b) + (0.0,) * (4 - arity)
-        sq = tuple(v * v for v in bb)
-        last = len(groups) == 1
-        others = None if last else linear_term(groups[1:])
-
-        @wp.func
-        def term(e: int, p: StepParams, src: TileX, tr: TileR):
-            c = e & 0xFFFF
-            a = e >> 16
-            c0 = p.bend_lin[c, 0]
-            row = c0 >> wp.static(2 * INDEX_BITS)
-            gy = wp.vec3(0.0)
-            gd = float(0.0)
-            if row >= wp.static(lo) and row < wp.static(hi):
-                c1 = p.bend_lin[c, 1]
-                x0 = src[c0 & wp.static(_MASK)]
-                x1 = src[(c0 >> wp.static(INDEX_BITS)) & wp.static(_MASK)]
-                if wp.static(arity == 2):
-                    cv = wp.static(combine)(x0, x1)
-                if wp.static(arity == 3):
-                    cv = wp.static(combine)(x0, x1, src[c1 & wp.static(_MASK)])
-                if wp.static(arity == 4):
-                    cv = wp.static(combine)(x0, x1, src[c1 & wp.static(_MASK)],
-                                            src[(c1 >> wp.static(INDEX_BITS)) & wp.static(_MASK)])
-                kh2 = stiffness_h2(tr[row], p.alpha[row])
-                bs = wp.where(a == 0, wp.static(bb[0]), wp.where(a == 1, wp.static(bb[1]),
-                              wp.where(a == 2, wp.static(bb[2]), wp.static(bb[3]))))
-                ss = wp.where(a == 0, wp.static(sq[0]), wp.where(a == 1, wp.static(sq[1]),
-                              wp.where(a == 2, wp.static(sq[2]), wp.static(sq[3]))))
-                gy = (cv * kh2) * float(bs)
-                gd = kh2 * float(ss)
-            else:
-                if wp.static(not last):
-                    gy, gd = wp.static(others)(e, p, src, tr)
-            return gy, gd
-
-        return term
-
-    def linear_curv(groups):
-        """``curv(c, p, src, tr) -> z.(h^2 K) z`` terms of linear constraint ``c`` (a row of
-        ``p.bend_lin``), z in tile ``src`` from ``n_pad`` on: the branch of its family among
-        ``groups`` (:func:`linear_rows`), by its rest row."""
-        k, lo, hi = groups[0]
+    def linear_value(groups, curvature: bool):
+        """``value(c, p, src, off, tr) -> vec3`` of linear constraint ``c`` (a row of
+        ``p.bend_lin``), C of the vectors in tile ``src`` from ``off`` on, ``tr`` its rest row's h^2 k
+        (the kernel's load puts it in place of the rest value): h^2 k C (its force's share, times
+        b_a at particle a), or with ``curvature`` its terms of z.(h^2 K) z; the branch of its
+        family among ``groups`` (:func:`linear_rows`), by its rest row."""
+        k, lo, hi, _ = groups[0]
         arity, b = families[k][1], families[k][5]
         combine = linear_combination(b, wp.float32)
         last = len(groups) == 1
-        others = None if last else linear_curv(groups[1:])
+        others = None if last else linear_value(groups[1:], curvature)
 
         @wp.func
-        def curv(c: int, p: StepParams, src: TileB, tr: TileR):
+        def value(c: int, p: StepParams, src: Any, off: int, tr: TileR):
             c0 = p.bend_lin[c, 0]
             row = c0 >> wp.static(2 * INDEX_BITS)
             acc = wp.vec3(0.0)
             if row >= wp.static(lo) and row < wp.static(hi):
                 c1 = p.bend_lin[c, 1]
-                z0 = src[wp.static(n_pad) + (c0 & wp.static(_MASK))]
-                z1 = src[wp.static(n_pad) + ((c0 >> wp.static(INDEX_BITS)) & wp.static(_MASK))]
+                x0 = src[off + (c0 & wp.static(_MASK))]
+                x1 = src[off + ((c0 >> wp.static(INDEX_BITS)) & wp.static(_MASK))]
                 if wp.static(arity == 2):
-                    cz = wp.static(combine)(z0, z1)
+                    cv = wp.static(combine)(x0, x1)
                 if wp.static(arity == 3):
-                    cz = wp.static(combine)(z0, z1, src[wp.static(n_pad) + (c1 & wp.static(_MASK))])
+                    cv = wp.static(combine)(x0, x1, src[off + (c1 & wp.static(_MASK))])
                 if wp.static(arity == 4):
-                    cz = wp.static(combine)(z0, z1, src[wp.static(n_pad) + (c1 & wp.static(_MASK))],
-                                            src[wp.static(n_pad) + ((c1 >> wp.static(INDEX_BITS)) & wp.static(_MASK))])
-                acc = descent_terms(cz, stiffness_h2(tr[row], p.alpha[row]))
+                    cv = wp.static(combine)(x0, x1, src[off + (c1 & wp.static(_MASK))],
+                                            src[off + ((c1 >> wp.static(INDEX_BITS)) & wp.static(_MASK))])
+                if wp.static(curvature):
+                    acc = descent_terms(cv, tr[row])
+                else:
+                    acc = cv * tr[row]
             else:
                 if wp.static(not last):
-                    acc = wp.static(others)(c, p, src, tr)
+                    acc = wp.static(others)(c, p, src, off, tr)
             return acc
 
-        return curv
+        return value
 
     if linear:
-        gather_term, curv_term = linear_term(linear), linear_curv(linear)
+        force_of, curv_term = linear_value(linear, False), linear_value(linear, True)
+        n_linear = n_lin
 
-        def gather(diag: bool):
-            """``gathered(q_, p, src, tr)``: a particle's h^2 (K x)_i and (``diag``) h^2 K_ii, its
-            constraints in order."""
+        @wp.func
+        def forces(lane: int, bd: int, p: StepParams, tx: TileX, tr: TileR, tk: TileK):
+            """Each linear constraint's h^2 k C of the positions in ``tx``, into ``tk`` (a lane's own
+            constraints; the caller's barrier follows)."""
+            for r in range(0, wp.static(n_linear), bd):
+                c = r + lane
+                ok = c < wp.static(n_linear)
+                g = wp.vec3(0.0)
+                if ok:
+                    g = force_of(c, p, tx, 0, tr)
+                _store_vec3(tk, c, g, ok)
 
-            @wp.func
-            def gathered(q_: int, p: StepParams, src: TileX, tr: TileR):
-                y = wp.vec3(0.0)
+        @wp.func
+        def gathered(q_: int, p: StepParams, tk: TileK):
+            """A particle's h^2 (K x)_i: its constraints' h^2 k C (in ``tk``) times its b_a, in order."""
+            y = wp.vec3(0.0)
+            for j in range(p.bend_inc.shape[1]):
+                e = p.bend_inc[q_, j]
+                if e >= 0:
+                    y = y + tk[e & 0xFFFF] * p.bend_coef[q_, j][0]
+            return y
+
+        @wp.func
+        def bending_load(f: int, lane: int, bd: int, m: GroupModel, p: StepParams, tr: TileR, tg: TileG):
+            """At the kernel's load: each linear rest row's h^2 k = 1 / (rest alpha) in place of its
+            rest value (only the bending stage reads those rows), then (after a barrier) each
+            particle's h^2 K_ii, fixed over the frame, into ``tg``; the caller's barrier follows."""
+            for r in range(0, wp.static(rest_rows), bd):
+                k = r + lane
+                ok = k < wp.static(rest_rows)
+                kh2 = float(0.0)
+                if ok:
+                    ok = wp.static(linear_spans)(k)
+                    if ok:
+                        kh2 = stiffness_h2(m.rest[k, f], p.alpha[k])
+                _store_float(tr, k, kh2, ok)
+            wp.tile_scatter_masked(tr, 0, 0.0, False)  # the barrier
+            n = m.nx * m.ny
+            for r in range(0, n, bd):
+                q_ = r + lane
+                ok = q_ < n
                 dg = float(0.0)
-                for j in range(p.bend_inc.shape[1]):
-                    e = p.bend_inc[q_, j]
-                    if e >= 0:
-                        gy, gd = gather_term(e, p, src, tr)
-                        y = y + gy
-                        if wp.static(diag):
-                            dg = dg + gd
-                return y, dg
-
-            return gathered
-
-        gathered_diag, gathered = gather(True), gather(False)
+                if ok:
+                    for j in range(p.bend_inc.shape[1]):
+                        e = p.bend_inc[q_, j]
+                        if e >= 0:
+                            row = p.bend_lin[e & 0xFFFF, 0] >> wp.static(2 * INDEX_BITS)
+                            dg = dg + tr[row] * p.bend_coef[q_, j][1]
+                _store_float(tg, q_, dg, ok)
 
         @wp.func
         def bending(f: int, lane: int, bd: int, m: GroupModel, s: GroupState, c: GroupControl, p: StepParams,
                     slots0: wp.array2d(dtype=int), slots1: wp.array2d(dtype=int), tx: TileX, tq: TileX, tw: TileW,
-                    tr: TileR, tl: TileL, tc: TileC, tb: TileB, tg: TileG):
-            # step.bending_stage's, a thread's own particles at a time; the scratch in shared
-            # tiles: x_t in tb[0, n_pad), z and the relaxed positions in tb[n_pad, 2 n_pad), h^2 K_ii
-            # in tg[0, n_pad), the partial sums after them
+                    tr: TileR, tl: TileL, tc: TileC, tb: TileB, tg: TileG, tk: TileK):
+            # step.bending_stage's, a thread's own particles (and linear constraints) at a time; the
+            # scratch in shared tiles: x_t in tb[0, n_pad), z and the relaxed positions in
+            # tb[n_pad, 2 n_pad), h^2 K_ii in tg[0, n_pad) (bending_load's), the partial sums after
+            # them, each constraint's h^2 k C in tk
             n = s.pos.shape[0]
             creased = False
             if wp.static(flags.creases):
@@ -657,20 +662,19 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
                 _store_vec3(tb, q_, xt, ok)
                 _store_vec3(tx, q_, x, ok)
             wp.tile_scatter_masked(tx, 0, wp.vec3(0.0), False)  # the barrier
-            for r in range(0, n, bd):  # 2. steepest descent: z, and h^2 K_ii
+            forces(lane, bd, p, tx, tr, tk)
+            wp.tile_scatter_masked(tx, 0, wp.vec3(0.0), False)
+            for r in range(0, n, bd):  # 2. steepest descent: z
                 q_ = r + lane
                 ok = q_ < n
                 z = wp.vec3(0.0)
-                dg = float(0.0)
                 if ok:
-                    y, dg = gathered_diag(q_, p, tx, tr)
                     load = p.accel_h2
                     if wp.static(flags.creases):
                         if creased:
                             load = load + crease_load(tw[q_], s.crease_force[q_, f], p.h)
-                    z, _t = descent_direction(tw[q_], y, load)
+                    z, _t = descent_direction(tw[q_], gathered(q_, p, tk), load)
                 _store_vec3(tb, wp.static(n_pad) + q_, z, ok)
-                _store_float(tg, q_, dg, ok)
             wp.tile_scatter_masked(tx, 0, wp.vec3(0.0), False)
             for w in range(lane, wp.static(SUM_LANES), bd):  # the partial sums (bending.SUM_LANES), a lane's own
                 num = wp.vec3(0.0)
@@ -679,8 +683,8 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
                     num = num + mass_terms(tb[wp.static(n_pad) + q_], tw[q_])
                     motion = motion + descent_motion(tx[q_] - tq[q_], tw[q_])
                 cv = wp.vec3(0.0)
-                for k in range(w, p.bend_lin.shape[0], wp.static(SUM_LANES)):
-                    cv = cv + curv_term(k, p, tb, tr)
+                for k in range(w, wp.static(n_linear), wp.static(SUM_LANES)):
+                    cv = cv + curv_term(k, p, tb, wp.static(n_pad), tr)
                 _store_vec3(tb, wp.static(2 * n_pad) + w, num, True)
                 _store_vec3(tb, wp.static(2 * n_pad + SUM_LANES) + w, cv, True)
                 _store_float(tg, wp.static(n_pad) + w, motion, True)
@@ -701,13 +705,14 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
                     x = descent_move(tx[q_], tb[wp.static(n_pad) + q_], each, alen, blend)
                 _store_vec3(tx, q_, x, ok)
             wp.tile_scatter_masked(tx, 0, wp.vec3(0.0), False)
-            for r in range(0, n, bd):  # 3. a damped Jacobi sweep, from every position before it
+            forces(lane, bd, p, tx, tr, tk)  # 3. a damped Jacobi sweep, from every position before it
+            wp.tile_scatter_masked(tx, 0, wp.vec3(0.0), False)
+            for r in range(0, n, bd):
                 q_ = r + lane
                 ok = q_ < n
                 x = wp.vec3(0.0)
                 if ok:
-                    y, _dg = gathered(q_, p, tx, tr)  # h^2 K_ii is step 2's
-                    x = relax(tx[q_], tb[q_], tw[q_], y, tg[q_], float(BEND_OMEGA))
+                    x = relax(tx[q_], tb[q_], tw[q_], gathered(q_, p, tk), tg[q_], float(BEND_OMEGA))
                 _store_vec3(tb, wp.static(n_pad) + q_, x, ok)
             wp.tile_scatter_masked(tx, 0, wp.vec3(0.0), False)
             for r in range(0, n, bd):
@@ -729,7 +734,7 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
             @wp.func
             def nothing(f: int, lane: int, bd: int, m: GroupModel, s: GroupState, c: GroupControl, p: StepParams,
                         slots0: wp.array2d(dtype=int), slots1: wp.array2d(dtype=int), tx: TileX, tq: TileX,
-                        tw: TileW, tr: TileR, tl: TileL, tc: TileC, tb: TileB, tg: TileG):
+                        tw: TileW, tr: TileR, tl: TileL, tc: TileC, tb: TileB, tg: TileG, tk: TileK):
                 pass
 
             return nothing
@@ -740,9 +745,9 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
         @wp.func
         def both(f: int, lane: int, bd: int, m: GroupModel, s: GroupState, c: GroupControl, p: StepParams,
                  slots0: wp.array2d(dtype=int), slots1: wp.array2d(dtype=int), tx: TileX, tq: TileX, tw: TileW,
-                 tr: TileR, tl: TileL, tc: TileC, tb: TileB, tg: TileG):
-            wp.static(head)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc, tb, tg)
-            wp.static(tail)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc, tb, tg)
+                 tr: TileR, tl: TileL, tc: TileC, tb: TileB, tg: TileG, tk: TileK):
+            wp.static(head)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc, tb, tg, tk)
+            wp.static(tail)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc, tb, tg, tk)
 
         return both
 
@@ -752,7 +757,7 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
     later = sweeps_on(flags, any(fam[4] for fam in families))
     sweep_on = sequence([impl[name] for name in stages(SWEEP, flags, later=True)])
 
-    @wp.kernel(module="unique", enable_backward=False)
+    @wp.kernel(module="unique", enable_backward=False, cuda_max_registers=MAX_REGISTERS)
     def step_fliers_tiled(slots0: wp.array2d(dtype=int), slots1: wp.array2d(dtype=int), m: GroupModel, s: GroupState,
                           c: GroupControl, p: StepParams):
         f, lane = wp.tid()
@@ -769,6 +774,7 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
         tc = wp.tile_zeros(shape=c_pad, dtype=wp.vec3, storage="shared")
         tb = wp.tile_zeros(shape=b_pad, dtype=wp.vec3, storage="shared")
         tg = wp.tile_zeros(shape=g_pad, dtype=float, storage="shared")
+        tk = wp.tile_zeros(shape=k_pad, dtype=wp.vec3, storage="shared")
         for r in range(0, wp.static(rest_rows), bd):  # rest data (the load's barrier covers it)
             k = r + lane
             ok = k < wp.static(rest_rows)
@@ -795,19 +801,22 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
                     kept = s.carry[q_, f]
                 _store_vec3(tc, q_, kept, ok)
         wp.tile_scatter_masked(tw, 0, 0.0, False)  # the barrier
+        if wp.static(bool(linear)):
+            bending_load(f, lane, bd, m, p, tr, tg)
+            wp.tile_scatter_masked(tw, 0, 0.0, False)
         for _sub in range(p.substeps):
-            wp.static(substep)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc, tb, tg)
+            wp.static(substep)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc, tb, tg, tk)
             if wp.static(later):  # frame.py: the later sweeps' directions
                 now = bool(False)
                 last = float(1.0e30)
             for it in range(p.sweeps_max):
                 if wp.static(later):
                     if now:
-                        wp.static(sweep_on)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc, tb, tg)
+                        wp.static(sweep_on)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc, tb, tg, tk)
                     else:
-                        wp.static(sweep)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc, tb, tg)
+                        wp.static(sweep)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc, tb, tg, tk)
                 else:
-                    wp.static(sweep)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc, tb, tg)
+                    wp.static(sweep)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc, tb, tg, tk)
                 if wp.static(flags.converge):  # the same value in every lane: the block leaves together
                     res = p.residual[f]
                     if sweeps_done(it, p.iterations, p.sweeps_tight, state == AWAKE, res, p.tol2, p.tol2_loose):
@@ -815,7 +824,7 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
                     if wp.static(later):
                         now = sweeps_turn(now, it, p.iterations, res, last)
                         last = res
-        wp.static(end)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc, tb, tg)
+        wp.static(end)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc, tb, tg, tk)
         for r in range(0, n, bd):  # store the flier once
             q_ = r + lane
             if q_ < n:

@@ -111,6 +111,7 @@ def group_structs(scalar):
         target: wp.array2d(dtype=vec3)  #: the generic design's bending's x_t, the Verlet prediction, m (else (1, 1))
         bend_lin: wp.array2d(dtype=int)  #: the tiled design's linear constraints, (C, 2) packed (else (1, 2))
         bend_inc: wp.array2d(dtype=int)  #: the tiled design's particles' linear constraints (n, k) (else (1, 1))
+        bend_coef: wp.array2d(dtype=wp.vec2)  #: their weights b_a and b_a^2 in them, float32 (n, k) (else (1, 1))
         diag: wp.array2d(dtype=scalar)  #: the generic design's bending's h^2 K_ii, kg (else (1, 1))
         lam: wp.array2d(dtype=scalar)  #: XPBD multipliers, (constraints, slots) (else (1, 1))
         sweeps_max: int  #: the most sweeps a substep (StepFlags.converge; else ``iterations``)
