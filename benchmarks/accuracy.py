@@ -44,6 +44,7 @@ VARIANTS = {
     "paper 5 x 3 fixed": dict(substeps=5, iterations=3, tolerance=0.0),
     "paper 14 x 1 fixed": dict(substeps=14, iterations=1, tolerance=0.0),
     "paper 7 x 2, no long-range": dict(long_range=False),
+    "paper 7 x 2, colour order": dict(solver="colored"),
     "seed (GS 15 it, approx sqrt)": SEED,
     "exact sqrt": dict(SEED, sqrt="exact"),
     "GS by colour groups": dict(SEED, solver="colored"),
@@ -74,16 +75,17 @@ ERRORS = ["stretch_max", "stretch_rms", "period_error", "energy_lost", "gust_rms
           "hang_max", "drag_stretch_max", "pull_stretch_max", "held_arc_rms"]
 
 
-def timing_board(n: int, config: wb.SimConfig, device, wind=True) -> wb.Board:
-    """n A4 fliers (7x7) pinned at their top corners, on a board sized to hold them in a grid. They
-    never fall asleep: the timings are of the solver (a resting board is timed apart, in gpu_scale.py)."""
+def timing_board(n: int, config: wb.SimConfig, device, wind=True, px: int = 512) -> wb.Board:
+    """n A4 fliers (7x7 at ``px`` 512, 11x11 at 1024, 18x18 at 2048) pinned at their top corners,
+    on a board sized to hold them in a grid. They never fall asleep: the timings are of the solver
+    (a resting board is timed apart, in gpu_scale.py)."""
     cols = max(1, int(math.ceil(math.sqrt(n))))
     rows = int(math.ceil(n / cols))
     cfg = dataclasses.replace(config, wind=wb.Wind(velocity=(1.5, 0.0, 0.3), gust=0.8, seed=1) if wind else None,
                               sleep_speed=0.0)
     board = wb.Board(size=(0.25 * cols + 0.1, 0.35 * rows + 0.1), config=cfg, device=device)
     centers = [(0.175 + 0.25 * (k % cols), 0.25 + 0.35 * (k // cols)) for k in range(n)]
-    board.add_fliers([accuracy.A4] * n, (512, 512), centers, pins=[[(0.0, 1.0), (1.0, 1.0)]] * n)
+    board.add_fliers([accuracy.A4] * n, (px, px), centers, pins=[[(0.0, 1.0), (1.0, 1.0)]] * n)
     return board
 
 

@@ -489,10 +489,11 @@ def test_colour_order_designs_carry_the_rounding_as_the_generic_kernel(cpu_block
 
 
 def test_auto_kernel_picks_the_fastest_design_for_the_solver_and_board(monkeypatch):
-    """kernel="auto" on CUDA: the tiled kernel for colour-ordered boards of few fliers (and for
-    any number where the unrolled kernel does not apply, XPBD compliance included where its
-    multipliers fit in shared memory), the unrolled one above and for grid order; on the CPU the
-    generic kernel. The pick follows the group's flier count."""
+    """kernel="auto" on CUDA: for the chords, the tiled kernel for colour-ordered boards of few
+    fliers (and for any number where the unrolled kernel does not apply, XPBD compliance included
+    where its multipliers fit in shared memory), the unrolled one above and for grid order; for the
+    paper model the tiled kernel at every count, in either order; on the CPU the generic kernel.
+    The pick follows the group's flier count."""
     from warpboard import solver
 
     def pick(nx, cuda, **kw):
@@ -512,9 +513,12 @@ def test_auto_kernel_picks_the_fastest_design_for_the_solver_and_board(monkeypat
     assert pick(7, False, solver="colored", kernel="tiled") == (False, True, True)
     assert pick(7, False, kernel="tiled") == (False, True, True)  # grid order, asked for
     assert pick(7, True, solver="colored", kernel="unrolled") == (True, False, False)
-    paper = wb.SimConfig()  # the paper model's long-range attachments: unrolled, else generic
-    assert solver.designs(7, 7, paper, True) == (True, False, False)
-    assert solver.designs(11, 11, paper, True) == (False, False, False)
+    paper = wb.SimConfig()  # the paper model: tiled at every count and in either order
+    assert solver.designs(7, 7, paper, True) == (True, True, True)
+    assert solver.designs(11, 11, paper, True) == (False, True, True)
+    assert solver.designs(7, 7, wb.SimConfig(solver="colored"), True) == (True, True, True)
+    assert solver.designs(7, 7, paper, False) == (False, False, False)  # CPU: generic
+    assert solver.designs(7, 7, wb.SimConfig(kernel="unrolled"), True) == (True, False, False)
     assert solver.designs(11, 11, wb.SimConfig(long_range=False, kernel="tiled"), True) == (False, True, True)
 
     monkeypatch.setattr(solver, "AUTO_TILED_MAX_FLIERS", 2)

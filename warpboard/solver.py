@@ -11,9 +11,11 @@ the clock. Designs (``SimConfig.kernel``):
 - ``tiled`` (kernels/step_tiled.py): a block per flier in shared memory (float32 Gauss-Seidel,
   grids of up to 1024 particles, the bending solve and long-range attachments too); the air's
   impulse is a thread-per-particle launch before it.
-- ``auto``: on CUDA the fastest that applies, by the figures in benchmarks/RESULTS.md: with
-  ``solver="colored"``, tiled for groups of at most AUTO_TILED_MAX_FLIERS fliers (any number for
-  grids over 64 particles), else unrolled where it applies, else generic; on the CPU, generic.
+- ``auto``: on CUDA the fastest that applies, by the figures in benchmarks/RESULTS.md: for the
+  paper model, tiled (in either order, at every count: the unrolled kernel keeps the bending
+  solve's scratch in registers that spill); for the chords with ``solver="colored"``, tiled for
+  groups of at most AUTO_TILED_MAX_FLIERS fliers (any number for grids over 64 particles), else
+  unrolled where it applies, else generic; on the CPU, generic.
 
 On CUDA the frame is captured as a graph and replayed while nothing it depends on has changed
 (the model's and the control's ``version``, the settings): a finger dragging a flier or a new
@@ -55,16 +57,19 @@ CONTACT_DEPTH_CELLS = 0.5
 
 def designs(nx: int, ny: int, config, cuda: bool, carried: bool = False, families=None) -> tuple[bool, bool, bool]:
     """Which step kernels a group of ``nx * ny`` fliers (``carried``: with the compensated Verlet
-    step) may run: ``(unrolled, tiled, always tiled)``. ``kernel="auto"`` picks on CUDA only: the
-    tiled kernel where the solver allows it (``solver="colored"``; always, where the unrolled
-    kernel does not apply), else the unrolled one, else the generic one. (The tiled kernel runs
-    grid order too, asked for with ``kernel="tiled"``: not yet timed on a card.) On the CPU,
-    "auto" is the generic kernel."""
+    step) may run: ``(unrolled, tiled, always tiled)``. ``kernel="auto"`` picks on CUDA only: for
+    the paper model (families with a bending solve), the tiled kernel in either order wherever it
+    applies; for the chords, the tiled kernel with ``solver="colored"`` (always, where the unrolled
+    kernel does not apply), else the unrolled one, else the generic one. On the CPU, "auto" is the
+    generic kernel."""
+    from .families import families_for
+
     auto = config.kernel == "auto" and cuda
+    paper = any(f.linear for f in (families_for(config) if families is None else families))
     unrolled = (config.kernel == "unrolled" or auto) and step_unrolled.supports(nx, ny, config)
-    tiled = ((config.kernel == "tiled" or (auto and config.solver == "colored"))
+    tiled = ((config.kernel == "tiled" or (auto and (config.solver == "colored" or paper)))
              and step_tiled.supports(nx, ny, config, carried, families))
-    return unrolled, tiled, tiled and (config.kernel == "tiled" or not unrolled)
+    return unrolled, tiled, tiled and (config.kernel == "tiled" or not unrolled or (auto and paper))
 
 
 class _GroupPlan:

@@ -208,7 +208,11 @@ def linear_rows(topo) -> tuple:
 #: CU_FUNC_ATTRIBUTE_MAX_DYNAMIC_SHARED_SIZE_BYTES, up to 227 KB on an H100), but a block that
 #: large leaves a few on an SM; kept at the default until a card has timed bigger ones
 SHARED_BYTES = 48 * 1024
-MAX_REGISTERS = None
+#: registers a thread of the tiled kernel may take (CUDA's __maxnreg__): at 104, its blocks of 32
+#: threads filled 16 of an SM's 64 warps; at 64, 32 (H100, 2026-12-21: the paper model's
+#: converging solve at 100,000 fliers of 7x7 25.0 ms a frame rather than 30.4, in grid order 45.5
+#: rather than 53.2; benchmarks/RESULTS.md, section 0)
+MAX_REGISTERS = 64
 
 
 @functools.cache
