@@ -61,8 +61,9 @@ def _demo(coll, dev):
 def _separated(n):
     def make(coll, dev):
         board = wb.Board(size=(0.3 * n, 1.2), config=wb.SimConfig(collisions=coll, sleep_speed=0.0), device=dev)
-        for k in range(n):  # hung by one corner: they swing, flat, and never meet
-            board.add_flier((0.2, 0.2), (512, 512), center=(0.15 + 0.3 * k, 0.6), pins=[(0.0, 1.0)])
+        # hung by one corner: they swing, flat, and never meet
+        board.add_fliers([(0.2, 0.2)] * n, (512, 512), [(0.15 + 0.3 * k, 0.6) for k in range(n)],
+                         pins=[[(0.0, 1.0)]] * n)
         return board, None
 
     return make
@@ -74,10 +75,9 @@ def _stacks(n):
         rows = -(-(n // 5) // cols)
         board = wb.Board(size=(0.5 * cols + 0.3, 0.6 * rows + 0.3),
                          config=wb.SimConfig(collisions=coll, wind=scenes.BREEZE), device=dev)
-        for k in range(n // 5):
-            cx, cy = 0.3 + 0.5 * (k % cols), 0.35 + 0.6 * (k // cols)
-            for j in range(5):
-                board.add_flier(scenes.A4, (512, 512), center=(cx + 0.02 * j, cy - 0.015 * j), pins=[(0, 1)])
+        centers = [(0.3 + 0.5 * (k % cols) + 0.02 * j, 0.35 + 0.6 * (k // cols) - 0.015 * j)
+                   for k in range(n // 5) for j in range(5)]
+        board.add_fliers([scenes.A4] * len(centers), (512, 512), centers, pins=[[(0, 1)]] * len(centers))
         return board, None
 
     return make
