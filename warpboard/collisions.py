@@ -46,6 +46,52 @@ REPAIR_PASSES = 10
 FIXED_APART = 1e-6
 
 
+_UNKEYED = object()
+
+
+def _arg_key(v):
+    """A launch argument's part of a recorded launch's key: an array by identity, a number or a
+    vector by value (_UNKEYED for anything else)."""
+    if isinstance(v, wp.array):
+        return id(v)
+    if isinstance(v, (bool, int, float, np.integer, np.floating)):
+        return type(v), v
+    try:
+        return type(v), tuple(v)
+    except TypeError:
+        return _UNKEYED
+
+
+class _Launches:
+    """The collider's launches, each recorded once (``wp.launch(record_cmd=True)``) and replayed
+    while its kernel, dimensions and arguments (arrays by identity, numbers by value) are the
+    same: a frame with contacts makes about a thousand launches, and on the CPU packing their
+    arguments cost about as much as running them (the demo, 2026-12-21). Recorded launches keep
+    their arrays alive; :meth:`clear` drops them (the collider does when it makes new arrays)."""
+
+    LIMIT = 4096  #: recorded launches kept before all are dropped
+
+    def __init__(self, device):
+        self.device, self._cmds = device, {}
+
+    def __call__(self, kernel, dim, inputs, outputs=()) -> None:
+        key = (kernel, dim if isinstance(dim, int) else tuple(dim), *map(_arg_key, inputs), None,
+               *map(_arg_key, outputs))
+        if _UNKEYED in key:
+            wp.launch(kernel, dim=dim, inputs=inputs, outputs=outputs, device=self.device)
+            return
+        entry = self._cmds.get(key)
+        if entry is None:
+            if len(self._cmds) >= self.LIMIT:
+                self._cmds.clear()
+            cmd = wp.launch(kernel, dim=dim, inputs=inputs, outputs=outputs, device=self.device, record_cmd=True)
+            entry = self._cmds[key] = (cmd, inputs, outputs)
+        entry[0].launch()
+
+    def clear(self) -> None:
+        self._cmds.clear()
+
+
 class Contacts:
     """The arrays the sweeps' paper-paper contacts read (kernels/types.py, GroupControl), over the
     collision stage's vertices, triangles and fliers; ``gid``: per group key, each slot's flier."""
@@ -77,14 +123,14 @@ class Contacts:
         of the group runs only the rest (collide.park_fliers)."""
         c = self.collider
         _, state, slots, _, k, first = self._part(key)
-        wp.launch(collide.park_fliers, dim=k, device=c.board.device,
-                  inputs=[c.sweeping, first, slots, int(sweeping)], outputs=[state.active])
+        c.launch(collide.park_fliers, dim=k,
+                 inputs=[c.sweeping, first, slots, int(sweeping)], outputs=[state.active])
 
     def unpark(self, key) -> None:
         """The group ``key``'s fliers set aside by :meth:`park` back to their states."""
         _, state, slots, _, k, _ = self._part(key)
-        wp.launch(collide.unpark_fliers, dim=k, device=self.collider.board.device, inputs=[slots],
-                  outputs=[state.active])
+        self.collider.launch(collide.unpark_fliers, dim=k, inputs=[slots],
+                             outputs=[state.active])
 
     def _part(self, key) -> tuple:
         """The collider's part (Collider.parts) of the group ``key``."""
@@ -125,6 +171,7 @@ class Collider:
         self.version = -1
         self._active = self._rounds = 0
         self._narrow = {}
+        self.launch = _Launches(board.device)
 
     # -------------------------------------------------------------------- layout
     def _rebuild(self) -> None:
@@ -134,6 +181,7 @@ class Collider:
         # per group key, the indices into its slots of all its fliers, and of those that sweep in
         # contact this frame (_sweep_candidates)
         self._every, self._picked, self._snapshots = {}, {}, {}
+        self.launch.clear()
         tris, edges, tri_f, edge_f, vert_f = [], [], [], [], []
         sp, sl, su, pstart = [], [], [], [0]  # the stretch pairs (metrics.constraint_pairs), per flier
         vstart, tstart, estart = [0], [0], [0]
@@ -284,7 +332,7 @@ class Collider:
         where they are to where their velocities take them in the frame, come within the
         paper's thickness and CANDIDATE_MARGIN of another's (or that are folded) hand their
         particles' candidate triangles to the step. Reads back the active flags."""
-        board, d = self.board, self.board.device
+        board = self.board
         if self.version != board.model.version:
             self._rebuild()
         self._rounds, self._active = 0, 0
@@ -300,13 +348,13 @@ class Collider:
             # particle's velocity is then its glide to the finger's target over the frame
             grab_kernels.launch_hold(board.control.groups[group.key], state, group.substeps if glide else 0)
             motion = collide.transfer_kernels(group.scalar)[2]
-            wp.launch(motion, dim=(group.n, k), device=d,
-                      inputs=[state.pos, state.prev, group.inv_mass, slots, base, 1.0 / group.h],
-                      outputs=[self.v0, self.w])
+            self.launch(motion, dim=(group.n, k),
+                        inputs=[state.pos, state.prev, group.inv_mass, slots, base, 1.0 / group.h],
+                        outputs=[self.v0, self.w])
         dt = board.config.dt
         if self._last_frame == board.frame - 1:
-            wp.launch(paper_contact.frame_velocity, dim=self.n_verts, device=d, inputs=[self.x0, self.w, dt],
-                      outputs=[self.x_last, self.v0])
+            self.launch(paper_contact.frame_velocity, dim=self.n_verts, inputs=[self.x0, self.w, dt],
+                        outputs=[self.x_last, self.v0])
         else:
             wp.copy(self.x_last, self.x0)
         self._last_frame = board.frame
@@ -319,19 +367,20 @@ class Collider:
             self.near.zero_()
             self._candidates = 0
         margin = board.config.thickness + CANDIDATE_MARGIN
-        wp.launch(paper_contact.predict, dim=self.n_verts, device=d, inputs=[self.x0, self.v0, dt], outputs=[self.x1])
+        self.launch(paper_contact.predict, dim=self.n_verts, inputs=[self.x0, self.v0, dt], outputs=[self.x1])
         self.folded.zero_()
-        wp.launch(collide.flier_boxes, dim=self.n_fliers, device=d,
-                  inputs=[self.x0, self.x1, self.flier_vstart, margin], outputs=[self.box_lo, self.box_hi, self.moving])
-        wp.launch(collide.flag_folded, dim=self.tris.shape[0], device=d,
-                  inputs=[self.x0, self.x1, self.tris, self.tri_flier], outputs=[self.folded])
+        self.launch(collide.flier_boxes, dim=self.n_fliers, inputs=[self.x0, self.x1, self.flier_vstart, margin],
+                    outputs=[self.box_lo, self.box_hi, self.moving])
+        self.launch(collide.flag_folded, dim=self.tris.shape[0],
+                    inputs=[self.x0, self.x1, self.tris, self.tri_flier], outputs=[self.folded])
         for group, state, slots, base, k, first in self.parts:  # awake paper can move this frame
-            wp.launch(paper_contact.flag_awake, dim=k, device=d, inputs=[state.active, slots, first],
-                      outputs=[self.moving])
+            self.launch(paper_contact.flag_awake, dim=k, inputs=[state.active, slots, first],
+                        outputs=[self.moving])
         self._flier_tree()
         self.active.zero_()
-        wp.launch(collide.flag_active, dim=self.n_fliers, device=d,
-                  inputs=[self.flier_bvh.id, self.box_lo, self.box_hi, self.moving, self.folded], outputs=[self.active])
+        self.launch(collide.flag_active, dim=self.n_fliers,
+                    inputs=[self.flier_bvh.id, self.box_lo, self.box_hi, self.moving, self.folded],
+                    outputs=[self.active])
         act = np.flatnonzero(self.active.numpy())
         if len(act):
             self._sweep_candidates(act)
@@ -348,30 +397,30 @@ class Collider:
         dt = board.config.dt
         margin = board.config.thickness + CANDIDATE_MARGIN
         n = self._narrow_arrays(act, "sweeps")
-        wp.launch(collide.triangle_boxes, dim=n["tris"].shape[0], device=d,
-                  inputs=[self.x0, self.x1, self.tris, n["tris"], margin], outputs=[n["lo"], n["hi"]])
+        self.launch(collide.triangle_boxes, dim=n["tris"].shape[0],
+                    inputs=[self.x0, self.x1, self.tris, n["tris"], margin], outputs=[n["lo"], n["hi"]])
         if "bvh" in n:
             n["bvh"].refit()
         else:
             n["bvh"] = wp.Bvh(n["lo"], n["hi"])
-        wp.launch(collide.edge_boxes, dim=n["edges"].shape[0], device=d,
-                  inputs=[self.x0, self.x1, self.edges, n["edges"], margin], outputs=[n["elo"], n["ehi"]])
+        self.launch(collide.edge_boxes, dim=n["edges"].shape[0],
+                    inputs=[self.x0, self.x1, self.edges, n["edges"], margin], outputs=[n["elo"], n["ehi"]])
         if "edge_bvh" in n:
             n["edge_bvh"].refit()
         else:
             n["edge_bvh"] = wp.Bvh(n["elo"], n["ehi"])
         self.wake.zero_()
-        wp.launch(paper_contact.find_edge_candidates, dim=n["edges"].shape[0], device=d,
-                  inputs=[self.x0, self.x1, self.w, self.edges, n["edges"], self.edge_flier, self.folded,
-                          self.flier_vstart, self.flier_nx, self.flier_z, n["edge_bvh"].id, n["elo"], n["ehi"],
-                          margin, board.config.thickness],
-                  outputs=[self.ecand, self.near])
-        wp.launch(paper_contact.find_candidates, dim=n["verts"].shape[0], device=d,
-                  inputs=[self.x0, self.x1, self.v0, dt, n["verts"], self.vert_flier, self.tris, n["tris"],
-                          self.tri_flier, self.folded, board.config.sleep_speed, self.flier_vstart, self.flier_nx,
-                          self.flier_z,
-                          n["bvh"].id, margin, board.config.thickness],
-                  outputs=[self.cand, self.near, self.wake, self.rcand, self.rcount])
+        self.launch(paper_contact.find_edge_candidates, dim=n["edges"].shape[0],
+                    inputs=[self.x0, self.x1, self.w, self.edges, n["edges"], self.edge_flier, self.folded,
+                    self.flier_vstart, self.flier_nx, self.flier_z, n["edge_bvh"].id, n["elo"], n["ehi"],
+                    margin, board.config.thickness],
+                    outputs=[self.ecand, self.near])
+        self.launch(paper_contact.find_candidates, dim=n["verts"].shape[0],
+                    inputs=[self.x0, self.x1, self.v0, dt, n["verts"], self.vert_flier, self.tris, n["tris"],
+                    self.tri_flier, self.folded, board.config.sleep_speed, self.flier_vstart, self.flier_nx,
+                    self.flier_z,
+                    n["bvh"].id, margin, board.config.thickness],
+                    outputs=[self.cand, self.near, self.wake, self.rcand, self.rcount])
         self._candidates = 1
         wp.copy(self.sweeping, self.active)  # act's flags, which the checks after each substep overwrite
         self._picked = {}
@@ -382,8 +431,8 @@ class Collider:
                 self._picked[group.key] = wp.array(local.astype(np.int32), dtype=int, device=d)
         self.contacts.near_groups = tuple(dict.fromkeys(self.owner[f][0].key for f in act))
         for group, state, slots, base, k, first in self.parts:
-            wp.launch(collide.wake_touched, dim=k, device=d, inputs=[self.wake, first, slots],
-                      outputs=[state.active, state.rest_frames])
+            self.launch(collide.wake_touched, dim=k, inputs=[self.wake, first, slots],
+                        outputs=[state.active, state.rest_frames])
 
     #: a group's state arrays that a frame writes (state.GroupState)
     STATE_ARRAYS = ("pos", "prev", "carry", "active", "rest_frames", "health", "strained", "creases",
@@ -431,7 +480,7 @@ class Collider:
         x0 = self._check_from
         # a check after an earlier one of the frame: only the groups in contact moved since
         later = x0 is self.x_sub
-        board, d = self.board, self.board.device
+        board = self.board
         gap = max(0.5 * board.config.thickness, 1e-6)
         single = int(board.config.precision == "float32")
         bounds = wp.vec3d(board.size[0], board.size[1], board.config.depth)
@@ -440,13 +489,14 @@ class Collider:
         nf = self.n_fliers
         for a in (self.folded, self.active, self.touched, self.stopped, self.changed, self.zoned):
             a.zero_()
-        wp.launch(collide.flier_boxes, dim=nf, device=d, inputs=[x0, self.x1, self.flier_vstart, gap],
-                  outputs=[self.box_lo, self.box_hi, self.moving])
-        wp.launch(collide.flag_folded, dim=self.tris.shape[0], device=d,
-                  inputs=[x0, self.x1, self.tris, self.tri_flier], outputs=[self.folded])
+        self.launch(collide.flier_boxes, dim=nf, inputs=[x0, self.x1, self.flier_vstart, gap],
+                    outputs=[self.box_lo, self.box_hi, self.moving])
+        self.launch(collide.flag_folded, dim=self.tris.shape[0],
+                    inputs=[x0, self.x1, self.tris, self.tri_flier], outputs=[self.folded])
         self._flier_tree()
-        wp.launch(collide.flag_active, dim=nf, device=d,
-                  inputs=[self.flier_bvh.id, self.box_lo, self.box_hi, self.moving, self.folded], outputs=[self.active])
+        self.launch(collide.flag_active, dim=nf,
+                    inputs=[self.flier_bvh.id, self.box_lo, self.box_hi, self.moving, self.folded],
+                    outputs=[self.active])
         act = np.flatnonzero(self.active.numpy())
         self._active = max(self._active, len(act))
         if len(act) == 0:
@@ -456,10 +506,10 @@ class Collider:
         nv, nt, ne = vert_ids.shape[0], tri_ids.shape[0], edge_ids.shape[0]
 
         def boxes():
-            wp.launch(collide.triangle_boxes, dim=nt, device=d, inputs=[x0, self.x1, self.tris, tri_ids, gap],
-                      outputs=[n["lo"], n["hi"]])
-            wp.launch(collide.edge_boxes, dim=ne, device=d, inputs=[x0, self.x1, self.edges, edge_ids, gap],
-                      outputs=[n["elo"], n["ehi"]])
+            self.launch(collide.triangle_boxes, dim=nt, inputs=[x0, self.x1, self.tris, tri_ids, gap],
+                        outputs=[n["lo"], n["hi"]])
+            self.launch(collide.edge_boxes, dim=ne, inputs=[x0, self.x1, self.edges, edge_ids, gap],
+                        outputs=[n["elo"], n["ehi"]])
 
         def bvhs():
             boxes()
@@ -471,32 +521,32 @@ class Collider:
 
         # 1. proximity
         bvhs()
-        wp.launch(collide.proximity_push, dim=nv, device=d,
-                  inputs=[x0, self.x1, self.w, vert_ids, self.vert_flier, self.tris, tri_ids, self.tri_flier,
-                          self.folded, n["bvh"].id, gap, bounds],
-                  outputs=[n["pushed"], self.changed, self.touched, self.counts])
-        wp.launch(collide.write_pushed, dim=nv, device=d, inputs=[vert_ids, n["pushed"], single], outputs=[self.x1])
+        self.launch(collide.proximity_push, dim=nv,
+                    inputs=[x0, self.x1, self.w, vert_ids, self.vert_flier, self.tris, tri_ids, self.tri_flier,
+                    self.folded, n["bvh"].id, gap, bounds],
+                    outputs=[n["pushed"], self.changed, self.touched, self.counts])
+        self.launch(collide.write_pushed, dim=nv, inputs=[vert_ids, n["pushed"], single], outputs=[self.x1])
         # 2-3. continuous check and impact zones, until nothing collides
         zoned = False
         repaired = False
         wp.copy(self.x_step, self.x1)
-        wp.launch(collide.zone_reset, dim=nv, device=d, inputs=[vert_ids], outputs=[self.zone])
+        self.launch(collide.zone_reset, dim=nv, inputs=[vert_ids], outputs=[self.zone])
         for rounds in range(1, 10 * MAX_ROUNDS):
             bvhs()
             self.hits.zero_()
             first = int(rounds == 1)
-            wp.launch(collide.vertex_face_ccd, dim=nv, device=d,
-                      inputs=[x0, self.x1, vert_ids, self.vert_flier, self.tris, tri_ids, self.tri_flier,
-                              self.folded, n["bvh"].id, gap, self.dirty, first],
-                      outputs=[self.toi, self.touched, self.hits, self.pairs])
-            wp.launch(collide.edge_edge_ccd, dim=ne, device=d,
-                      inputs=[x0, self.x1, self.edges, edge_ids, self.edge_flier, self.folded, n["edge_bvh"].id,
-                              n["elo"], n["ehi"], self.dirty, first],
-                      outputs=[self.toi, self.touched, self.hits, self.pairs])
-            wp.launch(collide.edge_face_crossings, dim=ne, device=d,
-                      inputs=[x0, self.x1, self.edges, edge_ids, self.edge_flier, self.tris, tri_ids,
-                              self.tri_flier, self.folded, n["bvh"].id, n["elo"], n["ehi"], self.dirty, first],
-                      outputs=[self.toi, self.touched, self.hits, self.pairs])
+            self.launch(collide.vertex_face_ccd, dim=nv,
+                        inputs=[x0, self.x1, vert_ids, self.vert_flier, self.tris, tri_ids, self.tri_flier,
+                        self.folded, n["bvh"].id, gap, self.dirty, first],
+                        outputs=[self.toi, self.touched, self.hits, self.pairs])
+            self.launch(collide.edge_edge_ccd, dim=ne,
+                        inputs=[x0, self.x1, self.edges, edge_ids, self.edge_flier, self.folded, n["edge_bvh"].id,
+                        n["elo"], n["ehi"], self.dirty, first],
+                        outputs=[self.toi, self.touched, self.hits, self.pairs])
+            self.launch(collide.edge_face_crossings, dim=ne,
+                        inputs=[x0, self.x1, self.edges, edge_ids, self.edge_flier, self.tris, tri_ids,
+                        self.tri_flier, self.folded, n["bvh"].id, n["elo"], n["ehi"], self.dirty, first],
+                        outputs=[self.toi, self.touched, self.hits, self.pairs])
             self._rounds = max(self._rounds, rounds)
             hits = int(self.hits.numpy()[0])
             if hits == 0:
@@ -504,14 +554,14 @@ class Collider:
                     repaired = True
                     self.dirty.zero_()
                     for _ in range(REPAIR_PASSES):
-                        wp.launch(collide.repair_accumulate, dim=n["pairs"].shape[0], device=d,
-                                  inputs=[n["pairs"], self.spairs, self.srest, self.sone, self.x1, self.w,
-                                          self.stopped, self.zoned], outputs=[self.r_dx, self.r_count])
-                        wp.launch(collide.repair_apply, dim=nv, device=d,
-                                  inputs=[vert_ids, self.r_dx, self.r_count, bounds, single],
-                                  outputs=[self.x1, self.changed, self.dirty])
-                    wp.launch(collide.flag_folded, dim=self.tris.shape[0], device=d,
-                              inputs=[x0, self.x1, self.tris, self.tri_flier], outputs=[self.folded])
+                        self.launch(collide.repair_accumulate, dim=n["pairs"].shape[0],
+                                    inputs=[n["pairs"], self.spairs, self.srest, self.sone, self.x1, self.w,
+                                    self.stopped, self.zoned], outputs=[self.r_dx, self.r_count])
+                        self.launch(collide.repair_apply, dim=nv,
+                                    inputs=[vert_ids, self.r_dx, self.r_count, bounds, single],
+                                    outputs=[self.x1, self.changed, self.dirty])
+                    self.launch(collide.flag_folded, dim=self.tris.shape[0],
+                                inputs=[x0, self.x1, self.tris, self.tri_flier], outputs=[self.folded])
                     continue
                 break
             if self._may_retry:
@@ -519,8 +569,8 @@ class Collider:
                 # start with the contacts that this motion meets, checked after every substep
                 self._may_retry = False
                 self._restore_state()  # x1 still holds the motion's end (no round has responded yet)
-                wp.launch(collide.flag_folded, dim=self.tris.shape[0], device=d,
-                          inputs=[x0, self.x1, self.tris, self.tri_flier], outputs=[self.folded])
+                self.launch(collide.flag_folded, dim=self.tris.shape[0],
+                            inputs=[x0, self.x1, self.tris, self.tri_flier], outputs=[self.folded])
                 self._sweep_candidates(act)
                 self.retry = True
                 return
@@ -529,78 +579,78 @@ class Collider:
                 self._zones(x0, vert_ids, hits, single, bounds)
                 zoned = True
                 self.toi.fill_(1.0e30)
-                wp.launch(collide.flag_folded, dim=self.tris.shape[0], device=d,
-                          inputs=[x0, self.x1, self.tris, self.tri_flier], outputs=[self.folded])
+                self.launch(collide.flag_folded, dim=self.tris.shape[0],
+                            inputs=[x0, self.x1, self.tris, self.tri_flier], outputs=[self.folded])
                 continue
             # slow to settle (or more pairs than the zones' list holds): the colliding particles,
             # after MAX_ROUNDS every particle of every flier in contact, go back to their start
             if rounds >= MAX_ROUNDS:
-                wp.launch(collide.stop_fliers, dim=nv, device=d,
-                          inputs=[vert_ids, self.vert_flier, self.touched], outputs=[self.toi])
+                self.launch(collide.stop_fliers, dim=nv,
+                            inputs=[vert_ids, self.vert_flier, self.touched], outputs=[self.toi])
             self.dirty.zero_()
-            wp.launch(collide.send_back, dim=nv, device=d, inputs=[vert_ids, x0, single, self.toi],
-                      outputs=[self.x1, self.stopped, self.changed, self.dirty, self.counts])
+            self.launch(collide.send_back, dim=nv, inputs=[vert_ids, x0, single, self.toi],
+                        outputs=[self.x1, self.stopped, self.changed, self.dirty, self.counts])
             # sending some particles back and not their neighbours can fold a flat flier onto
             # itself: flag it again, so that the next round tests its own pairs too
-            wp.launch(collide.flag_folded, dim=self.tris.shape[0], device=d,
-                      inputs=[x0, self.x1, self.tris, self.tri_flier], outputs=[self.folded])
+            self.launch(collide.flag_folded, dim=self.tris.shape[0],
+                        inputs=[x0, self.x1, self.tris, self.tri_flier], outputs=[self.folded])
         else:
             raise RuntimeError("collision fail-safe did not settle")  # unreachable: fliers at their start cannot collide
         if zoned:
-            wp.launch(collide.count_flags, dim=nv, device=d, inputs=[self.zoned, vert_ids, 2], outputs=[self.counts])
-        wp.launch(collide.flag_held_back, dim=nv, device=d, inputs=[vert_ids, self.vert_flier, self.zoned, self.stopped],
-                  outputs=[self.held_back])
+            self.launch(collide.count_flags, dim=nv, inputs=[self.zoned, vert_ids, 2], outputs=[self.counts])
+        self.launch(collide.flag_held_back, dim=nv, inputs=[vert_ids, self.vert_flier, self.zoned, self.stopped],
+                    outputs=[self.held_back])
         for group, state, slots, base, k, first in self.parts:
             scatter = collide.transfer_kernels(group.scalar)[1]
-            wp.launch(scatter, dim=(group.n, k), device=d,
-                      inputs=[x0, self.x1, self.stopped, self.zoned, self.changed, slots, base,
-                              1 if later else group.substeps],
-                      outputs=[state.pos, state.prev])
-            wp.launch(collide.wake_touched, dim=k, device=d, inputs=[self.touched, first, slots],
-                      outputs=[state.active, state.rest_frames])
+            self.launch(scatter, dim=(group.n, k),
+                        inputs=[x0, self.x1, self.stopped, self.zoned, self.changed, slots, base,
+                        1 if later else group.substeps],
+                        outputs=[state.pos, state.prev])
+            self.launch(collide.wake_touched, dim=k, inputs=[self.touched, first, slots],
+                        outputs=[state.active, state.rest_frames])
 
     def _zones(self, x0, vert_ids, hits: int, single: int, bounds) -> None:
         """Join the round's ``hits`` colliding pairs into the impact zones and move every zone of
         two or more particles rigidly from where they started (``x0``; collide.zone_*); where
         the pairs join no zones that were apart, the zones that still collide go back to
         ``x0`` instead."""
-        d, nv = self.board.device, vert_ids.shape[0]
+        nv = vert_ids.shape[0]
         grew = False
         while True:
             self.z_changed.zero_()
-            wp.launch(collide.zone_join, dim=hits, device=d, inputs=[self.pairs, hits], outputs=[self.zone, self.z_changed])
+            self.launch(collide.zone_join, dim=hits, inputs=[self.pairs, hits], outputs=[self.zone, self.z_changed])
             if int(self.z_changed.numpy()[0]) == 0:
                 break
             grew = True
-        wp.launch(collide.zone_flatten, dim=nv, device=d, inputs=[vert_ids, self.zone], outputs=[self.root])
+        self.launch(collide.zone_flatten, dim=nv, inputs=[vert_ids, self.zone], outputs=[self.root])
         if not grew:  # the round's pairs are all inside zones that still collide: those go back
             self.z_out.zero_()
-            wp.launch(collide.zone_mark_back, dim=nv, device=d, inputs=[vert_ids, self.root, self.toi],
-                      outputs=[self.z_out])
-            wp.launch(collide.zone_back, dim=nv, device=d, inputs=[vert_ids, self.root, self.z_out, x0, single],
-                      outputs=[self.x1, self.stopped, self.changed, self.dirty, self.counts])
+            self.launch(collide.zone_mark_back, dim=nv, inputs=[vert_ids, self.root, self.toi],
+                        outputs=[self.z_out])
+            self.launch(collide.zone_back, dim=nv, inputs=[vert_ids, self.root, self.z_out, x0, single],
+                        outputs=[self.x1, self.stopped, self.changed, self.dirty, self.counts])
             return
         for a in (self.z_mass, self.z_mx, self.z_mv, self.z_ang, self.z_inertia, self.z_members, self.z_fixed,
                   self.z_fixed_move, self.z_out):
             a.zero_()
-        wp.launch(collide.zone_sums, dim=nv, device=d, inputs=[vert_ids, self.root, x0, self.x_step, self.w],
-                  outputs=[self.z_mass, self.z_mx, self.z_mv, self.z_members, self.z_fixed, self.z_fixed_move])
-        wp.launch(collide.zone_moments, dim=nv, device=d,
-                  inputs=[vert_ids, self.root, x0, self.x_step, self.w, self.z_mass, self.z_mx, self.z_members],
-                  outputs=[self.z_ang, self.z_inertia])
-        wp.launch(collide.zone_move, dim=nv, device=d,
-                  inputs=[vert_ids, self.root, x0, self.w, self.z_mass, self.z_mx, self.z_mv, self.z_members,
-                          self.z_fixed, self.z_ang, self.z_inertia, self.z_fixed_move, self.x_step, bounds, single],
-                  outputs=[self.x1, self.zoned, self.changed, self.dirty, self.z_out])
-        wp.launch(collide.zone_inside, dim=nv, device=d,
-                  inputs=[vert_ids, self.root, self.z_members, self.z_out, x0, self.w, single],
-                  outputs=[self.x1])
+        self.launch(collide.zone_sums, dim=nv, inputs=[vert_ids, self.root, x0, self.x_step, self.w],
+                    outputs=[self.z_mass, self.z_mx, self.z_mv, self.z_members, self.z_fixed, self.z_fixed_move])
+        self.launch(collide.zone_moments, dim=nv,
+                    inputs=[vert_ids, self.root, x0, self.x_step, self.w, self.z_mass, self.z_mx, self.z_members],
+                    outputs=[self.z_ang, self.z_inertia])
+        self.launch(collide.zone_move, dim=nv,
+                    inputs=[vert_ids, self.root, x0, self.w, self.z_mass, self.z_mx, self.z_mv, self.z_members,
+                    self.z_fixed, self.z_ang, self.z_inertia, self.z_fixed_move, self.x_step, bounds, single],
+                    outputs=[self.x1, self.zoned, self.changed, self.dirty, self.z_out])
+        self.launch(collide.zone_inside, dim=nv,
+                    inputs=[vert_ids, self.root, self.z_members, self.z_out, x0, self.w, single],
+                    outputs=[self.x1])
         self.z_split.zero_()  # a zone whose pins and holds move apart goes back (collide.zone_fixed_apart)
-        wp.launch(collide.zone_fixed_apart, dim=nv, device=d,
-                  inputs=[vert_ids, self.root, x0, self.x_step, self.w, self.z_members, self.z_fixed,
-                          self.z_fixed_move, FIXED_APART], outputs=[self.z_split])
-        wp.launch(collide.zone_back, dim=nv, device=d, inputs=[vert_ids, self.root, self.z_split, x0, single],
-                  outputs=[self.x1, self.stopped, self.changed, self.dirty, self.counts])
+        self.launch(collide.zone_fixed_apart, dim=nv,
+                    inputs=[vert_ids, self.root, x0, self.x_step, self.w, self.z_members, self.z_fixed,
+                    self.z_fixed_move, FIXED_APART], outputs=[self.z_split])
+        self.launch(collide.zone_back, dim=nv, inputs=[vert_ids, self.root, self.z_split, x0, single],
+                    outputs=[self.x1, self.stopped, self.changed, self.dirty, self.counts])
 
     def _narrow_arrays(self, act: np.ndarray, use: str) -> dict:
         """Index lists, boxes and BVHs of the narrow phase for active fliers ``act``, kept while the
@@ -610,6 +660,7 @@ class Collider:
         if self._narrow.get(use) is not None and self._narrow[use]["key"] == key:
             return self._narrow[use]
         d = self.board.device
+        self.launch.clear()  # the launches of the last set's arrays
         n = {"key": key,
              "verts": wp.array(_ranges(self.vstart, act), dtype=int, device=d),
              "tris": wp.array(_ranges(self.tstart, act), dtype=int, device=d),
