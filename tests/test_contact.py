@@ -274,3 +274,36 @@ def test_a_zone_whose_pins_and_holds_move_apart_goes_back():
                       wp.array(fixed, dtype=int, device=d), wp.array(fixed_move, dtype=wp.vec3d, device=d), 1e-6],
               outputs=[back])
     assert back.numpy().tolist() == [1, 0, 0, 0, 0, 0]
+
+
+def test_the_collider_s_recorded_launches_give_the_bits_of_plain_ones(monkeypatch):
+    """collisions._Launches replays a recorded launch while its kernel, dimensions and arguments
+    are the same: four overlapping fliers in a gust (contacts and the fail-safe in most frames)
+    end with the same bits as with every launch a plain one, and the recorded run recorded far
+    fewer launches than it made."""
+    from warpboard import collisions
+
+    calls = {"made": 0}
+    made = collisions._Launches.__call__
+
+    def counted(self, *args, **kwargs):
+        calls["made"] += 1
+        return made(self, *args, **kwargs)
+
+    monkeypatch.setattr(collisions._Launches, "__call__", counted)
+
+    def run(record):
+        monkeypatch.setattr(collisions._Launches, "RECORD", record)
+        board, _ = scenes.SCENES["gust_overlap"](wb.SimConfig(collisions=True), device="cpu")
+        active = 0
+        for _ in range(24):
+            board.step()
+            active = max(active, board.collision_stats["active"])
+        return np.concatenate([board.positions(f).reshape(-1, 3) for f in board.fliers]), board, active
+
+    recorded, board, active = run(True)
+    made_recorded, calls["made"] = calls["made"], 0
+    plain, _, _ = run(False)
+    assert active > 0  # the frames had contacts
+    assert 0 < len(board._collider.launch._cmds) < made_recorded / 10
+    assert recorded.tobytes() == plain.tobytes()

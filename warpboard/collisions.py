@@ -70,6 +70,7 @@ class _Launches:
     their arrays alive; :meth:`clear` drops them (the collider does when it makes new arrays)."""
 
     LIMIT = 4096  #: recorded launches kept before all are dropped
+    RECORD = True  #: False: every launch a plain wp.launch (tests compare the two)
 
     def __init__(self, device):
         self.device, self._cmds = device, {}
@@ -77,7 +78,7 @@ class _Launches:
     def __call__(self, kernel, dim, inputs, outputs=()) -> None:
         key = (kernel, dim if isinstance(dim, int) else tuple(dim), *map(_arg_key, inputs), None,
                *map(_arg_key, outputs))
-        if _UNKEYED in key:
+        if _UNKEYED in key or not self.RECORD:
             wp.launch(kernel, dim=dim, inputs=inputs, outputs=outputs, device=self.device)
             return
         entry = self._cmds.get(key)
