@@ -200,11 +200,11 @@ class SimConfig:
     #: carry each move's rounding to the next (kernels/integrate.py), so that short substeps
     #: keep gravity and damping far from the board's origin
     precision: str = "float32"
-    #: "auto": on CUDA the fastest kernel that applies: with solver="colored", the tiled one for
+    #: "auto": on CUDA the fastest kernel that applies: for the paper model the tiled one (in
+    #: either order, at every count); for the chords with solver="colored", the tiled one for
     #: boards of up to 4,500 fliers of a grid shape (any number for grids over 64 particles),
     #: else the register-resident one generated per grid shape (grids of up to 64 particles,
-    #: float32 Gauss-Seidel without long-range attachments), else the generic one; on the CPU the
-    #: generic kernel. "unrolled" asks for the generated kernel on any device wherever it applies;
+    #: float32 Gauss-Seidel), else the generic one; on the CPU the generic kernel. "unrolled" asks for the generated kernel on any device wherever it applies;
     #: "generic" never; "tiled": one thread block per flier, its particles in shared memory (not
     #: with solver="jacobi"). See warpboard/solver.py.
     kernel: str = "auto"
