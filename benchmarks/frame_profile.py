@@ -72,7 +72,7 @@ def main(argv=None):
     ap.add_argument("--sizes", default="1000,10000")
     ap.add_argument("--kernels", default="unrolled,tiled")
     ap.add_argument("--frames", type=int, default=50)
-    ap.add_argument("--default", action="store_true", help="the default quality (3 x 4) instead of the seed's 1 x 15")
+    ap.add_argument("--default", action="store_true", help="the defaults (the paper model, 7 x 2) instead of the seed's 1 x 15")
     ap.add_argument("--json", default=None)
     args = ap.parse_args(argv)
     wp.config.log_level = wp.LOG_WARNING
