@@ -204,9 +204,10 @@ class SimConfig:
     #: either order, at every count); for the chords with solver="colored", the tiled one for
     #: boards of up to 4,500 fliers of a grid shape (any number for grids over 64 particles),
     #: else the register-resident one generated per grid shape (grids of up to 64 particles,
-    #: float32 Gauss-Seidel), else the generic one; on the CPU the generic kernel. "unrolled" asks for the generated kernel on any device wherever it applies;
-    #: "generic" never; "tiled": one thread block per flier, its particles in shared memory (not
-    #: with solver="jacobi"). See warpboard/solver.py.
+    #: float32 Gauss-Seidel), else the generic one; on the CPU the generic kernel. "unrolled"
+    #: asks for the generated kernel on any device wherever it applies; "generic" never; "tiled":
+    #: one thread block per flier, its particles in shared memory (not with solver="jacobi"). See
+    #: warpboard/solver.py.
     kernel: str = "auto"
     gravity: tuple[float, float, float] = (0.0, -9.81, 0.0)  #: m/s^2
     damping: float = 0.5  #: velocity decay rate, 1/s (velocity scales by exp(-damping * t))

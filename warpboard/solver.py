@@ -36,7 +36,6 @@ from .kernels import grab as grab_kernels
 from .kernels import shape_checks, step_tiled, step_unrolled
 from .kernels import sleep as sleep_kernels
 from .kernels.frame import StepFlags
-from .kernels.integrate import carries
 from .kernels.step import advance_clock, projections, step_kernel, sweep_kernels
 from .kernels.types import group_structs, vec_types
 from .kernels.wind import wind_particles_kernel

@@ -247,8 +247,9 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
     TileK = wp.tile(dtype=wp.vec3, shape=(k_pad,), storage="shared")
 
     @wp.func
-    def verlet(f: int, lane: int, bd: int, m: GroupModel, s: GroupState, c: GroupControl, p: StepParams, slots0: wp.array2d(dtype=int),
-               slots1: wp.array2d(dtype=int), tx: TileX, tq: TileX, tw: TileW, tr: TileR, tl: TileL, tc: TileC, tb: TileB, tg: TileG, tk: TileK):
+    def verlet(f: int, lane: int, bd: int, m: GroupModel, s: GroupState, c: GroupControl, p: StepParams,
+               slots0: wp.array2d(dtype=int), slots1: wp.array2d(dtype=int), tx: TileX, tq: TileX, tw: TileW,
+               tr: TileR, tl: TileL, tc: TileC, tb: TileB, tg: TileG, tk: TileK):
         n = s.pos.shape[0]
         for r in range(0, n, bd):
             q_ = r + lane
@@ -467,8 +468,9 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
         return constraints
 
     @wp.func
-    def contact(f: int, lane: int, bd: int, m: GroupModel, s: GroupState, c: GroupControl, p: StepParams, slots0: wp.array2d(dtype=int),
-                slots1: wp.array2d(dtype=int), tx: TileX, tq: TileX, tw: TileW, tr: TileR, tl: TileL, tc: TileC, tb: TileB, tg: TileG, tk: TileK):
+    def contact(f: int, lane: int, bd: int, m: GroupModel, s: GroupState, c: GroupControl, p: StepParams,
+                slots0: wp.array2d(dtype=int), slots1: wp.array2d(dtype=int), tx: TileX, tq: TileX, tw: TileW,
+                tr: TileR, tl: TileL, tc: TileC, tb: TileB, tg: TileG, tk: TileK):
         n = s.pos.shape[0]
         zf = m.z_floor[f]
         for r in range(0, n, bd):  # board contact after each sweep
@@ -481,8 +483,9 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
         wp.tile_scatter_masked(tx, 0, wp.vec3(0.0), False)  # the barrier
 
     @wp.func
-    def sleep(f: int, lane: int, bd: int, m: GroupModel, s: GroupState, c: GroupControl, p: StepParams, slots0: wp.array2d(dtype=int),
-              slots1: wp.array2d(dtype=int), tx: TileX, tq: TileX, tw: TileW, tr: TileR, tl: TileL, tc: TileC, tb: TileB, tg: TileG, tk: TileK):
+    def sleep(f: int, lane: int, bd: int, m: GroupModel, s: GroupState, c: GroupControl, p: StepParams,
+              slots0: wp.array2d(dtype=int), slots1: wp.array2d(dtype=int), tx: TileX, tq: TileX, tw: TileW,
+              tr: TileR, tl: TileL, tc: TileC, tb: TileB, tg: TileG, tk: TileK):
         # every lane reads the state and the count before the reduction's barrier, after which
         # lane 0 writes them (a lane reading the count lane 0 had written would decide apart)
         state = s.active[f]
@@ -587,15 +590,14 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
 
     if linear:
         force_of, curv_term = linear_value(linear, False), linear_value(linear, True)
-        n_linear = n_lin
 
         @wp.func
         def forces(lane: int, bd: int, p: StepParams, tx: TileX, tr: TileR, tk: TileK):
             """Each linear constraint's h^2 k C of the positions in ``tx``, into ``tk`` (a lane's own
             constraints; the caller's barrier follows)."""
-            for r in range(0, wp.static(n_linear), bd):
+            for r in range(0, wp.static(n_lin), bd):
                 c = r + lane
-                ok = c < wp.static(n_linear)
+                ok = c < wp.static(n_lin)
                 g = wp.vec3(0.0)
                 if ok:
                     g = force_of(c, p, tx, 0, tr)
@@ -687,7 +689,7 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
                     num = num + mass_terms(tb[wp.static(n_pad) + q_], tw[q_])
                     motion = motion + descent_motion(tx[q_] - tq[q_], tw[q_])
                 cv = wp.vec3(0.0)
-                for k in range(w, wp.static(n_linear), wp.static(SUM_LANES)):
+                for k in range(w, wp.static(n_lin), wp.static(SUM_LANES)):
                     cv = cv + curv_term(k, p, tb, wp.static(n_pad), tr)
                 _store_vec3(tb, wp.static(2 * n_pad) + w, num, True)
                 _store_vec3(tb, wp.static(2 * n_pad + SUM_LANES) + w, cv, True)
