@@ -12,8 +12,9 @@ the clock. Designs (``SimConfig.kernel``):
   grids of up to 1024 particles, the bending solve and long-range attachments too); the air's
   impulse is a thread-per-particle launch before it.
 - ``auto``: on CUDA the fastest that applies, by the figures in benchmarks/RESULTS.md: for the
-  paper model, tiled (in either order, at every count: the unrolled kernel keeps the bending
-  solve's scratch in registers that spill); for the chords with ``solver="colored"``, tiled for
+  paper model, tiled (in either order, at every count: on an H100, 2026-12-21, 7x7 fliers took
+  20.8 and 152 ms a frame at 1,000 and 100,000 on the unrolled kernel, 2.75 and 45.6 on the tiled
+  one); for the chords with ``solver="colored"``, tiled for
   groups of at most AUTO_TILED_MAX_FLIERS fliers (any number for grids over 64 particles), else
   unrolled where it applies, else generic; on the CPU, generic.
 
