@@ -42,6 +42,7 @@ CANDIDATE_MARGIN = 0.003
 #: zones' rigid motions, the particles sent back and the pins hold still, the rest of the paper
 #: takes its lengths back, and the check runs again over the repaired motion
 REPAIR_PASSES = 10
+NARROW_SETS = 4  #: active sets of fliers whose narrow-phase arrays and BVHs are kept, for each use
 #: m: a zone whose pinned and held particles move apart by more than this goes back to its start
 FIXED_APART = 1e-6
 
@@ -91,6 +92,11 @@ class _Launches:
 
     def clear(self) -> None:
         self._cmds.clear()
+
+    def forget(self, arrays: set) -> None:
+        """Drop the recorded launches that read or write any of the arrays of ids ``arrays``."""
+        for key in [k for k in self._cmds if any(type(a) is int and a in arrays for a in k)]:
+            del self._cmds[key]
 
 
 class Contacts:
@@ -654,14 +660,19 @@ class Collider:
                     outputs=[self.x1, self.stopped, self.changed, self.dirty, self.counts])
 
     def _narrow_arrays(self, act: np.ndarray, use: str) -> dict:
-        """Index lists, boxes and BVHs of the narrow phase for active fliers ``act``, kept while the
-        active set stays the same (the BVHs are then refitted, not rebuilt); one set for each
-        ``use`` ("sweeps": the contacts' candidates, "check": the continuous check)."""
+        """Index lists, boxes and BVHs of the narrow phase for active fliers ``act``, kept for the
+        last NARROW_SETS active sets of each ``use`` ("sweeps": the contacts' candidates, "check":
+        the continuous check), whose BVHs are then refitted, not rebuilt: in the demo the active
+        set of the checks changes from one substep to the next and back."""
         key = act.tobytes()
-        if self._narrow.get(use) is not None and self._narrow[use]["key"] == key:
-            return self._narrow[use]
+        sets = self._narrow.setdefault(use, {})
+        if key in sets:
+            sets[key] = sets.pop(key)  # the most recent last
+            return sets[key]
         d = self.board.device
-        self.launch.clear()  # the launches of the last set's arrays
+        if len(sets) >= NARROW_SETS:  # the oldest set goes, and the launches that read its arrays
+            old = sets.pop(next(iter(sets)))
+            self.launch.forget({id(a) for a in old.values() if isinstance(a, wp.array)})
         n = {"key": key,
              "verts": wp.array(_ranges(self.vstart, act), dtype=int, device=d),
              "tris": wp.array(_ranges(self.tstart, act), dtype=int, device=d),
@@ -671,7 +682,7 @@ class Collider:
         n["lo"], n["hi"] = wp.zeros(nt, dtype=wp.vec3, device=d), wp.zeros(nt, dtype=wp.vec3, device=d)
         n["elo"], n["ehi"] = wp.zeros(ne, dtype=wp.vec3, device=d), wp.zeros(ne, dtype=wp.vec3, device=d)
         n["pushed"] = wp.zeros(n["verts"].shape[0], dtype=wp.vec3d, device=d)
-        self._narrow[use] = n
+        sets[key] = n
         return n
 
     def held_back_fliers(self) -> set:
