@@ -68,7 +68,8 @@ class _Launches:
     while its kernel, dimensions and arguments (arrays by identity, numbers by value) are the
     same: a frame with contacts makes about a thousand launches, and on the CPU packing their
     arguments cost about as much as running them (the demo, 2026-12-21). Recorded launches keep
-    their arrays alive; :meth:`clear` drops them (the collider does when it makes new arrays)."""
+    their arrays alive: the collider drops them all (:meth:`clear`) when it lays its arrays out
+    again, and those of a narrow-phase set it lets go (:meth:`forget`)."""
 
     LIMIT = 4096  #: recorded launches kept before all are dropped
     RECORD = True  #: False: every launch a plain wp.launch (tests compare the two)
@@ -419,14 +420,14 @@ class Collider:
         self.wake.zero_()
         self.launch(paper_contact.find_edge_candidates, dim=n["edges"].shape[0],
                     inputs=[self.x0, self.x1, self.w, self.edges, n["edges"], self.edge_flier, self.folded,
-                    self.flier_vstart, self.flier_nx, self.flier_z, n["edge_bvh"].id, n["elo"], n["ehi"],
-                    margin, board.config.thickness],
+                            self.flier_vstart, self.flier_nx, self.flier_z, n["edge_bvh"].id, n["elo"], n["ehi"],
+                            margin, board.config.thickness],
                     outputs=[self.ecand, self.near])
         self.launch(paper_contact.find_candidates, dim=n["verts"].shape[0],
                     inputs=[self.x0, self.x1, self.v0, dt, n["verts"], self.vert_flier, self.tris, n["tris"],
-                    self.tri_flier, self.folded, board.config.sleep_speed, self.flier_vstart, self.flier_nx,
-                    self.flier_z,
-                    n["bvh"].id, margin, board.config.thickness],
+                            self.tri_flier, self.folded, board.config.sleep_speed, self.flier_vstart, self.flier_nx,
+                            self.flier_z,
+                            n["bvh"].id, margin, board.config.thickness],
                     outputs=[self.cand, self.near, self.wake, self.rcand, self.rcount])
         self._candidates = 1
         wp.copy(self.sweeping, self.active)  # act's flags, which the checks after each substep overwrite
@@ -530,7 +531,7 @@ class Collider:
         bvhs()
         self.launch(collide.proximity_push, dim=nv,
                     inputs=[x0, self.x1, self.w, vert_ids, self.vert_flier, self.tris, tri_ids, self.tri_flier,
-                    self.folded, n["bvh"].id, gap, bounds],
+                            self.folded, n["bvh"].id, gap, bounds],
                     outputs=[n["pushed"], self.changed, self.touched, self.counts])
         self.launch(collide.write_pushed, dim=nv, inputs=[vert_ids, n["pushed"], single], outputs=[self.x1])
         # 2-3. continuous check and impact zones, until nothing collides
@@ -544,15 +545,15 @@ class Collider:
             first = int(rounds == 1)
             self.launch(collide.vertex_face_ccd, dim=nv,
                         inputs=[x0, self.x1, vert_ids, self.vert_flier, self.tris, tri_ids, self.tri_flier,
-                        self.folded, n["bvh"].id, gap, self.dirty, first],
+                                self.folded, n["bvh"].id, gap, self.dirty, first],
                         outputs=[self.toi, self.touched, self.hits, self.pairs])
             self.launch(collide.edge_edge_ccd, dim=ne,
                         inputs=[x0, self.x1, self.edges, edge_ids, self.edge_flier, self.folded, n["edge_bvh"].id,
-                        n["elo"], n["ehi"], self.dirty, first],
+                                n["elo"], n["ehi"], self.dirty, first],
                         outputs=[self.toi, self.touched, self.hits, self.pairs])
             self.launch(collide.edge_face_crossings, dim=ne,
                         inputs=[x0, self.x1, self.edges, edge_ids, self.edge_flier, self.tris, tri_ids,
-                        self.tri_flier, self.folded, n["bvh"].id, n["elo"], n["ehi"], self.dirty, first],
+                                self.tri_flier, self.folded, n["bvh"].id, n["elo"], n["ehi"], self.dirty, first],
                         outputs=[self.toi, self.touched, self.hits, self.pairs])
             self._rounds = max(self._rounds, rounds)
             hits = int(self.hits.numpy()[0])
@@ -563,7 +564,7 @@ class Collider:
                     for _ in range(REPAIR_PASSES):
                         self.launch(collide.repair_accumulate, dim=n["pairs"].shape[0],
                                     inputs=[n["pairs"], self.spairs, self.srest, self.sone, self.x1, self.w,
-                                    self.stopped, self.zoned], outputs=[self.r_dx, self.r_count])
+                                            self.stopped, self.zoned], outputs=[self.r_dx, self.r_count])
                         self.launch(collide.repair_apply, dim=nv,
                                     inputs=[vert_ids, self.r_dx, self.r_count, bounds, single],
                                     outputs=[self.x1, self.changed, self.dirty])
@@ -611,7 +612,7 @@ class Collider:
             scatter = collide.transfer_kernels(group.scalar)[1]
             self.launch(scatter, dim=(group.n, k),
                         inputs=[x0, self.x1, self.stopped, self.zoned, self.changed, slots, base,
-                        1 if later else group.substeps],
+                                1 if later else group.substeps],
                         outputs=[state.pos, state.prev])
             self.launch(collide.wake_touched, dim=k, inputs=[self.touched, first, slots],
                         outputs=[state.active, state.rest_frames])
@@ -647,7 +648,7 @@ class Collider:
                     outputs=[self.z_ang, self.z_inertia])
         self.launch(collide.zone_move, dim=nv,
                     inputs=[vert_ids, self.root, x0, self.w, self.z_mass, self.z_mx, self.z_mv, self.z_members,
-                    self.z_fixed, self.z_ang, self.z_inertia, self.z_fixed_move, self.x_step, bounds, single],
+                            self.z_fixed, self.z_ang, self.z_inertia, self.z_fixed_move, self.x_step, bounds, single],
                     outputs=[self.x1, self.zoned, self.changed, self.dirty, self.z_out])
         self.launch(collide.zone_inside, dim=nv,
                     inputs=[vert_ids, self.root, self.z_members, self.z_out, x0, self.w, single],
@@ -655,7 +656,7 @@ class Collider:
         self.z_split.zero_()  # a zone whose pins and holds move apart goes back (collide.zone_fixed_apart)
         self.launch(collide.zone_fixed_apart, dim=nv,
                     inputs=[vert_ids, self.root, x0, self.x_step, self.w, self.z_members, self.z_fixed,
-                    self.z_fixed_move, FIXED_APART], outputs=[self.z_split])
+                            self.z_fixed_move, FIXED_APART], outputs=[self.z_split])
         self.launch(collide.zone_back, dim=nv, inputs=[vert_ids, self.root, self.z_split, x0, single],
                     outputs=[self.x1, self.stopped, self.changed, self.dirty, self.counts])
 
