@@ -307,3 +307,31 @@ def test_the_collider_s_recorded_launches_give_the_bits_of_plain_ones(monkeypatc
     assert active > 0  # the frames had contacts
     assert 0 < len(board._collider.launch._cmds) < made_recorded / 10
     assert recorded.tobytes() == plain.tobytes()
+
+
+@wp.kernel
+def _add_into(a: wp.array(dtype=float), v: float, out: wp.array(dtype=float)):
+    i = wp.tid()
+    out[i] = out[i] + a[i] + v
+
+
+def test_a_recorded_launch_replays_while_its_arguments_stay_and_is_forgotten_with_its_arrays():
+    """collisions._Launches keys a launch by its kernel, dims, arrays (by identity) and numbers (by
+    value): the same call replays one record, a new number or array records another, and
+    forget() drops exactly the records of the arrays it names."""
+    from warpboard import collisions
+
+    launches = collisions._Launches("cpu")
+    a, b = wp.array([1.0, 2.0], dtype=float, device="cpu"), wp.array([10.0, 20.0], dtype=float, device="cpu")
+    out = wp.zeros(2, dtype=float, device="cpu")
+    launches(_add_into, 2, [a, 0.5], [out])
+    launches(_add_into, 2, [a, 0.5], [out])
+    assert len(launches._cmds) == 1
+    launches(_add_into, 2, [a, 0.25], [out])
+    launches(_add_into, 2, [b, 0.5], [out])
+    assert len(launches._cmds) == 3
+    np.testing.assert_allclose(out.numpy(), [1.5 + 1.5 + 1.25 + 10.5, 2.5 + 2.5 + 2.25 + 20.5])
+    launches.forget({id(a)})
+    assert len(launches._cmds) == 1
+    launches.forget({id(b)})
+    assert not launches._cmds
