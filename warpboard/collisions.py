@@ -258,6 +258,8 @@ class Collider:
         self.touched = wp.zeros(nf, dtype=int, device=d)
         self.held_back = wp.zeros(nf, dtype=int, device=d)  # fliers the frame's checks moved with zones or sent back
         self.hits = wp.zeros(1, dtype=int, device=d)
+        self.dbox = wp.zeros(6, dtype=float, device=d)  # the box of the triangles a round moved (collide.dirty_box)
+        self._empty_box = wp.array(np.asarray(collide.EMPTY_BOX, dtype=np.float32), dtype=float, device=d)
         self.counts = wp.zeros(3, dtype=int, device=d)  # particles pushed, stopped and moved in zones this frame
         self._narrow = {}
         self.toi = wp.full(nv, 1.0e30, dtype=wp.float64, device=d)
@@ -543,9 +545,13 @@ class Collider:
             bvhs()
             self.hits.zero_()
             first = int(rounds == 1)
+            if not first:  # where the last round moved paper
+                wp.copy(self.dbox, self._empty_box)
+                self.launch(collide.dirty_box, dim=nt, inputs=[self.tris, tri_ids, self.dirty, n["lo"], n["hi"]],
+                            outputs=[self.dbox])
             self.launch(collide.vertex_face_ccd, dim=nv,
                         inputs=[x0, self.x1, vert_ids, self.vert_flier, self.tris, tri_ids, self.tri_flier,
-                                self.folded, n["bvh"].id, gap, self.dirty, first],
+                                self.folded, n["bvh"].id, gap, self.dirty, first, self.dbox],
                         outputs=[self.toi, self.touched, self.hits, self.pairs])
             self.launch(collide.edge_edge_ccd, dim=ne,
                         inputs=[x0, self.x1, self.edges, edge_ids, self.edge_flier, self.folded, n["edge_bvh"].id,
@@ -553,7 +559,8 @@ class Collider:
                         outputs=[self.toi, self.touched, self.hits, self.pairs])
             self.launch(collide.edge_face_crossings, dim=ne,
                         inputs=[x0, self.x1, self.edges, edge_ids, self.edge_flier, self.tris, tri_ids,
-                                self.tri_flier, self.folded, n["bvh"].id, n["elo"], n["ehi"], self.dirty, first],
+                                self.tri_flier, self.folded, n["bvh"].id, n["elo"], n["ehi"], self.dirty, first,
+                                self.dbox],
                         outputs=[self.toi, self.touched, self.hits, self.pairs])
             self._rounds = max(self._rounds, rounds)
             hits = int(self.hits.numpy()[0])

@@ -485,19 +485,52 @@ def clamp_pair(v0: int, v1: int, v2: int, v3: int, t: wp.float64, x0: wp.array(d
             pairs[k] = wp.vec4i(v0, v1, v2, v3)
 
 
+#: an empty box for dirty_box to grow: (lo x, y, z, hi x, y, z)
+EMPTY_BOX = (1.0e30, 1.0e30, 1.0e30, -1.0e30, -1.0e30, -1.0e30)
+
+
+@wp.kernel
+def dirty_box(tris: wp.array(dtype=wp.vec3i), tri_ids: wp.array(dtype=int), dirty: wp.array(dtype=int),
+              lower: wp.array(dtype=wp.vec3), upper: wp.array(dtype=wp.vec3), box: wp.array(dtype=float)):
+    """The box of every triangle of the narrow phase (its box over the motion, ``lower`` and
+    ``upper``) with a particle that the last round moved (``dirty``), grown into ``box`` (lo x,
+    y, z, hi x, y, z; EMPTY_BOX before). After the first round a particle or an edge that did not
+    move can meet only such a triangle, inside this box: the checks skip the tree walks of those
+    whose boxes lie outside it (outside_box), which would find nothing."""
+    j = wp.tid()
+    i = tris[tri_ids[j]]
+    if dirty[i[0]] != 0 or dirty[i[1]] != 0 or dirty[i[2]] != 0:
+        lo = lower[j]
+        hi = upper[j]
+        for k in range(3):
+            wp.atomic_min(box, k, lo[k])
+            wp.atomic_max(box, k + 3, hi[k])
+
+
+@wp.func
+def outside_box(lo: wp.vec3, hi: wp.vec3, box: wp.array(dtype=float)) -> bool:
+    """Whether the box lo..hi lies wholly outside ``box`` (dirty_box's; touching is inside)."""
+    return (lo[0] > box[3] or lo[1] > box[4] or lo[2] > box[5] or hi[0] < box[0] or hi[1] < box[1]
+            or hi[2] < box[2])
+
+
 @wp.kernel
 def vertex_face_ccd(x0: wp.array(dtype=wp.vec3d), x1: wp.array(dtype=wp.vec3d), vert_ids: wp.array(dtype=int),
                     vert_flier: wp.array(dtype=int), tris: wp.array(dtype=wp.vec3i), tri_ids: wp.array(dtype=int),
                     tri_flier: wp.array(dtype=int), folded: wp.array(dtype=int), bvh: wp.uint64, gap: float,
-                    dirty: wp.array(dtype=int), first: int, toi: wp.array(dtype=wp.float64),
-                    touched: wp.array(dtype=int), hits: wp.array(dtype=int), pairs: wp.array(dtype=wp.vec4i)):
+                    dirty: wp.array(dtype=int), first: int, dbox: wp.array(dtype=float),
+                    toi: wp.array(dtype=wp.float64), touched: wp.array(dtype=int), hits: wp.array(dtype=int),
+                    pairs: wp.array(dtype=wp.vec4i)):
     """Each particle of the active fliers against the triangles near its path over the frame.
     After the ``first`` round, only pairs with a particle moved by the last round (``dirty``):
-    the others' motions, and so their verdicts (no contact), are unchanged."""
+    the others' motions, and so their verdicts (no contact), are unchanged; a particle that did
+    not move walks the tree only where its box meets those triangles' (``dbox``, dirty_box)."""
     v = vert_ids[wp.tid()]
     f = vert_flier[v]
     lo = wp.min(wp.vec3(x0[v]), wp.vec3(x1[v])) - wp.vec3(gap, gap, gap)
     hi = wp.max(wp.vec3(x0[v]), wp.vec3(x1[v])) + wp.vec3(gap, gap, gap)
+    if first == 0 and dirty[v] == 0 and outside_box(lo, hi, dbox):
+        return
     q = wp.bvh_query_aabb(bvh, lo, hi)
     j = int(0)
     while wp.bvh_query_next(q, j):
@@ -602,17 +635,21 @@ def edge_face_crossings(x0: wp.array(dtype=wp.vec3d), x1: wp.array(dtype=wp.vec3
                         edge_ids: wp.array(dtype=int), edge_flier: wp.array(dtype=int), tris: wp.array(dtype=wp.vec3i),
                         tri_ids: wp.array(dtype=int), tri_flier: wp.array(dtype=int), folded: wp.array(dtype=int),
                         bvh: wp.uint64, lower: wp.array(dtype=wp.vec3), upper: wp.array(dtype=wp.vec3),
-                        dirty: wp.array(dtype=int), first: int, toi: wp.array(dtype=wp.float64),
-                        touched: wp.array(dtype=int), hits: wp.array(dtype=int), pairs: wp.array(dtype=wp.vec4i)):
+                        dirty: wp.array(dtype=int), first: int, dbox: wp.array(dtype=float),
+                        toi: wp.array(dtype=wp.float64), touched: wp.array(dtype=int), hits: wp.array(dtype=int),
+                        pairs: wp.array(dtype=wp.vec4i)):
     """The motion's end checked as a state: each edge of the active fliers that passes through the
     inside of a triangle (as wb.penetrations counts) collides with it at the motion's start. The
     continuous check's parity rule leaves a motion that passes through a face and out beside
     it; its edges then pass through the paper, and this finds them. After the ``first`` round,
-    only pairs with a particle moved by the last round (``dirty``)."""
+    only pairs with a particle moved by the last round (``dirty``); an edge that did not move
+    walks the tree only where its box meets those triangles' (``dbox``, dirty_box)."""
     j = wp.tid()
     k = edge_ids[j]
     e = edges[k]
     f = edge_flier[k]
+    if first == 0 and dirty[e[0]] == 0 and dirty[e[1]] == 0 and outside_box(lower[j], upper[j], dbox):
+        return
     p = x1[e[0]]
     q = x1[e[1]]
     qb = wp.bvh_query_aabb(bvh, lower[j], upper[j])
