@@ -49,7 +49,7 @@ def flier_specs(draw):
 @st.composite
 def solver_configs(draw, max_steps=50, max_damping=5.0):
     """dt from 1/240 to 1/15 s, 1 to ``max_steps`` substeps and sweeps, either model (the chords
-    with either square root)."""
+    with either square root), in grid or colour order (the faster on a card)."""
     model = draw(st.sampled_from(["paper", "chords"]))
     return wb.SimConfig(
         dt=draw(st.floats(1 / 240, 1 / 15)),
@@ -58,6 +58,7 @@ def solver_configs(draw, max_steps=50, max_damping=5.0):
         iterations=draw(st.integers(1, max_steps)),
         sqrt=draw(st.sampled_from(["approx", "exact"])) if model == "chords" else "approx",
         damping=draw(st.floats(0.0, max_damping)),
+        solver=draw(st.sampled_from(["gauss-seidel", "colored"])),
     )
 
 
