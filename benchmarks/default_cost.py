@@ -39,6 +39,21 @@ VARIANTS = {
 SEED = "seed (1 x 15)"
 
 
+def interleaved_times(boards: dict, dev, rounds: int, frames: int) -> dict:
+    """ms per frame of each board (a dict of boards, built and warmed up) in ``rounds``
+    interleaved rounds of ``frames`` frames each, synchronised: ``{name: [ms, ...]}``, so that a
+    shared machine's load falls on every board alike."""
+    times = {name: [] for name in boards}
+    for _ in range(rounds):
+        for name, board in boards.items():
+            wp.synchronize_device(dev)
+            t0 = time.perf_counter()
+            board.step(frames)
+            wp.synchronize_device(dev)
+            times[name].append(1e3 * (time.perf_counter() - t0) / frames)
+    return times
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--device", default="cpu")
@@ -65,14 +80,7 @@ def main(argv=None):
             boards[name].step(3)
             wp.synchronize_device(dev)
             print(f"  {n} fliers, {name}: built and warmed up in {time.perf_counter() - t0:.1f} s", flush=True)
-        times = {name: [] for name in boards}
-        for _ in range(args.rounds):
-            for name, board in boards.items():
-                wp.synchronize_device(dev)
-                t0 = time.perf_counter()
-                board.step(args.frames)
-                wp.synchronize_device(dev)
-                times[name].append(1e3 * (time.perf_counter() - t0) / args.frames)
+        times = interleaved_times(boards, dev, args.rounds, args.frames)
         seed = statistics.median(times[SEED])
         print(f"\n{n} fliers on {dev.name}: ms per frame (median of {args.rounds} interleaved rounds)")
         for name, t in times.items():

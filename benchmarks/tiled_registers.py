@@ -26,6 +26,7 @@ import warp as wp
 
 sys.path.insert(0, os.path.dirname(__file__))
 from accuracy import timing_board  # noqa: E402
+from default_cost import interleaved_times  # noqa: E402
 
 import warpboard as wb  # noqa: E402
 from warpboard.kernels import step_tiled  # noqa: E402
@@ -70,14 +71,7 @@ def main(argv=None):
             seed = dict(solver="seed") if px == 512 else dict(solver="seed", kernel="tiled")
             boards[("seed", None)] = board = timing_board(n, wb.SimConfig(**seed), dev, px=px)
             board.step(3)
-            times = {k: [] for k in boards}
-            for _ in range(5):
-                for k, board in boards.items():
-                    wp.synchronize_device(dev)
-                    t0 = time.perf_counter()
-                    board.step(10)
-                    wp.synchronize_device(dev)
-                    times[k].append(100.0 * (time.perf_counter() - t0))
+            times = interleaved_times(boards, dev, 5, 10)
             base = statistics.median(times[("seed", None)])
             for (name, cap), t in times.items():
                 ms = statistics.median(t)

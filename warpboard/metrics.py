@@ -72,10 +72,11 @@ def stretch(board, families=None) -> dict[str, float]:
     return {"max": worst, "rms": float(np.sqrt(sq / n)) if n else 0.0}
 
 
-def flier_stretch(board, flier, families=None) -> dict[str, float]:
-    """:func:`stretch` for one flier."""
+def flier_stretch(board, flier, families=None, positions=None) -> dict[str, float]:
+    """:func:`stretch` for one flier (``positions``: its particles as the caller read them, (n, 3)
+    or (ny, nx, 3); None: read from the board)."""
     group = board.model.groups[flier.key]
-    pos = board.positions(flier).reshape(-1, 3)
+    pos = (board.positions(flier) if positions is None else np.asarray(positions)).reshape(-1, 3)
     pairs, rows, one_way = constraint_pairs(group, _check_names(families), unilateral=True)
     rest = group.rest_host[rows, flier.slot].astype(np.float64)
     e = family_strain(pos, pairs, rest, one_way)

@@ -981,9 +981,9 @@ class Board:
         for g in list(self._grabs):
             xy = where[g.flier.id][g.particles, :2].astype(np.float64)
             want = np.clip(np.asarray(g.held, dtype=np.float64) + g.offsets, 0.0, size)
-            if (np.hypot(xy[:, 0] - want[:, 0], xy[:, 1] - want[:, 1]).max() > reach
-                    or (self._collider.flier_index(g.flier) in held_back
-                        and flier_stretch(self, g.flier)["max"] > SLIP_STRETCH)):
+            far = np.hypot(xy[:, 0] - want[:, 0], xy[:, 1] - want[:, 1]).max() > reach
+            if far or (self._collider.flier_index(g.flier) in held_back
+                       and flier_stretch(self, g.flier, positions=where[g.flier.id])["max"] > SLIP_STRETCH):
                 g.slipped = True
                 self._drop_grab(g, restore=True)
 
