@@ -381,8 +381,7 @@ class Collider:
         self.folded.zero_()
         self.launch(collide.flier_boxes, dim=self.n_fliers, inputs=[self.x0, self.x1, self.flier_vstart, margin],
                     outputs=[self.box_lo, self.box_hi, self.moving])
-        self.launch(collide.flag_folded, dim=self.tris.shape[0],
-                    inputs=[self.x0, self.x1, self.tris, self.tri_flier], outputs=[self.folded])
+        self._flag_folded(self.x0)
         for group, state, slots, base, k, first in self.parts:  # awake paper can move this frame
             self.launch(paper_contact.flag_awake, dim=k, inputs=[state.active, slots, first],
                         outputs=[self.moving])
@@ -468,6 +467,12 @@ class Collider:
                 wp.copy(getattr(gs, a), buf)
         wp.copy(state.clock, self._saved["clock"])
 
+    def _flag_folded(self, x0) -> None:
+        """Flag the fliers with a triangle facing away from the viewer or edge-on at ``x0`` or at
+        ``x1`` (collide.flag_folded): they can fold onto themselves, and their own pairs count."""
+        self.launch(collide.flag_folded, dim=self.tris.shape[0], inputs=[x0, self.x1, self.tris, self.tri_flier],
+                    outputs=[self.folded])
+
     def _flier_tree(self) -> None:
         """The flier BVH over the current boxes: refitted, and rebuilt every REBUILD_FRAMES calls
         as fliers wander."""
@@ -501,8 +506,7 @@ class Collider:
             a.zero_()
         self.launch(collide.flier_boxes, dim=nf, inputs=[x0, self.x1, self.flier_vstart, gap],
                     outputs=[self.box_lo, self.box_hi, self.moving])
-        self.launch(collide.flag_folded, dim=self.tris.shape[0],
-                    inputs=[x0, self.x1, self.tris, self.tri_flier], outputs=[self.folded])
+        self._flag_folded(x0)
         self._flier_tree()
         self.launch(collide.flag_active, dim=nf,
                     inputs=[self.flier_bvh.id, self.box_lo, self.box_hi, self.moving, self.folded],
@@ -575,8 +579,7 @@ class Collider:
                         self.launch(collide.repair_apply, dim=nv,
                                     inputs=[vert_ids, self.r_dx, self.r_count, bounds, single],
                                     outputs=[self.x1, self.changed, self.dirty])
-                    self.launch(collide.flag_folded, dim=self.tris.shape[0],
-                                inputs=[x0, self.x1, self.tris, self.tri_flier], outputs=[self.folded])
+                    self._flag_folded(x0)
                     continue
                 break
             if self._may_retry:
@@ -584,8 +587,7 @@ class Collider:
                 # start with the contacts that this motion meets, checked after every substep
                 self._may_retry = False
                 self._restore_state()  # x1 still holds the motion's end (no round has responded yet)
-                self.launch(collide.flag_folded, dim=self.tris.shape[0],
-                            inputs=[x0, self.x1, self.tris, self.tri_flier], outputs=[self.folded])
+                self._flag_folded(x0)
                 self._sweep_candidates(act)
                 self.retry = True
                 return
@@ -594,8 +596,7 @@ class Collider:
                 self._zones(x0, vert_ids, hits, single, bounds)
                 zoned = True
                 self.toi.fill_(1.0e30)
-                self.launch(collide.flag_folded, dim=self.tris.shape[0],
-                            inputs=[x0, self.x1, self.tris, self.tri_flier], outputs=[self.folded])
+                self._flag_folded(x0)
                 continue
             # slow to settle (or more pairs than the zones' list holds): the colliding particles,
             # after MAX_ROUNDS every particle of every flier in contact, go back to their start
@@ -607,8 +608,7 @@ class Collider:
                         outputs=[self.x1, self.stopped, self.changed, self.dirty, self.counts])
             # sending some particles back and not their neighbours can fold a flat flier onto
             # itself: flag it again, so that the next round tests its own pairs too
-            self.launch(collide.flag_folded, dim=self.tris.shape[0],
-                        inputs=[x0, self.x1, self.tris, self.tri_flier], outputs=[self.folded])
+            self._flag_folded(x0)
         else:
             raise RuntimeError("collision fail-safe did not settle")  # unreachable: fliers at their start cannot collide
         if zoned:
