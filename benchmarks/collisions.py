@@ -90,6 +90,9 @@ if __name__ == "__main__":
     ap.add_argument("--separated", type=int, default=200, help="fliers on the separated board")
     ap.add_argument("--stacks", type=int, default=0, help="fliers in overlapping stacks of 5 (0: none; timed only)")
     ap.add_argument("--cases", default=None, help="comma-separated case names to run (default: all)")
+    ap.add_argument("--contact-designs", default="default",
+                    help="comma-separated: 'default', 'generic' (the contact frames on the generic design, "
+                         "solver.TILED_CONTACTS = False): rows with collisions for each")
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
     wp.config.log_level = wp.LOG_WARNING
@@ -102,20 +105,27 @@ if __name__ == "__main__":
     if args.cases:
         wanted = args.cases.split(",")
         cases = {k: v for k, v in cases.items() if any(k.startswith(w) for w in wanted)}
+    from warpboard import solver
+
     rows = []
+    designs = args.contact_designs.split(",")
     for name, make in cases.items():
         check = "separated" not in name and "stacks" not in name
-        for coll in (False, True):
+        for coll, design in [(False, "default")] + [(True, d) for d in designs]:
+            solver.TILED_CONTACTS = design != "generic"
             timed = _run(make, coll, args.frames, dev, check=False)
             counted = (_run(make, coll, args.frames, dev, check=True) if check
                        else {"penetrations": None, "worst_stretch": None, "failsafe_frames": None})
-            rows.append({"case": name, "collisions": coll, **timed, **{k: counted[k] for k in
-                                                                       ("penetrations", "worst_stretch", "failsafe_frames")}})
+            rows.append({"case": name, "collisions": coll, "contact_design": design, **timed,
+                         **{k: counted[k] for k in ("penetrations", "worst_stretch", "failsafe_frames")}})
             print(rows[-1], flush=True)
+    solver.TILED_CONTACTS = True
     print(f"\ndevice {dev} ({dev.name}), {args.frames} frames, {time.strftime('%Y-%m-%d')}")
     print(f"{'case':18s} {'ms/frame free':>13s} {'collisions':>10s} {'x':>6s} {'pen. free':>9s} {'pen. coll':>9s} "
           f"{'stretch free':>12s} {'coll':>8s} {'x':>6s} {'fail-safe':>9s}")
-    for free, coll in zip(rows[0::2], rows[1::2]):
+    pairs = [(free, coll) for free in rows if not free["collisions"]
+             for coll in rows if coll["collisions"] and coll["case"] == free["case"]]
+    for free, coll in pairs:
         pf = "-" if free["penetrations"] is None else str(free["penetrations"])
         pc = "-" if coll["penetrations"] is None else str(coll["penetrations"])
         if free["worst_stretch"] is None:
@@ -123,7 +133,8 @@ if __name__ == "__main__":
         else:
             sf, sc = f"{100 * free['worst_stretch']:.2f}%", f"{100 * coll['worst_stretch']:.2f}%"
             sx, fs = f"{coll['worst_stretch'] / max(free['worst_stretch'], 1e-12):.2f}", str(coll["failsafe_frames"])
-        print(f"{free['case']:18s} {free['ms_per_frame']:13.3f} {coll['ms_per_frame']:10.3f} "
+        label = free["case"] if coll["contact_design"] == "default" else f"{free['case']} [{coll['contact_design']}]"
+        print(f"{label:18s} {free['ms_per_frame']:13.3f} {coll['ms_per_frame']:10.3f} "
               f"{coll['ms_per_frame'] / free['ms_per_frame']:6.2f} {pf:>9s} {pc:>9s} {sf:>12s} {sc:>8s} {sx:>6s} {fs:>9s}")
     if args.json:
         os.makedirs(os.path.dirname(os.path.abspath(args.json)), exist_ok=True)

@@ -50,6 +50,12 @@ from .state import creasing_families
 #: near 4,500. The crossing is interpolated, from runs of neighbouring commits.
 AUTO_TILED_MAX_FLIERS = 4500
 
+#: a frame with paper-paper contacts runs the tiled design cut at its sweeps where the group's
+#: other frames run tiled (the contacts' stage by one lane of the block, in the generic design's
+#: order: the same bits); False: the generic design's split kernels (a thread per flier), as
+#: every contact frame ran before 2026-12-21 (benchmarks/collisions.py --contact-designs compares)
+TILED_CONTACTS = True
+
 #: paper-paper contacts (SimConfig.collisions): a particle further behind a candidate triangle's
 #: face than this share of the group's smallest cell side is left to the continuous check
 CONTACT_DEPTH_CELLS = 0.5
@@ -129,8 +135,9 @@ class _GroupPlan:
         p.contact_depth = CONTACT_DEPTH_CELLS * float(cells.min()) if cfg.collisions and cells.size else 0.0
         self.unrolled, can_tile, always_tiled = designs(gm.nx, gm.ny, cfg, gm.device.is_cuda, gs.carried,
                                                         topo.families)
-        if contacts:  # the contacts' stage is the generic design's only
-            self.unrolled = can_tile = always_tiled = False
+        if contacts:  # the contacts' stage: the generic design's, or the tiled one's cut at its sweeps
+            self.unrolled = False
+            can_tile = can_tile and not self.flags.xpbd and TILED_CONTACTS
         self.tiled = can_tile and (always_tiled or gm.count <= AUTO_TILED_MAX_FLIERS)
         cap, d = gm.capacity, gm.device
         # the bending's scratch in memory: the generic design's (the unrolled one keeps it in
@@ -149,10 +156,13 @@ class _GroupPlan:
         self.c = control.struct(key, sc)
         if self.tiled:
             self.slots = step_tiled.slot_tables(topo, self.tiled_lanes(), gm.device)
-            self.kernel = step_tiled.tiled_step_kernel(step_tiled.padded(gm.n), self.flags, self.families,
-                                                       step_tiled.lam_capacity(topo) if self.flags.xpbd else 0,
-                                                       topo.rest_row_count, step_tiled.family_rows(topo),
-                                                       step_tiled.linear_rows(topo))
+            tiled_args = (step_tiled.padded(gm.n), self.flags, self.families,
+                          step_tiled.lam_capacity(topo) if self.flags.xpbd else 0, topo.rest_row_count,
+                          step_tiled.family_rows(topo), step_tiled.linear_rows(topo))
+            if self.flags.contacts:  # a frame with paper-paper contacts: its sweeps one by one
+                self.split_kernels = step_tiled.tiled_step_kernel(*tiled_args, split=True)
+            else:
+                self.kernel = step_tiled.tiled_step_kernel(*tiled_args)
         elif self.unrolled:
             self.kernel = step_unrolled.unrolled_step_kernel(topo, self.flags)
         else:
@@ -180,16 +190,29 @@ class _GroupPlan:
         """Record the launches of a frame cut at its sweeps (step.sweep_kernels) for
         :meth:`launch_split` to replay (a wp.Launch skips the packing of the arguments, most of a
         small launch's cost): once a frame, as the arguments' arrays may change between frames."""
-        kernels = dict(zip(("start", "substep", "sweep", "end"), self.split_kernels))
+        gm = self.model
         args = [self.m, self.s, self.c, self.params]
-        self._split = {kind: wp.launch(kernel, dim=self.model.capacity, device=self.model.device,
-                                       inputs=args + ([0] if kind == "sweep" else []), record_cmd=True)
-                       for kind, kernel in kernels.items()}
+        if self.tiled:
+            kernels = dict(zip(("substep", "sweep", "end"), self.split_kernels))
+            self._split = {kind: wp.launch_tiled(kernel, dim=[gm.capacity], block_dim=self.tiled_lanes(),
+                                                 device=gm.device, record_cmd=True,
+                                                 inputs=[*self.slots, *args] + ([0] if kind == "sweep" else []))
+                           for kind, kernel in kernels.items()}
+            self._split["start"] = (wp.launch(wind_particles_kernel(gm.scalar), dim=(gm.n, gm.capacity),
+                                              device=gm.device, inputs=args, record_cmd=True)
+                                    if self.flags.has_wind else None)
+        else:
+            kernels = dict(zip(("start", "substep", "sweep", "end"), self.split_kernels))
+            self._split = {kind: wp.launch(kernel, dim=gm.capacity, device=gm.device,
+                                           inputs=args + ([0] if kind == "sweep" else []), record_cmd=True)
+                           for kind, kernel in kernels.items()}
 
     def launch_split(self, kind: str, it: int = 0) -> None:
         """One launch of the frame cut at its sweeps, as :meth:`record_split` recorded it this
         frame: ``kind`` "start", "substep", "sweep" (sweep ``it`` of the substep) or "end"."""
         cmd = self._split[kind]
+        if cmd is None:  # the tiled design's start without wind
+            return
         if kind == "sweep":
             cmd.set_param_by_name("it", it)
         cmd.launch()

@@ -33,6 +33,7 @@ from .board_contact import board_contact_func, frame_impact_funcs
 from .constraints import ATTACH_SLACK, MAX_ATTACH, attacher, sweeps_done, sweeps_turn
 from .frame import FRAME_END, SUBSTEP, SWEEP, StepFlags, stages, sweeps_on
 from .integrate import carried_sum, verlet_move
+from .paper_contact import contact_stages
 from .sleep import ASLEEP, AWAKE, HELD, settle
 from .types import group_structs
 from .bending import BEND_OMEGA, SUM_LANES, bending_funcs, linear_combination
@@ -217,13 +218,19 @@ MAX_REGISTERS = 64
 
 @functools.cache
 def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: int, rest_rows: int, dispatch: tuple,
-                      linear: tuple = ()):
+                      linear: tuple = (), split: bool = False):
     """The block-per-flier step kernel for grids of at most ``n_pad`` particles (cached):
     ``families`` (step.projections), ``rest_rows`` rest values a flier, ``dispatch``
     (:func:`family_rows`); with ``flags.xpbd``, a shared tile of ``lam_pad`` multipliers
     (:func:`lam_capacity`); with ``flags.carried``, the compensated Verlet step's carries in a
     shared tile; ``linear`` (:func:`linear_rows`), the bending stage's families (its scratch in
-    two shared tiles, its tables :func:`bending_tables`)."""
+    two shared tiles, its tables :func:`bending_tables`). With ``split``, the frame cut at its
+    sweeps for paper-paper contacts: ``(substep, sweep, end)`` kernels as step.sweep_kernels's (its
+    own "start" launch, the wind's, is the caller's), each with this kernel's arguments and
+    ``sweep`` with the sweep's index ``it``; without XPBD multipliers (they would have to outlive
+    a launch)."""
+    if split and flags.xpbd:
+        raise ValueError("the tiled frame cut at its sweeps keeps no XPBD multipliers between launches")
     xpbd, carried = flags.xpbd, flags.carried
     r_pad = padded(max(rest_rows, 1))
     l_pad = max(lam_pad, 1) if xpbd else 1
@@ -729,11 +736,44 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
                     x = tb[wp.static(n_pad) + q_]
                 _store_vec3(tx, q_, x, ok)
             wp.tile_scatter_masked(tx, 0, wp.vec3(0.0), False)
+    if flags.contacts:
+        _paper_contact = contact_stages(wp.float32, (GroupModel, GroupState, GroupControl, StepParams))["paper_contact"]
+
+        @wp.func
+        def paper_contact(f: int, lane: int, bd: int, m: GroupModel, s: GroupState, c: GroupControl, p: StepParams,
+                          slots0: wp.array2d(dtype=int), slots1: wp.array2d(dtype=int), tx: TileX, tq: TileX,
+                          tw: TileW, tr: TileR, tl: TileL, tc: TileC, tb: TileB, tg: TileG, tk: TileK):
+            # the generic design's stage (paper_contact.py) by lane 0, on the flier in memory: its
+            # Gauss-Seidel order over the particles, triangles and edges, and so its bits; the
+            # previous positions in memory are the substep's start (the split substep stores them)
+            g = c.gid[f]
+            if g >= 0:  # the same in every lane: the block branches together
+                if c.near[g] != 0:
+                    n = s.pos.shape[0]
+                    for r in range(0, n, bd):
+                        q_ = r + lane
+                        if q_ < n:
+                            s.pos[q_, f] = tx[q_]
+                    wp.tile_scatter_masked(tx, 0, wp.vec3(0.0), False)  # the barrier: memory is the flier's
+                    if lane == 0:
+                        _paper_contact(f, m, s, c, p)
+                    wp.tile_scatter_masked(tx, 0, wp.vec3(0.0), False)
+                    for r in range(0, n, bd):
+                        q_ = r + lane
+                        ok = q_ < n
+                        x = wp.vec3(0.0)
+                        if ok:
+                            x = s.pos[q_, f]
+                        _store_vec3(tx, q_, x, ok)
+                    wp.tile_scatter_masked(tx, 0, wp.vec3(0.0), False)
+
     impl = {"verlet": verlet, "frame_impact": frame_impact, "reset_multipliers": reset_multipliers,
             "constraints": constraints_stage(False), "constraints_now": constraints_stage(True), "long_range": long_range,
             "board_contact": contact, "sleep": sleep}
     if linear:  # staged only with linear families (StepFlags.primal)
         impl["bending"] = bending
+    if flags.contacts:
+        impl["paper_contact"] = paper_contact
 
     def sequence(funcs):
         if not funcs:
@@ -763,24 +803,12 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
     later = sweeps_on(flags, any(fam[4] for fam in families))
     sweep_on = sequence([impl[name] for name in stages(SWEEP, flags, later=True)])
 
-    @wp.kernel(module="unique", enable_backward=False, cuda_max_registers=MAX_REGISTERS)
-    def step_fliers_tiled(slots0: wp.array2d(dtype=int), slots1: wp.array2d(dtype=int), m: GroupModel, s: GroupState,
-                          c: GroupControl, p: StepParams):
-        f, lane = wp.tid()
-        state = s.active[f]
-        if state != AWAKE and state != HELD:  # the whole block leaves together
-            return
-        bd = wp.block_dim()  # the slots' width on CUDA (one thread per slot), 1 on the CPU
+    @wp.func
+    def load_flier(f: int, lane: int, bd: int, m: GroupModel, s: GroupState, p: StepParams, tx: TileX, tq: TileX,
+                   tw: TileW, tr: TileR, tc: TileC, tg: TileG, bend: bool):
+        """The flier into its tiles: rest data, positions, previous positions, inverse masses (and
+        the carries); with ``bend``, the bending stage's load (bending_load). Ends with a barrier."""
         n = s.pos.shape[0]
-        tx = wp.tile_zeros(shape=n_pad, dtype=wp.vec3, storage="shared")
-        tq = wp.tile_zeros(shape=n_pad, dtype=wp.vec3, storage="shared")
-        tw = wp.tile_zeros(shape=n_pad, dtype=float, storage="shared")
-        tr = wp.tile_zeros(shape=r_pad, dtype=float, storage="shared")
-        tl = wp.tile_zeros(shape=l_pad, dtype=float, storage="shared")
-        tc = wp.tile_zeros(shape=c_pad, dtype=wp.vec3, storage="shared")
-        tb = wp.tile_zeros(shape=b_pad, dtype=wp.vec3, storage="shared")
-        tg = wp.tile_zeros(shape=g_pad, dtype=float, storage="shared")
-        tk = wp.tile_zeros(shape=k_pad, dtype=wp.vec3, storage="shared")
         for r in range(0, wp.static(rest_rows), bd):  # rest data (the load's barrier covers it)
             k = r + lane
             ok = k < wp.static(rest_rows)
@@ -788,7 +816,7 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
             if ok:
                 length = m.rest[k, f]
             _store_float(tr, k, length, ok)
-        for r in range(0, n, bd):  # load the flier once
+        for r in range(0, n, bd):
             q_ = r + lane
             ok = q_ < n
             x = wp.vec3(0.0)
@@ -808,38 +836,162 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
                 _store_vec3(tc, q_, kept, ok)
         wp.tile_scatter_masked(tw, 0, 0.0, False)  # the barrier
         if wp.static(bool(linear)):
-            bending_load(f, lane, bd, m, p, tr, tg)
-            wp.tile_scatter_masked(tw, 0, 0.0, False)
-        for _sub in range(p.substeps):
-            wp.static(substep)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc, tb, tg, tk)
-            if wp.static(later):  # frame.py: the later sweeps' directions
-                now = bool(False)
-                last = float(1.0e30)
-            for it in range(p.sweeps_max):
-                if wp.static(later):
-                    if now:
-                        wp.static(sweep_on)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc, tb, tg, tk)
-                    else:
-                        wp.static(sweep)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc, tb, tg, tk)
-                else:
-                    wp.static(sweep)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc, tb, tg, tk)
-                if wp.static(flags.converge):  # the same value in every lane: the block leaves together
-                    res = p.residual[f]
-                    if sweeps_done(it, p.iterations, p.sweeps_tight, state == AWAKE, res, p.tol2, p.tol2_loose):
-                        break
-                    if wp.static(later):
-                        now = sweeps_turn(now, it, p.iterations, res, last)
-                        last = res
-        wp.static(end)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc, tb, tg, tk)
-        for r in range(0, n, bd):  # store the flier once
+            if bend:
+                bending_load(f, lane, bd, m, p, tr, tg)
+                wp.tile_scatter_masked(tw, 0, 0.0, False)
+
+    @wp.func
+    def store_flier(f: int, lane: int, bd: int, s: GroupState, tx: TileX, tq: TileX, tc: TileC, prev: bool):
+        """A thread's own particles back to memory: positions (with ``prev``, previous positions
+        and carries too)."""
+        n = s.pos.shape[0]
+        for r in range(0, n, bd):
             q_ = r + lane
             if q_ < n:
                 s.pos[q_, f] = tx[q_]
-                s.prev[q_, f] = tq[q_]
-                if wp.static(carried):
-                    s.carry[q_, f] = tc[q_]
+                if prev:
+                    s.prev[q_, f] = tq[q_]
+                    if wp.static(carried):
+                        s.carry[q_, f] = tc[q_]
 
-    return step_fliers_tiled
+    @wp.func
+    def stepping(s: GroupState, f: int) -> bool:
+        state = s.active[f]
+        return state == AWAKE or state == HELD
+
+    @wp.func
+    def one_sweep(f: int, lane: int, bd: int, m: GroupModel, s: GroupState, c: GroupControl, p: StepParams,
+                  slots0: wp.array2d(dtype=int), slots1: wp.array2d(dtype=int), tx: TileX, tq: TileX, tw: TileW,
+                  tr: TileR, tl: TileL, tc: TileC, tb: TileB, tg: TileG, tk: TileK, now: bool):
+        if wp.static(later):
+            if now:
+                wp.static(sweep_on)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc, tb, tg, tk)
+            else:
+                wp.static(sweep)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc, tb, tg, tk)
+        else:
+            wp.static(sweep)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc, tb, tg, tk)
+
+    if not split:
+        @wp.kernel(module="unique", enable_backward=False, cuda_max_registers=MAX_REGISTERS)
+        def step_fliers_tiled(slots0: wp.array2d(dtype=int), slots1: wp.array2d(dtype=int), m: GroupModel,
+                              s: GroupState, c: GroupControl, p: StepParams):
+            f, lane = wp.tid()
+            if not stepping(s, f):  # an empty slot, or asleep: the whole block leaves together
+                return
+            state = s.active[f]
+            bd = wp.block_dim()  # the slots' width on CUDA (one thread per slot), 1 on the CPU
+            tx = wp.tile_zeros(shape=n_pad, dtype=wp.vec3, storage="shared")
+            tq = wp.tile_zeros(shape=n_pad, dtype=wp.vec3, storage="shared")
+            tw = wp.tile_zeros(shape=n_pad, dtype=float, storage="shared")
+            tr = wp.tile_zeros(shape=r_pad, dtype=float, storage="shared")
+            tl = wp.tile_zeros(shape=l_pad, dtype=float, storage="shared")
+            tc = wp.tile_zeros(shape=c_pad, dtype=wp.vec3, storage="shared")
+            tb = wp.tile_zeros(shape=b_pad, dtype=wp.vec3, storage="shared")
+            tg = wp.tile_zeros(shape=g_pad, dtype=float, storage="shared")
+            tk = wp.tile_zeros(shape=k_pad, dtype=wp.vec3, storage="shared")
+            load_flier(f, lane, bd, m, s, p, tx, tq, tw, tr, tc, tg, True)  # the flier once
+            for _sub in range(p.substeps):
+                wp.static(substep)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc, tb, tg, tk)
+                now = bool(False)  # frame.py: the later sweeps' directions
+                last = float(1.0e30)
+                for it in range(p.sweeps_max):
+                    one_sweep(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc, tb, tg, tk, now)
+                    if wp.static(flags.converge):  # the same value in every lane: the block leaves together
+                        res = p.residual[f]
+                        if sweeps_done(it, p.iterations, p.sweeps_tight, state == AWAKE, res, p.tol2, p.tol2_loose):
+                            break
+                        if wp.static(later):
+                            now = sweeps_turn(now, it, p.iterations, res, last)
+                            last = res
+            wp.static(end)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc, tb, tg, tk)
+            store_flier(f, lane, bd, s, tx, tq, tc, True)  # the flier once
+
+        return step_fliers_tiled
+
+    # the frame cut at its sweeps (step.sweep_kernels' launches, a block per flier): each launch
+    # loads its fliers and stores them, and a flier's state between sweeps is in p.turn and
+    # p.turn_last as the generic design keeps it
+
+    @wp.kernel(module="unique", enable_backward=False, cuda_max_registers=MAX_REGISTERS)
+    def substep_fliers_tiled(slots0: wp.array2d(dtype=int), slots1: wp.array2d(dtype=int), m: GroupModel,
+                             s: GroupState, c: GroupControl, p: StepParams):
+        f, lane = wp.tid()
+        if not stepping(s, f):
+            return
+        bd = wp.block_dim()
+        tx = wp.tile_zeros(shape=n_pad, dtype=wp.vec3, storage="shared")
+        tq = wp.tile_zeros(shape=n_pad, dtype=wp.vec3, storage="shared")
+        tw = wp.tile_zeros(shape=n_pad, dtype=float, storage="shared")
+        tr = wp.tile_zeros(shape=r_pad, dtype=float, storage="shared")
+        tl = wp.tile_zeros(shape=l_pad, dtype=float, storage="shared")
+        tc = wp.tile_zeros(shape=c_pad, dtype=wp.vec3, storage="shared")
+        tb = wp.tile_zeros(shape=b_pad, dtype=wp.vec3, storage="shared")
+        tg = wp.tile_zeros(shape=g_pad, dtype=float, storage="shared")
+        tk = wp.tile_zeros(shape=k_pad, dtype=wp.vec3, storage="shared")
+        load_flier(f, lane, bd, m, s, p, tx, tq, tw, tr, tc, tg, True)
+        wp.static(substep)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc, tb, tg, tk)
+        store_flier(f, lane, bd, s, tx, tq, tc, True)
+        if lane == 0:
+            p.turn[f] = wp.vec2i(0, 0)
+            p.turn_last[f] = 1.0e30
+
+    @wp.kernel(module="unique", enable_backward=False, cuda_max_registers=MAX_REGISTERS)
+    def sweep_fliers_tiled(slots0: wp.array2d(dtype=int), slots1: wp.array2d(dtype=int), m: GroupModel,
+                           s: GroupState, c: GroupControl, p: StepParams, it: int):
+        f, lane = wp.tid()
+        if not stepping(s, f):
+            return
+        t = p.turn[f]
+        if t[0] != 0:  # this substep's sweeps are done
+            return
+        last = p.turn_last[f]  # read by every lane before the sweep's barriers, written after them by lane 0
+        now = t[1] != 0
+        bd = wp.block_dim()
+        tx = wp.tile_zeros(shape=n_pad, dtype=wp.vec3, storage="shared")
+        tq = wp.tile_zeros(shape=n_pad, dtype=wp.vec3, storage="shared")
+        tw = wp.tile_zeros(shape=n_pad, dtype=float, storage="shared")
+        tr = wp.tile_zeros(shape=r_pad, dtype=float, storage="shared")
+        tl = wp.tile_zeros(shape=l_pad, dtype=float, storage="shared")
+        tc = wp.tile_zeros(shape=c_pad, dtype=wp.vec3, storage="shared")
+        tb = wp.tile_zeros(shape=b_pad, dtype=wp.vec3, storage="shared")
+        tg = wp.tile_zeros(shape=g_pad, dtype=float, storage="shared")
+        tk = wp.tile_zeros(shape=k_pad, dtype=wp.vec3, storage="shared")
+        load_flier(f, lane, bd, m, s, p, tx, tq, tw, tr, tc, tg, False)
+        one_sweep(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc, tb, tg, tk, now)
+        store_flier(f, lane, bd, s, tx, tq, tc, False)
+        if wp.static(flags.converge):
+            res = p.residual[f]
+            if sweeps_done(it, p.iterations, p.sweeps_tight, s.active[f] == AWAKE, res, p.tol2, p.tol2_loose):
+                t[0] = 1
+            elif wp.static(later):
+                now = sweeps_turn(now, it, p.iterations, res, last)
+                if lane == 0:
+                    p.turn_last[f] = res
+                t[1] = wp.where(now, 1, 0)
+            if lane == 0:
+                p.turn[f] = t
+
+    @wp.kernel(module="unique", enable_backward=False, cuda_max_registers=MAX_REGISTERS)
+    def end_fliers_tiled(slots0: wp.array2d(dtype=int), slots1: wp.array2d(dtype=int), m: GroupModel,
+                         s: GroupState, c: GroupControl, p: StepParams):
+        f, lane = wp.tid()
+        if not stepping(s, f):
+            return
+        bd = wp.block_dim()
+        tx = wp.tile_zeros(shape=n_pad, dtype=wp.vec3, storage="shared")
+        tq = wp.tile_zeros(shape=n_pad, dtype=wp.vec3, storage="shared")
+        tw = wp.tile_zeros(shape=n_pad, dtype=float, storage="shared")
+        tr = wp.tile_zeros(shape=r_pad, dtype=float, storage="shared")
+        tl = wp.tile_zeros(shape=l_pad, dtype=float, storage="shared")
+        tc = wp.tile_zeros(shape=c_pad, dtype=wp.vec3, storage="shared")
+        tb = wp.tile_zeros(shape=b_pad, dtype=wp.vec3, storage="shared")
+        tg = wp.tile_zeros(shape=g_pad, dtype=float, storage="shared")
+        tk = wp.tile_zeros(shape=k_pad, dtype=wp.vec3, storage="shared")
+        load_flier(f, lane, bd, m, s, p, tx, tq, tw, tr, tc, tg, False)
+        wp.static(end)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc, tb, tg, tk)
+        store_flier(f, lane, bd, s, tx, tq, tc, True)
+
+    return substep_fliers_tiled, sweep_fliers_tiled, end_fliers_tiled
 
 
 def supports(nx: int, ny: int, config, carried: bool = False, families=None) -> bool:
