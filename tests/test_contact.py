@@ -309,6 +309,30 @@ def test_the_collider_s_recorded_launches_give_the_bits_of_plain_ones(monkeypatc
     assert recorded.tobytes() == plain.tobytes()
 
 
+@pytest.mark.parametrize("scene", ["gust_overlap", "stack_drag"])
+def test_contact_frames_on_the_tiled_design_give_the_generic_design_s_bits(scene):
+    """A frame with paper-paper contacts on the tiled design (step_tiled.tiled_step_kernel's
+    split kernels, a lane per slot as CUDA runs them: fibers that switch at each barrier on the
+    CPU) ends with the bits of the generic design's split kernels: the contacts' stage runs its
+    particles, triangles and edges in the generic design's order (step_tiled.contact_table)."""
+    def run(kernel):
+        board, _ = scenes.SCENES[scene](wb.SimConfig(collisions=True, kernel=kernel), device="cpu")
+        for _ in range(24):
+            board.step()
+        designs = {plan.design for plan in board.solver._contact_plans.values()}
+        return np.concatenate([board.positions(f).reshape(-1, 3) for f in board.fliers]), designs
+
+    generic, generic_designs = run("generic")
+    saved = wp.config.enable_cpu_blocks
+    wp.config.enable_cpu_blocks = True
+    try:
+        tiled, tiled_designs = run("tiled")
+    finally:
+        wp.config.enable_cpu_blocks = saved
+    assert generic_designs == {"generic"} and tiled_designs == {"tiled"}  # both ran contact frames
+    assert tiled.tobytes() == generic.tobytes()
+
+
 @wp.kernel
 def _add_into(a: wp.array(dtype=float), v: float, out: wp.array(dtype=float)):
     i = wp.tid()

@@ -80,8 +80,9 @@ def designs(nx: int, ny: int, config, cuda: bool, carried: bool = False, familie
 
 class _GroupPlan:
     """What a frame launches for one group: its structs, design and kernel (``contacts``: the
-    generic design with the paper-paper contacts, for frames in which its fliers may touch
-    paper; else the design the scene picks, for the others)."""
+    frame cut at its sweeps with the paper-paper contacts, for frames in which its fliers may
+    touch paper: tiled where the scene's design for the group is, else generic; else the design
+    the scene picks, for the others)."""
 
     def __init__(self, solver, key, model, state, control, contacts: bool = False):
         cfg = solver.config
@@ -148,6 +149,7 @@ class _GroupPlan:
         p.diag = wp.zeros((gm.n, cap) if scratch else (1, 1), dtype=sc, device=d)
         p.bend_lin, p.bend_inc, p.bend_coef = step_tiled.bending_tables(topo, d)
         p.lam = wp.zeros((max(topo.constraint_count, 1), cap) if self.flags.xpbd else (1, 1), dtype=sc, device=d)
+        p.contact_rows = wp.full((1, 1), -1, dtype=int, device=d)  # the tiled contact sweep's (below)
         p.turn = wp.zeros(cap if self.flags.contacts else 1, dtype=wp.vec2i, device=d)
         p.turn_last = wp.zeros(cap if self.flags.contacts else 1, dtype=sc, device=d)
         self.params = p
@@ -161,6 +163,7 @@ class _GroupPlan:
                           step_tiled.family_rows(topo), step_tiled.linear_rows(topo))
             if self.flags.contacts:  # a frame with paper-paper contacts: its sweeps one by one
                 self.split_kernels = step_tiled.tiled_step_kernel(*tiled_args, split=True)
+                p.contact_rows = step_tiled.contact_table(topo, self.tiled_lanes(), d)
             else:
                 self.kernel = step_tiled.tiled_step_kernel(*tiled_args)
         elif self.unrolled:
@@ -306,8 +309,8 @@ class Solver:
         return self._plans
 
     def _contact_plan(self, key) -> _GroupPlan:
-        """The group ``key``'s plan for frames with paper-paper contacts (the generic design with
-        the contacts' stage), made on first use."""
+        """The group ``key``'s plan for frames with paper-paper contacts (the frame cut at its
+        sweeps, with the contacts' stage), made on first use."""
         if key not in self._contact_plans:
             self._contact_plans[key] = _GroupPlan(self, key, *self._layout, contacts=True)
         return self._contact_plans[key]
@@ -348,7 +351,8 @@ class Solver:
 
     def design_of(self, key) -> str:
         """The design the group ``key`` runs in a frame without paper-paper contacts: "generic",
-        "unrolled" or "tiled" (with contacts, SimConfig.collisions, the generic one)."""
+        "unrolled" or "tiled" (with contacts, SimConfig.collisions, the tiled one where this is
+        tiled and TILED_CONTACTS, else the generic one)."""
         return self._plans[key].design
 
     def step(self, model, state, control, dt: float | None = None) -> None:

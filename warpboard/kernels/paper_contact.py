@@ -15,7 +15,9 @@
 # edge's, the one it starts on where the two edges' closest points are inside both, else the one
 # it is headed to.
 #
-# A frame with candidates launches its substeps' sweeps one by one (step.sweep_kernels), every
+# A frame with candidates launches its substeps' sweeps one by one (step.sweep_kernels, or the
+# tiled design's cut, step_tiled.tiled_step_kernel(split=True), which runs contact_bodies in the
+# same order, a lane per particle or per row of step_tiled.contact_table), every
 # group of fliers with candidates in turn, and copies the particles of every flier into the
 # collision arrays before each sweep. In the sweep each candidate is a one-sided constraint: the
 # particle (edge) stays `contact_gap` (a paper thickness) from the triangle's face (the other
@@ -404,11 +406,164 @@ def face_contact(x: wp.vec3d, dx: wp.vec3d, wx: wp.float64, a: wp.vec3d, b: wp.v
 
 
 @functools.cache
-def contact_stages(scalar, types):
-    """``{"paper_contact": ...}``: the generic design's stage of SWEEP (frame.py), as a
-    ``stage(f, m, s, c, p)`` function of flier ``f`` in memory."""
+def contact_bodies(scalar, types):
+    """``(particle, triangle, edge)``: the contacts' stage for one item of flier ``f`` in memory,
+    as ``wp.func``s that every design's stage calls in its order: ``particle(f, q, g, m, s, c, p)``,
+    particle ``q`` against its candidate triangles; ``triangle(f, t, g, m, s, c, p)``, the flier's
+    triangle ``t`` (a collider index) against the other fliers' particles that have it as a
+    candidate; ``edge(f, k, g, m, s, c, p)``, its edge ``k`` against its candidate edges (``g``:
+    the flier's collider index). A particle's contacts with other fliers move it alone; those with
+    its own folded flier, a triangle's and an edge's move the flier's other particles too."""
     GroupModel, GroupState, GroupControl, StepParams = types
     _, vec3, _ = vec_types(scalar)
+
+    @wp.func
+    def particle(f: int, q: int, g: int, m: GroupModel, s: GroupState, c: GroupControl, p: StepParams):
+        base = c.vstart[g]
+        gap = wp.float64(p.contact_gap)
+        depth = wp.float64(p.contact_depth)
+        mu = wp.float64(p.contact_mu)
+        zero = wp.float64(0.0)
+        zf = wp.float64(m.z_floor[f])
+        wq = wp.float64(m.inv_mass[q, f])
+        for k in range(wp.static(MAX_CANDIDATES)):
+            code = c.cand[base + q, k]
+            if code < 0:
+                break
+            tri = c.tris[code // 2]
+            own = c.tri_flier[code // 2] == g
+            ia = tri[0] - base
+            ib = tri[1] - base
+            ic = tri[2] - base
+            x = wp.vec3d(s.pos[q, f])
+            dx = x - wp.vec3d(s.prev[q, f])
+            if own:
+                a = wp.vec3d(s.pos[ia, f])
+                b = wp.vec3d(s.pos[ib, f])
+                cc = wp.vec3d(s.pos[ic, f])
+                corr, share = face_contact(x, dx, wq, a, b, cc, a - wp.vec3d(s.prev[ia, f]),
+                                           b - wp.vec3d(s.prev[ib, f]), cc - wp.vec3d(s.prev[ic, f]),
+                                           wp.float64(m.inv_mass[ia, f]), wp.float64(m.inv_mass[ib, f]),
+                                           wp.float64(m.inv_mass[ic, f]), code % 2, gap, depth, mu, zero, True)
+                if share[0] > zero or share[1] + share[2] + share[3] > zero:
+                    s.pos[q, f] = vec3(x + share[0] * corr)
+                    s.pos[ia, f] = vec3(a - share[1] * corr)
+                    s.pos[ib, f] = vec3(b - share[2] * corr)
+                    s.pos[ic, f] = vec3(cc - share[3] * corr)
+            else:
+                a = c.obst_x[tri[0]]
+                b = c.obst_x[tri[1]]
+                cc = c.obst_x[tri[2]]
+                corr, share = face_contact(x, dx, wq, a, b, cc, a - c.obst_q[tri[0]], b - c.obst_q[tri[1]],
+                                           cc - c.obst_q[tri[2]], c.obst_w[tri[0]], c.obst_w[tri[1]],
+                                           c.obst_w[tri[2]], code % 2, gap, depth, mu,
+                                           wp.max(zf - x[2], zero) * wp.float64(1 - code % 2), False)
+                if share[0] > zero:
+                    s.pos[q, f] = vec3(x + share[0] * corr)
+
+    @wp.func
+    def triangle(f: int, t: int, g: int, m: GroupModel, s: GroupState, c: GroupControl, p: StepParams):
+        base = c.vstart[g]
+        gap = wp.float64(p.contact_gap)
+        depth = wp.float64(p.contact_depth)
+        mu = wp.float64(p.contact_mu)
+        zero = wp.float64(0.0)
+        tri = c.tris[t]
+        ia = tri[0] - base
+        ib = tri[1] - base
+        ic = tri[2] - base
+        wa = wp.float64(m.inv_mass[ia, f])
+        wb = wp.float64(m.inv_mass[ib, f])
+        wc = wp.float64(m.inv_mass[ic, f])
+        for k in range(wp.static(MAX_CANDIDATES)):
+            code = c.rcand[t, k]
+            if code < 0:
+                break
+            v = code // 2
+            a = wp.vec3d(s.pos[ia, f])
+            b = wp.vec3d(s.pos[ib, f])
+            cc = wp.vec3d(s.pos[ic, f])
+            x = c.obst_x[v]
+            corr, share = face_contact(x, x - c.obst_q[v], c.obst_w[v], a, b, cc, a - wp.vec3d(s.prev[ia, f]),
+                                       b - wp.vec3d(s.prev[ib, f]), cc - wp.vec3d(s.prev[ic, f]), wa, wb, wc,
+                                       code % 2, gap, depth, mu,
+                                       wp.max(c.flier_z[c.vert_flier[v]] - x[2], zero) * wp.float64(1 - code % 2),
+                                       False)
+            if share[1] + share[2] + share[3] > zero:
+                s.pos[ia, f] = vec3(a - share[1] * corr)
+                s.pos[ib, f] = vec3(b - share[2] * corr)
+                s.pos[ic, f] = vec3(cc - share[3] * corr)
+
+    @wp.func
+    def edge(f: int, k: int, g: int, m: GroupModel, s: GroupState, c: GroupControl, p: StepParams):
+        base = c.vstart[g]
+        gap = wp.float64(p.contact_gap)
+        depth = wp.float64(p.contact_depth)
+        zero = wp.float64(0.0)
+        ed = c.edges[k]
+        i0 = ed[0] - base
+        i1 = ed[1] - base
+        w0 = wp.float64(m.inv_mass[i0, f])
+        w1 = wp.float64(m.inv_mass[i1, f])
+        for j in range(wp.static(MAX_CANDIDATES)):
+            code = c.ecand[k, j]
+            if code < 0:
+                break
+            go = c.edges[code // 2]
+            side = wp.float64(1.0)
+            if code % 2 == 1:
+                side = wp.float64(-1.0)
+            own = c.edge_flier[code // 2] == g
+            j0 = go[0] - base
+            j1 = go[1] - base
+            a0 = wp.vec3d(s.pos[i0, f])
+            a1 = wp.vec3d(s.pos[i1, f])
+            b0 = wp.vec3d()
+            b1 = wp.vec3d()
+            v0 = zero
+            v1 = zero
+            if own:
+                b0 = wp.vec3d(s.pos[j0, f])
+                b1 = wp.vec3d(s.pos[j1, f])
+                v0 = wp.float64(m.inv_mass[j0, f])
+                v1 = wp.float64(m.inv_mass[j1, f])
+            else:
+                b0 = c.obst_x[go[0]]
+                b1 = c.obst_x[go[1]]
+                v0 = c.obst_w[go[0]]
+                v1 = c.obst_w[go[1]]
+            eg = edge_gap(a0, a1, b0, b1)
+            u = eg[1]
+            if u <= zero:
+                continue
+            d = side * eg[0]
+            if d >= gap or d <= -depth:
+                continue
+            r = eg[2]
+            one = wp.float64(1.0)
+            wsum = (one - u) * (one - u) * w0 + u * u * w1 + (one - r) * (one - r) * v0 + r * r * v1
+            if wsum == zero:
+                continue
+            n = wp.normalize(wp.cross(a1 - a0, b1 - b0))
+            if n[2] < zero:
+                n = -n
+            corr = n * (side * (gap - d) / wsum)
+            s.pos[i0, f] = vec3(a0 + ((one - u) * w0) * corr)
+            s.pos[i1, f] = vec3(a1 + (u * w1) * corr)
+            if own:
+                s.pos[j0, f] = vec3(b0 - ((one - r) * v0) * corr)
+                s.pos[j1, f] = vec3(b1 - (r * v1) * corr)
+
+    return particle, triangle, edge
+
+
+@functools.cache
+def contact_stages(scalar, types):
+    """``{"paper_contact": ...}``: the generic design's stage of SWEEP (frame.py), as a
+    ``stage(f, m, s, c, p)`` function of flier ``f`` in memory: :func:`contact_bodies` over its
+    particles, then its triangles, then its edges, in order."""
+    GroupModel, GroupState, GroupControl, StepParams = types
+    particle, triangle, edge = contact_bodies(scalar, types)
 
     @wp.func
     def paper_contact(f: int, m: GroupModel, s: GroupState, c: GroupControl, p: StepParams):
@@ -418,134 +573,14 @@ def contact_stages(scalar, types):
         if c.near[g] == 0:
             return
         base = c.vstart[g]
-        gap = wp.float64(p.contact_gap)
-        depth = wp.float64(p.contact_depth)
-        mu = wp.float64(p.contact_mu)
-        zero = wp.float64(0.0)
-        zf = wp.float64(m.z_floor[f])
-        # the flier's particles against their candidate triangles
         for q in range(m.nx * m.ny):
-            if c.cand[base + q, 0] < 0:
-                continue
-            wq = wp.float64(m.inv_mass[q, f])
-            for k in range(wp.static(MAX_CANDIDATES)):
-                code = c.cand[base + q, k]
-                if code < 0:
-                    break
-                tri = c.tris[code // 2]
-                own = c.tri_flier[code // 2] == g
-                ia = tri[0] - base
-                ib = tri[1] - base
-                ic = tri[2] - base
-                x = wp.vec3d(s.pos[q, f])
-                dx = x - wp.vec3d(s.prev[q, f])
-                if own:
-                    a = wp.vec3d(s.pos[ia, f])
-                    b = wp.vec3d(s.pos[ib, f])
-                    cc = wp.vec3d(s.pos[ic, f])
-                    corr, share = face_contact(x, dx, wq, a, b, cc, a - wp.vec3d(s.prev[ia, f]),
-                                               b - wp.vec3d(s.prev[ib, f]), cc - wp.vec3d(s.prev[ic, f]),
-                                               wp.float64(m.inv_mass[ia, f]), wp.float64(m.inv_mass[ib, f]),
-                                               wp.float64(m.inv_mass[ic, f]), code % 2, gap, depth, mu, zero, True)
-                    if share[0] > zero or share[1] + share[2] + share[3] > zero:
-                        s.pos[q, f] = vec3(x + share[0] * corr)
-                        s.pos[ia, f] = vec3(a - share[1] * corr)
-                        s.pos[ib, f] = vec3(b - share[2] * corr)
-                        s.pos[ic, f] = vec3(cc - share[3] * corr)
-                else:
-                    a = c.obst_x[tri[0]]
-                    b = c.obst_x[tri[1]]
-                    cc = c.obst_x[tri[2]]
-                    corr, share = face_contact(x, dx, wq, a, b, cc, a - c.obst_q[tri[0]], b - c.obst_q[tri[1]],
-                                               cc - c.obst_q[tri[2]], c.obst_w[tri[0]], c.obst_w[tri[1]],
-                                               c.obst_w[tri[2]], code % 2, gap, depth, mu,
-                                               wp.max(zf - x[2], zero) * wp.float64(1 - code % 2), False)
-                    if share[0] > zero:
-                        s.pos[q, f] = vec3(x + share[0] * corr)
-        # the flier's triangles against the other fliers' particles that have them as candidates
+            if c.cand[base + q, 0] >= 0:
+                particle(f, q, g, m, s, c, p)
         for t in range(c.tstart[g], c.tstart[g + 1]):
-            if c.rcand[t, 0] < 0:
-                continue
-            tri = c.tris[t]
-            ia = tri[0] - base
-            ib = tri[1] - base
-            ic = tri[2] - base
-            wa = wp.float64(m.inv_mass[ia, f])
-            wb = wp.float64(m.inv_mass[ib, f])
-            wc = wp.float64(m.inv_mass[ic, f])
-            for k in range(wp.static(MAX_CANDIDATES)):
-                code = c.rcand[t, k]
-                if code < 0:
-                    break
-                v = code // 2
-                a = wp.vec3d(s.pos[ia, f])
-                b = wp.vec3d(s.pos[ib, f])
-                cc = wp.vec3d(s.pos[ic, f])
-                x = c.obst_x[v]
-                corr, share = face_contact(x, x - c.obst_q[v], c.obst_w[v], a, b, cc, a - wp.vec3d(s.prev[ia, f]),
-                                           b - wp.vec3d(s.prev[ib, f]), cc - wp.vec3d(s.prev[ic, f]), wa, wb, wc,
-                                           code % 2, gap, depth, mu,
-                                           wp.max(c.flier_z[c.vert_flier[v]] - x[2], zero) * wp.float64(1 - code % 2),
-                                           False)
-                if share[1] + share[2] + share[3] > zero:
-                    s.pos[ia, f] = vec3(a - share[1] * corr)
-                    s.pos[ib, f] = vec3(b - share[2] * corr)
-                    s.pos[ic, f] = vec3(cc - share[3] * corr)
+            if c.rcand[t, 0] >= 0:
+                triangle(f, t, g, m, s, c, p)
         for k in range(c.estart[g], c.estart[g + 1]):
-            if c.ecand[k, 0] < 0:
-                continue
-            ed = c.edges[k]
-            i0 = ed[0] - base
-            i1 = ed[1] - base
-            w0 = wp.float64(m.inv_mass[i0, f])
-            w1 = wp.float64(m.inv_mass[i1, f])
-            for j in range(wp.static(MAX_CANDIDATES)):
-                code = c.ecand[k, j]
-                if code < 0:
-                    break
-                go = c.edges[code // 2]
-                side = wp.float64(1.0)
-                if code % 2 == 1:
-                    side = wp.float64(-1.0)
-                own = c.edge_flier[code // 2] == g
-                j0 = go[0] - base
-                j1 = go[1] - base
-                a0 = wp.vec3d(s.pos[i0, f])
-                a1 = wp.vec3d(s.pos[i1, f])
-                b0 = wp.vec3d()
-                b1 = wp.vec3d()
-                v0 = zero
-                v1 = zero
-                if own:
-                    b0 = wp.vec3d(s.pos[j0, f])
-                    b1 = wp.vec3d(s.pos[j1, f])
-                    v0 = wp.float64(m.inv_mass[j0, f])
-                    v1 = wp.float64(m.inv_mass[j1, f])
-                else:
-                    b0 = c.obst_x[go[0]]
-                    b1 = c.obst_x[go[1]]
-                    v0 = c.obst_w[go[0]]
-                    v1 = c.obst_w[go[1]]
-                eg = edge_gap(a0, a1, b0, b1)
-                u = eg[1]
-                if u <= zero:
-                    continue
-                d = side * eg[0]
-                if d >= gap or d <= -depth:
-                    continue
-                r = eg[2]
-                one = wp.float64(1.0)
-                wsum = (one - u) * (one - u) * w0 + u * u * w1 + (one - r) * (one - r) * v0 + r * r * v1
-                if wsum == zero:
-                    continue
-                n = wp.normalize(wp.cross(a1 - a0, b1 - b0))
-                if n[2] < zero:
-                    n = -n
-                corr = n * (side * (gap - d) / wsum)
-                s.pos[i0, f] = vec3(a0 + ((one - u) * w0) * corr)
-                s.pos[i1, f] = vec3(a1 + (u * w1) * corr)
-                if own:
-                    s.pos[j0, f] = vec3(b0 - ((one - r) * v0) * corr)
-                    s.pos[j1, f] = vec3(b1 - (r * v1) * corr)
+            if c.ecand[k, 0] >= 0:
+                edge(f, k, g, m, s, c, p)
 
     return {"paper_contact": paper_contact}

@@ -15,7 +15,11 @@
 # order every design adds them), long-range attachments
 # (a thread's own particles against the anchors in the tile) and XPBD compliance too (a slot's
 # multiplier in a shared tile, where it fits in a block's 48 KB); the frame's wind impulse is a thread-per-particle launch before it
-# (wind.wind_particles_kernel, the fused kernels' own wind functions). A scene asks for it with
+# (wind.wind_particles_kernel, the fused kernels' own wind functions). A frame with paper-paper
+# contacts runs it cut at its sweeps (``split``: a launch per substep, per sweep and for the
+# frame's end, each loading and storing its fliers), the contacts' stage in the generic design's
+# order on the flier in memory (a lane per particle; the triangles and edges in the dependency
+# rows of contact_table), with the generic design's bits. A scene asks for it with
 # ``SimConfig(kernel="tiled")``; ``kernel="auto"`` takes it on CUDA in colour order only
 # (solver.designs: grid order has not been timed on a card).
 # On the CPU a block runs as one lane (Warp's CPU tile semantics), which loops over every slot;
@@ -33,7 +37,7 @@ from .board_contact import board_contact_func, frame_impact_funcs
 from .constraints import ATTACH_SLACK, MAX_ATTACH, attacher, sweeps_done, sweeps_turn
 from .frame import FRAME_END, SUBSTEP, SWEEP, StepFlags, stages, sweeps_on
 from .integrate import carried_sum, verlet_move
-from .paper_contact import contact_stages
+from .paper_contact import MAX_CANDIDATES, contact_bodies
 from .sleep import ASLEEP, AWAKE, HELD, settle
 from .types import group_structs
 from .bending import BEND_OMEGA, SUM_LANES, bending_funcs, linear_combination
@@ -737,27 +741,83 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
                 _store_vec3(tx, q_, x, ok)
             wp.tile_scatter_masked(tx, 0, wp.vec3(0.0), False)
     if flags.contacts:
-        _paper_contact = contact_stages(wp.float32, (GroupModel, GroupState, GroupControl, StepParams))["paper_contact"]
+        _particle, _triangle, _edge = contact_bodies(wp.float32, (GroupModel, GroupState, GroupControl, StepParams))
 
         @wp.func
         def paper_contact(f: int, lane: int, bd: int, m: GroupModel, s: GroupState, c: GroupControl, p: StepParams,
                           slots0: wp.array2d(dtype=int), slots1: wp.array2d(dtype=int), tx: TileX, tq: TileX,
                           tw: TileW, tr: TileR, tl: TileL, tc: TileC, tb: TileB, tg: TileG, tk: TileK):
-            # the generic design's stage (paper_contact.py) by lane 0, on the flier in memory: its
-            # Gauss-Seidel order over the particles, triangles and edges, and so its bits; the
-            # previous positions in memory are the substep's start (the split substep stores them)
+            # the generic design's stage (paper_contact.contact_bodies) on the flier in memory, in
+            # its order and so with its bits: the particles a lane each where none has a candidate
+            # of its own flier (each moves itself alone), else lane 0 over them in order; then the
+            # triangles and edges in the dependency rows of contact_table (p.contact_rows), where
+            # no edge has a candidate of its own flier, else lane 0 over them in order. The
+            # previous positions in memory are the substep's start (the split substep stores them).
             g = c.gid[f]
             if g >= 0:  # the same in every lane: the block branches together
                 if c.near[g] != 0:
                     n = s.pos.shape[0]
+                    base = c.vstart[g]
+                    own = int(0)
                     for r in range(0, n, bd):
                         q_ = r + lane
                         if q_ < n:
                             s.pos[q_, f] = tx[q_]
+                            for k in range(wp.static(MAX_CANDIDATES)):
+                                code = c.cand[base + q_, k]
+                                if code < 0:
+                                    break
+                                if c.tri_flier[code // 2] == g:
+                                    own = 1
+                    own = wp.tile_max(wp.tile(own))[0]
                     wp.tile_scatter_masked(tx, 0, wp.vec3(0.0), False)  # the barrier: memory is the flier's
-                    if lane == 0:
-                        _paper_contact(f, m, s, c, p)
+                    if own == 0:
+                        for r in range(0, n, bd):
+                            q_ = r + lane
+                            if q_ < n:
+                                if c.cand[base + q_, 0] >= 0:
+                                    _particle(f, q_, g, m, s, c, p)
+                    elif lane == 0:
+                        for q_ in range(n):
+                            if c.cand[base + q_, 0] >= 0:
+                                _particle(f, q_, g, m, s, c, p)
                     wp.tile_scatter_masked(tx, 0, wp.vec3(0.0), False)
+                    t0 = c.tstart[g]
+                    nt = c.tstart[g + 1] - t0
+                    e0 = c.estart[g]
+                    ne = c.estart[g + 1] - e0
+                    own = int(0)  # an edge with a candidate edge of its own flier moves that one too
+                    for r in range(0, ne, bd):
+                        i = r + lane
+                        if i < ne:
+                            for k in range(wp.static(MAX_CANDIDATES)):
+                                code = c.ecand[e0 + i, k]
+                                if code < 0:
+                                    break
+                                if c.edge_flier[code // 2] == g:
+                                    own = 1
+                    own = wp.tile_max(wp.tile(own))[0]
+                    if own == 0:  # the triangles then the edges, in the rows of contact_table
+                        lanes = p.contact_rows.shape[1]
+                        for row in range(p.contact_rows.shape[0]):
+                            for l in range(lane, lanes, bd):
+                                i = p.contact_rows[row, l]
+                                if i >= 0:
+                                    if i < nt:
+                                        if c.rcand[t0 + i, 0] >= 0:
+                                            _triangle(f, t0 + i, g, m, s, c, p)
+                                    elif c.ecand[e0 + i - nt, 0] >= 0:
+                                        _edge(f, e0 + i - nt, g, m, s, c, p)
+                            wp.tile_scatter_masked(tx, 0, wp.vec3(0.0), False)
+                    else:
+                        if lane == 0:
+                            for i in range(nt):
+                                if c.rcand[t0 + i, 0] >= 0:
+                                    _triangle(f, t0 + i, g, m, s, c, p)
+                            for i in range(ne):
+                                if c.ecand[e0 + i, 0] >= 0:
+                                    _edge(f, e0 + i, g, m, s, c, p)
+                        wp.tile_scatter_masked(tx, 0, wp.vec3(0.0), False)
                     for r in range(0, n, bd):
                         q_ = r + lane
                         ok = q_ < n
@@ -992,6 +1052,28 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
         store_flier(f, lane, bd, s, tx, tq, tc, True)
 
     return substep_fliers_tiled, sweep_fliers_tiled, end_fliers_tiled
+
+
+def contact_table(topo, lanes: int, device) -> wp.array:
+    """The tiled contact sweep's order over a flier's triangles, then its edges (an item ``i``:
+    triangle ``i`` of ``topo.triangles``, or edge ``i - len(triangles)`` of ``topo.edges``, the
+    collider's order): rows of at most ``lanes`` items (-1 pads), each item in the row after the
+    last one before it that shares a particle (model.dependency_levels), so that the rows in turn,
+    each in parallel, are the generic design's loop over the items in order, bit for bit. A
+    triangle's contacts move its three particles, an edge's its two (and, with a candidate edge of
+    its own flier, that one's: the kernel runs such a flier's items in order on one lane)."""
+    from ..model import dependency_levels
+
+    items = [list(t) for t in np.asarray(topo.triangles).tolist()] + [list(e) for e in np.asarray(topo.edges).tolist()]
+    levels = dependency_levels(items, topo.n)
+    rows = []
+    for level in range(int(levels.max()) + 1 if len(items) else 0):
+        members = np.flatnonzero(levels == level)
+        rows += [members[k:k + lanes] for k in range(0, len(members), lanes)]
+    table = np.full((max(len(rows), 1), lanes), -1, dtype=np.int32)
+    for r, members in enumerate(rows):
+        table[r, :len(members)] = members
+    return wp.array(table, dtype=int, device=device)
 
 
 def supports(nx: int, ny: int, config, carried: bool = False, families=None) -> bool:

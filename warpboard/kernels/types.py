@@ -122,6 +122,8 @@ def group_structs(scalar):
         contact_gap: scalar  #: paper-paper contacts: the distance paper keeps from paper (its thickness), m
         contact_depth: scalar  #: deepest a particle may be behind a candidate's face and be pushed out, m
         contact_mu: scalar  #: Coulomb friction of paper on paper
+        #: the tiled contact sweep's rows of a flier's triangles and edges (step_tiled.contact_table; else (1, 1))
+        contact_rows: wp.array2d(dtype=int)
         #: a substep's sweeps launched one by one (paper-paper contacts, step.sweep_kernels): each
         #: flier's (done, along the current directions) and its last sweep's residual (else (1,))
         turn: wp.array(dtype=wp.vec2i)
