@@ -309,27 +309,35 @@ def test_the_collider_s_recorded_launches_give_the_bits_of_plain_ones(monkeypatc
     assert recorded.tobytes() == plain.tobytes()
 
 
-@pytest.mark.parametrize("scene", ["gust_overlap", "stack_drag"])
-def test_contact_frames_on_the_tiled_design_give_the_generic_design_s_bits(scene):
+@pytest.mark.parametrize("scene,frames", [("gust_overlap", 24), ("crumple", 60)])
+def test_contact_frames_on_the_tiled_design_give_the_generic_design_s_bits(scene, frames):
     """A frame with paper-paper contacts on the tiled design (step_tiled.tiled_step_kernel's
     split kernels, a lane per slot as CUDA runs them: fibers that switch at each barrier on the
     CPU) ends with the bits of the generic design's split kernels: the contacts' stage runs its
-    particles, triangles and edges in the generic design's order (step_tiled.contact_table)."""
+    particles, triangles and edges in the generic design's order (step_tiled.contact_table), a
+    lane each where the flier's paper is not folded onto itself and on one lane where it is (the
+    crumpled strip's frames with candidates of its own paper)."""
     def run(kernel):
-        board, _ = scenes.SCENES[scene](wb.SimConfig(collisions=True, kernel=kernel), device="cpu")
-        for _ in range(24):
+        board, script = scenes.SCENES[scene](wb.SimConfig(collisions=True, kernel=kernel), device="cpu")
+        player = gestures.Player(board, script) if script else None
+        folded = 0
+        for _ in range(frames):
+            if player is not None:
+                player.apply_due()
             board.step()
+            folded += int(board._collider.self_cand.numpy().any())
         designs = {plan.design for plan in board.solver._contact_plans.values()}
-        return np.concatenate([board.positions(f).reshape(-1, 3) for f in board.fliers]), designs
+        return np.concatenate([board.positions(f).reshape(-1, 3) for f in board.fliers]), designs, folded
 
-    generic, generic_designs = run("generic")
+    generic, generic_designs, folded = run("generic")
     saved = wp.config.enable_cpu_blocks
     wp.config.enable_cpu_blocks = True
     try:
-        tiled, tiled_designs = run("tiled")
+        tiled, tiled_designs, _ = run("tiled")
     finally:
         wp.config.enable_cpu_blocks = saved
     assert generic_designs == {"generic"} and tiled_designs == {"tiled"}  # both ran contact frames
+    assert (folded > 0) == (scene == "crumple")
     assert tiled.tobytes() == generic.tobytes()
 
 

@@ -109,6 +109,7 @@ class Contacts:
         self.gid = gid
         self.near_groups: tuple = ()  # keys of the groups with fliers that may touch paper this frame
         self.near, self.vstart = collider.near, collider.flier_vstart
+        self.self_cand, self.face_cand = collider.self_cand, collider.face_cand
         self.cand, self.tris, self.tri_flier = collider.cand, collider.tris, collider.tri_flier
         self.estart, self.edges, self.edge_flier, self.ecand = (collider.flier_estart, collider.edges,
                                                                 collider.edge_flier, collider.ecand)
@@ -275,6 +276,8 @@ class Collider:
         self.rcand = wp.full((max(self.tris.shape[0], 1), paper_contact.MAX_CANDIDATES), -1, dtype=int, device=d)
         self.rcount = wp.zeros(max(self.tris.shape[0], 1), dtype=int, device=d)
         self.near = wp.zeros(nf, dtype=int, device=d)
+        self.self_cand = wp.zeros(nf, dtype=int, device=d)  # fliers with candidates of their own paper
+        self.face_cand = wp.zeros(nf, dtype=int, device=d)  # fliers whose triangles or edges have candidates
         self.wake = wp.zeros(nf, dtype=int, device=d)
         # impact zones (collide.zone_*): labels, roots, the step's end positions, per-root sums
         self.zone = wp.zeros(nv, dtype=int, device=d)
@@ -375,6 +378,8 @@ class Collider:
             self.rcand.fill_(-1)
             self.rcount.zero_()
             self.near.zero_()
+            self.self_cand.zero_()
+            self.face_cand.zero_()
             self._candidates = 0
         margin = board.config.thickness + CANDIDATE_MARGIN
         self.launch(paper_contact.predict, dim=self.n_verts, inputs=[self.x0, self.v0, dt], outputs=[self.x1])
@@ -423,13 +428,13 @@ class Collider:
                     inputs=[self.x0, self.x1, self.w, self.edges, n["edges"], self.edge_flier, self.folded,
                             self.flier_vstart, self.flier_nx, self.flier_z, n["edge_bvh"].id, n["elo"], n["ehi"],
                             margin, board.config.thickness],
-                    outputs=[self.ecand, self.near])
+                    outputs=[self.ecand, self.near, self.self_cand, self.face_cand])
         self.launch(paper_contact.find_candidates, dim=n["verts"].shape[0],
                     inputs=[self.x0, self.x1, self.v0, dt, n["verts"], self.vert_flier, self.tris, n["tris"],
                             self.tri_flier, self.folded, board.config.sleep_speed, self.flier_vstart, self.flier_nx,
                             self.flier_z,
                             n["bvh"].id, margin, board.config.thickness],
-                    outputs=[self.cand, self.near, self.wake, self.rcand, self.rcount])
+                    outputs=[self.cand, self.near, self.wake, self.rcand, self.rcount, self.self_cand, self.face_cand])
         self._candidates = 1
         wp.copy(self.sweeping, self.active)  # act's flags, which the checks after each substep overwrite
         self._picked = {}

@@ -158,10 +158,12 @@ class Control:
                                      wp.full((1, 8), -1, dtype=int, device=d))
             i, v3i, v3d, w, v2, i2 = self._no_contacts
             c.gid, c.near, c.vstart, c.tri_flier, c.estart, c.edge_flier, c.tstart, c.vert_flier = i, i, i, i, i, i, i, i
+            c.self_cand, c.face_cand = i, i
             c.cand, c.tris, c.obst_x, c.obst_q, c.obst_w, c.edges, c.ecand, c.rcand, c.flier_z = i2, v3i, v3d, v3d, w, v2, i2, i2, w
         else:
             c.gid = k.gid[key]
             c.near, c.vstart, c.cand, c.tris, c.tri_flier = k.near, k.vstart, k.cand, k.tris, k.tri_flier
+            c.self_cand, c.face_cand = k.self_cand, k.face_cand
             c.estart, c.edges, c.edge_flier, c.ecand = k.estart, k.edges, k.edge_flier, k.ecand
             c.tstart, c.rcand, c.vert_flier, c.flier_z = k.tstart, k.rcand, k.vert_flier, k.flier_z
             c.obst_x, c.obst_q, c.obst_w = k.x, k.q, k.w

@@ -162,7 +162,8 @@ def find_candidates(x0: wp.array(dtype=wp.vec3d), x1: wp.array(dtype=wp.vec3d), 
                     wake_speed: float, vstart: wp.array(dtype=int), flier_nx: wp.array(dtype=int),
                     flier_z: wp.array(dtype=wp.float64), bvh: wp.uint64, margin: float, thickness: float,
                     cand: wp.array2d(dtype=int), near: wp.array(dtype=int), wake: wp.array(dtype=int),
-                    rcand: wp.array2d(dtype=int), rcount: wp.array(dtype=int)):
+                    rcand: wp.array2d(dtype=int), rcount: wp.array(dtype=int), self_cand: wp.array(dtype=int),
+                    face_cand: wp.array(dtype=int)):
     """Up to MAX_CANDIDATES triangles (``tri_ids``, in ``bvh``) for each particle of the active
     fliers (``vert_ids``): triangles of other fliers, or of its own folded flier outside its
     SELF_RING, within ``margin`` and the two's moves over the frame (at their last frame's
@@ -177,7 +178,8 @@ def find_candidates(x0: wp.array(dtype=wp.vec3d), x1: wp.array(dtype=wp.vec3d), 
     not start on (2026-12-21). Each other flier's triangle lists the particle too (``rcand``, its
     part of the contact: a pinned or held particle moves only triangles). A particle faster than
     ``wake_speed`` (the sleep speed) wakes its candidates' fliers: resting paper on resting paper
-    falls asleep."""
+    falls asleep. ``self_cand`` flags a flier with a candidate of its own paper, ``face_cand`` one
+    whose triangles have candidates (the tiled sweep's order, step_tiled's paper_contact)."""
     j = wp.tid()
     v = vert_ids[j]
     f = vert_flier[v]
@@ -229,11 +231,14 @@ def find_candidates(x0: wp.array(dtype=wp.vec3d), x1: wp.array(dtype=wp.vec3d), 
             near[f] = 1
             t = code // 2
             ft = tri_flier[t]
-            if ft != f:
+            if ft == f:
+                self_cand[f] = 1
+            else:
                 slot = wp.atomic_add(rcount, t, 1)
                 if slot < MAX_CANDIDATES:
                     rcand[t, slot] = 2 * v + code % 2
                 near[ft] = 1
+                face_cand[ft] = 1
                 if wp.length(v0[v]) > wp.float64(wake_speed):
                     wake[ft] = 1
 
@@ -279,14 +284,16 @@ def find_edge_candidates(x0: wp.array(dtype=wp.vec3d), x1: wp.array(dtype=wp.vec
                          edge_flier: wp.array(dtype=int), folded: wp.array(dtype=int), vstart: wp.array(dtype=int),
                          flier_nx: wp.array(dtype=int), flier_z: wp.array(dtype=wp.float64), bvh: wp.uint64,
                          lower: wp.array(dtype=wp.vec3), upper: wp.array(dtype=wp.vec3), margin: float,
-                         thickness: float, ecand: wp.array2d(dtype=int), near: wp.array(dtype=int)):
+                         thickness: float, ecand: wp.array2d(dtype=int), near: wp.array(dtype=int),
+                         self_cand: wp.array(dtype=int), face_cand: wp.array(dtype=int)):
     """Up to MAX_CANDIDATES edges (``edge_ids``, in ``bvh`` over their boxes ``lower``/``upper``)
     for each edge of the active fliers with a free end: edges of other fliers, or of its own
     folded flier outside its SELF_RING, that cross it within ``margin`` (their closest points
     inside both) at the frame's start or where both are headed, the nearest first. Each is kept
     on the side it starts on (where their closest points are at an end of one at the start:
     the side it is headed to) or, within ``thickness``, below the edge of a flier stacked above
-    its own (``flier_z``)."""
+    its own (``flier_z``); flags the flier in ``face_cand`` where the edge has candidates, and in
+    ``self_cand`` where one is of its own paper."""
     j = wp.tid()
     k = edge_ids[j]
     e = edges[k]
@@ -333,8 +340,12 @@ def find_edge_candidates(x0: wp.array(dtype=wp.vec3d), x1: wp.array(dtype=wp.vec
         best, dist = insert_sorted(best, dist, code, dd)
     for m in range(MAX_CANDIDATES):
         ecand[k, m] = best[m]
+        if best[m] >= 0:
+            if edge_flier[best[m] // 2] == f:
+                self_cand[f] = 1
     if best[0] >= 0:
         near[f] = 1
+        face_cand[f] = 1
 
 
 @wp.func
@@ -367,6 +378,11 @@ def face_contact(x: wp.vec3d, dx: wp.vec3d, wx: wp.float64, a: wp.vec3d, b: wp.v
     zero = wp.float64(0.0)
     none = wp.vec4d(0.0, 0.0, 0.0, 0.0)
     fd = face_distance(x, a, b, c)
+    slack = wp.float64(-FACE_SLACK)
+    if fd[1] < slack or fd[2] < slack or fd[3] < slack:
+        return wp.vec3d(), none  # not over the face: nothing on either side (the start's plane not needed)
+    if wp.abs(fd[0]) >= depth and wp.abs(fd[0]) >= gap + gap:
+        return wp.vec3d(), none  # too far in front of it to touch, or too deep behind, on either side
     side = wp.float64(1.0)
     if below == 1:
         side = wp.float64(-1.0)
@@ -378,8 +394,7 @@ def face_contact(x: wp.vec3d, dx: wp.vec3d, wx: wp.float64, a: wp.vec3d, b: wp.v
     if wp.abs(f0[0]) > wp.float64(SIDE_EPS) * gap and (over0 or not own):
         side = wp.sign(f0[0])
     d = side * fd[0]
-    slack = wp.float64(-FACE_SLACK)
-    if d <= -depth or fd[1] < slack or fd[2] < slack or fd[3] < slack:
+    if d <= -depth:
         return wp.vec3d(), none
     # on (or just beside) an edge or a corner of the face: the nearest point of the face takes it
     bw = wp.vec3d(wp.max(fd[1], zero), wp.max(fd[2], zero), wp.max(fd[3], zero))
@@ -576,6 +591,8 @@ def contact_stages(scalar, types):
         for q in range(m.nx * m.ny):
             if c.cand[base + q, 0] >= 0:
                 particle(f, q, g, m, s, c, p)
+        if c.face_cand[g] == 0:
+            return
         for t in range(c.tstart[g], c.tstart[g + 1]):
             if c.rcand[t, 0] >= 0:
                 triangle(f, t, g, m, s, c, p)

@@ -37,7 +37,7 @@ from .board_contact import board_contact_func, frame_impact_funcs
 from .constraints import ATTACH_SLACK, MAX_ATTACH, attacher, sweeps_done, sweeps_turn
 from .frame import FRAME_END, SUBSTEP, SWEEP, StepFlags, stages, sweeps_on
 from .integrate import carried_sum, verlet_move
-from .paper_contact import MAX_CANDIDATES, contact_bodies
+from .paper_contact import contact_bodies
 from .sleep import ASLEEP, AWAKE, HELD, settle
 from .types import group_structs
 from .bending import BEND_OMEGA, SUM_LANES, bending_funcs, linear_combination
@@ -748,28 +748,22 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
                           slots0: wp.array2d(dtype=int), slots1: wp.array2d(dtype=int), tx: TileX, tq: TileX,
                           tw: TileW, tr: TileR, tl: TileL, tc: TileC, tb: TileB, tg: TileG, tk: TileK):
             # the generic design's stage (paper_contact.contact_bodies) on the flier in memory, in
-            # its order and so with its bits: the particles a lane each where none has a candidate
-            # of its own flier (each moves itself alone), else lane 0 over them in order; then the
-            # triangles and edges in the dependency rows of contact_table (p.contact_rows), where
-            # no edge has a candidate of its own flier, else lane 0 over them in order. The
-            # previous positions in memory are the substep's start (the split substep stores them).
+            # its order and so with its bits: the particles a lane each where the flier has no
+            # candidate of its own paper (c.self_cand: each then moves itself alone), else lane 0
+            # over them in order; then, where any has candidates (c.face_cand), the triangles and
+            # edges in the dependency rows of contact_table (p.contact_rows), or lane 0 over them in
+            # order where an edge's candidate of its own paper moves other particles. The previous
+            # positions in memory are the substep's start (the split substep stores them).
             g = c.gid[f]
             if g >= 0:  # the same in every lane: the block branches together
                 if c.near[g] != 0:
                     n = s.pos.shape[0]
                     base = c.vstart[g]
-                    own = int(0)
+                    own = c.self_cand[g]  # a candidate of its own paper: its contacts move its other particles
                     for r in range(0, n, bd):
                         q_ = r + lane
                         if q_ < n:
                             s.pos[q_, f] = tx[q_]
-                            for k in range(wp.static(MAX_CANDIDATES)):
-                                code = c.cand[base + q_, k]
-                                if code < 0:
-                                    break
-                                if c.tri_flier[code // 2] == g:
-                                    own = 1
-                    own = wp.tile_max(wp.tile(own))[0]
                     wp.tile_scatter_masked(tx, 0, wp.vec3(0.0), False)  # the barrier: memory is the flier's
                     if own == 0:
                         for r in range(0, n, bd):
@@ -786,38 +780,28 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
                     nt = c.tstart[g + 1] - t0
                     e0 = c.estart[g]
                     ne = c.estart[g + 1] - e0
-                    own = int(0)  # an edge with a candidate edge of its own flier moves that one too
-                    for r in range(0, ne, bd):
-                        i = r + lane
-                        if i < ne:
-                            for k in range(wp.static(MAX_CANDIDATES)):
-                                code = c.ecand[e0 + i, k]
-                                if code < 0:
-                                    break
-                                if c.edge_flier[code // 2] == g:
-                                    own = 1
-                    own = wp.tile_max(wp.tile(own))[0]
-                    if own == 0:  # the triangles then the edges, in the rows of contact_table
-                        lanes = p.contact_rows.shape[1]
-                        for row in range(p.contact_rows.shape[0]):
-                            for l in range(lane, lanes, bd):
-                                i = p.contact_rows[row, l]
-                                if i >= 0:
-                                    if i < nt:
-                                        if c.rcand[t0 + i, 0] >= 0:
-                                            _triangle(f, t0 + i, g, m, s, c, p)
-                                    elif c.ecand[e0 + i - nt, 0] >= 0:
-                                        _edge(f, e0 + i - nt, g, m, s, c, p)
+                    if c.face_cand[g] != 0:  # its triangles and edges with candidates
+                        if own == 0:  # in the rows of contact_table
+                            lanes = p.contact_rows.shape[1]
+                            for row in range(p.contact_rows.shape[0]):
+                                for l in range(lane, lanes, bd):
+                                    i = p.contact_rows[row, l]
+                                    if i >= 0:
+                                        if i < nt:
+                                            if c.rcand[t0 + i, 0] >= 0:
+                                                _triangle(f, t0 + i, g, m, s, c, p)
+                                        elif c.ecand[e0 + i - nt, 0] >= 0:
+                                            _edge(f, e0 + i - nt, g, m, s, c, p)
+                                wp.tile_scatter_masked(tx, 0, wp.vec3(0.0), False)
+                        else:
+                            if lane == 0:  # an edge's candidate of its own paper moves that edge too
+                                for i in range(nt):
+                                    if c.rcand[t0 + i, 0] >= 0:
+                                        _triangle(f, t0 + i, g, m, s, c, p)
+                                for i in range(ne):
+                                    if c.ecand[e0 + i, 0] >= 0:
+                                        _edge(f, e0 + i, g, m, s, c, p)
                             wp.tile_scatter_masked(tx, 0, wp.vec3(0.0), False)
-                    else:
-                        if lane == 0:
-                            for i in range(nt):
-                                if c.rcand[t0 + i, 0] >= 0:
-                                    _triangle(f, t0 + i, g, m, s, c, p)
-                            for i in range(ne):
-                                if c.ecand[e0 + i, 0] >= 0:
-                                    _edge(f, e0 + i, g, m, s, c, p)
-                        wp.tile_scatter_masked(tx, 0, wp.vec3(0.0), False)
                     for r in range(0, n, bd):
                         q_ = r + lane
                         ok = q_ < n

@@ -73,6 +73,8 @@ def group_structs(scalar):
         # the collision stage's vertices of every flier of every group; else (1,) each
         gid: wp.array(dtype=int)  #: (slots,) the flier's index in the collision arrays, -1: none
         near: wp.array(dtype=int)  #: (fliers,) whether the flier has contact candidates this frame
+        self_cand: wp.array(dtype=int)  #: (fliers,) whether it has candidates of its own (folded) paper
+        face_cand: wp.array(dtype=int)  #: (fliers,) whether its triangles or edges have candidates
         vstart: wp.array(dtype=int)  #: (fliers + 1,) each flier's first vertex
         vert_flier: wp.array(dtype=int)  #: (vertices,) its flier
         flier_z: wp.array(dtype=wp.float64)  #: (fliers,) each flier's stacking height, m
