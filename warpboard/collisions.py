@@ -45,12 +45,6 @@ REPAIR_PASSES = 10
 NARROW_SETS = 4  #: active sets of fliers whose narrow-phase arrays and BVHs are kept, for each use
 #: m: a zone whose pinned and held particles move apart by more than this goes back to its start
 FIXED_APART = 1e-6
-#: the fail-safe's response to the continuous check's pairs: "zones" (impact zones moved rigidly,
-#: then the stretch repair) or "backtrack" (each component of fliers that the pairs join keeps a
-#: share of its motion, BACKTRACK x the pairs' earliest time of impact: no stretch beyond either
-#: end of the motion)
-FAILSAFE = "zones"
-BACKTRACK = 0.9
 
 
 _UNKEYED = object()
@@ -554,7 +548,6 @@ class Collider:
         # 2-3. continuous check and impact zones, until nothing collides
         zoned = False
         repaired = False
-        self._bt_comp = {}
         wp.copy(self.x_step, self.x1)
         self.launch(collide.zone_reset, dim=nv, inputs=[vert_ids], outputs=[self.zone])
         for rounds in range(1, 10 * MAX_ROUNDS):
@@ -603,12 +596,6 @@ class Collider:
                 self._sweep_candidates(act)
                 self.retry = True
                 return
-            if rounds < MAX_ROUNDS and hits <= self.pairs.shape[0] and FAILSAFE == "backtrack":
-                self.dirty.zero_()
-                self._backtrack(x0, vert_ids, hits, single)
-                self.toi.fill_(1.0e30)
-                self._flag_folded(x0)
-                continue
             if rounds < MAX_ROUNDS and hits <= self.pairs.shape[0]:
                 self.dirty.zero_()
                 self._zones(x0, vert_ids, hits, single, bounds)
@@ -641,49 +628,6 @@ class Collider:
                         outputs=[state.pos, state.prev])
             self.launch(collide.wake_touched, dim=k, inputs=[self.touched, first, slots],
                         outputs=[state.active, state.rest_frames])
-
-    def _backtrack(self, x0, vert_ids, hits: int, single: int) -> None:
-        """FAILSAFE "backtrack": the fliers that the round's ``hits`` pairs join (with those joined
-        earlier in this check) keep BACKTRACK times the earliest time of impact of their pairs of
-        their motion from ``x0``."""
-        pairs = self.pairs.numpy()[:hits]
-        toi = self.toi.numpy()
-        vf = self._vert_flier_host()
-        comp = self._bt_comp
-        def root(a):
-            while comp.setdefault(a, a) != a:
-                comp[a] = comp[comp[a]]
-                a = comp[a]
-            return a
-        times = {}
-        for quad in pairs:
-            fl = [int(vf[v]) for v in quad]
-            r = root(fl[0])
-            for g in fl[1:]:
-                rg = root(g)
-                if rg != r:
-                    comp[max(rg, r)] = min(rg, r)
-                    r = min(rg, r)
-            t = float(min(toi[v] for v in quad))
-            times[tuple(fl)] = t
-        share = {}
-        for fl, t in times.items():
-            r = root(fl[0])
-            a = BACKTRACK * t
-            share[r] = min(share.get(r, 1.0), a)
-        alpha = np.ones(self.n_fliers, dtype=np.float64)
-        for f in list(comp):
-            r = root(f)
-            if r in share:
-                alpha[f] = share[r]
-        self.launch(collide.scale_motion, dim=vert_ids.shape[0],
-                    inputs=[vert_ids, self.vert_flier, wp.array(alpha, dtype=wp.float64, device=self.board.device),
-                            x0, single], outputs=[self.x1, self.zoned, self.changed, self.dirty, self.counts])
-
-    def _vert_flier_host(self) -> np.ndarray:
-        if getattr(self, "_vf_host_of", None) is not self.vert_flier:
-            self._vf_host, self._vf_host_of = self.vert_flier.numpy(), self.vert_flier
-        return self._vf_host
 
     def _zones(self, x0, vert_ids, hits: int, single: int, bounds) -> None:
         """Join the round's ``hits`` colliding pairs into the impact zones and move every zone of

@@ -997,22 +997,3 @@ def zone_inside(vert_ids: wp.array(dtype=int), root: wp.array(dtype=int), member
     r = root[v]
     if members[r] >= 2 and out[r] != 0 and w[v] > wp.float64(0.0):
         x1[v] = stored(x0[v], single)
-
-
-@wp.kernel
-def scale_motion(vert_ids: wp.array(dtype=int), vert_flier: wp.array(dtype=int), alpha: wp.array(dtype=wp.float64),
-                 x0: wp.array(dtype=wp.vec3d), single: int, x1: wp.array(dtype=wp.vec3d), zoned: wp.array(dtype=int),
-                 changed: wp.array(dtype=int), dirty: wp.array(dtype=int), counts: wp.array(dtype=int)):
-    """A flier whose share ``alpha`` of its motion is under 1 keeps that share of it: every
-    particle at ``x0 + alpha (x1 - x0)`` (a prefix in time of the checked motion, so that the
-    component's pairs meet later than it ends; no edge longer than at either end)."""
-    v = vert_ids[wp.tid()]
-    a = alpha[vert_flier[v]]
-    if a < wp.float64(1.0):
-        if differ(x1[v], x0[v]):
-            x1[v] = stored(x0[v] + a * (x1[v] - x0[v]), single)
-            changed[v] = 1
-            dirty[v] = 1
-        if zoned[v] == 0:
-            wp.atomic_add(counts, 2, 1)
-        zoned[v] = 1
