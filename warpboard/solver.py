@@ -199,7 +199,7 @@ class _GroupPlan:
             kernels = dict(zip(("substep", "sweep", "end"), self.split_kernels))
             self._split = {kind: wp.launch_tiled(kernel, dim=[gm.capacity], block_dim=self.tiled_lanes(),
                                                  device=gm.device, record_cmd=True,
-                                                 inputs=[*self.slots, *args] + ([0] if kind == "sweep" else []))
+                                                 inputs=[*self.slots, *args, 0])
                            for kind, kernel in kernels.items()}
             self._split["start"] = (wp.launch(wind_particles_kernel(gm.scalar), dim=(gm.n, gm.capacity),
                                               device=gm.device, inputs=args, record_cmd=True)
@@ -240,7 +240,7 @@ class _GroupPlan:
             if self.flags.has_wind:  # the tiled kernel has no wind stage: the impulse goes first
                 wp.launch(wind_particles_kernel(gm.scalar), dim=(gm.n, gm.capacity), device=gm.device, inputs=args)
             wp.launch_tiled(self.kernel, dim=[gm.capacity], block_dim=self.tiled_lanes(), device=gm.device,
-                            inputs=[*self.slots, *args])
+                            inputs=[*self.slots, *args, 0])
         elif self.unrolled:
             wp.launch(self.kernel, dim=gm.capacity, block_dim=step_unrolled.BLOCK_DIM, device=gm.device, inputs=args)
         else:

@@ -230,9 +230,9 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
     shared tile; ``linear`` (:func:`linear_rows`), the bending stage's families (its scratch in
     two shared tiles, its tables :func:`bending_tables`). With ``split``, the frame cut at its
     sweeps for paper-paper contacts: ``(substep, sweep, end)`` kernels as step.sweep_kernels's (its
-    own "start" launch, the wind's, is the caller's), each with this kernel's arguments and
-    ``sweep`` with the sweep's index ``it``; without XPBD multipliers (they would have to outlive
-    a launch)."""
+    own "start" launch, the wind's, is the caller's). Each kernel takes ``(slots0, slots1, m, s,
+    c, p, it)``: ``it`` is the sweep's index for ``sweep`` and unused by the others. The split
+    frame keeps no XPBD multipliers (they would have to outlive a launch)."""
     if split and flags.xpbd:
         raise ValueError("the tiled frame cut at its sweeps keeps no XPBD multipliers between launches")
     xpbd, carried = flags.xpbd, flags.carried
@@ -915,13 +915,27 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
         else:
             wp.static(sweep)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc, tb, tg, tk)
 
-    if not split:
-        @wp.kernel(module="unique", enable_backward=False, cuda_max_registers=MAX_REGISTERS)
-        def step_fliers_tiled(slots0: wp.array2d(dtype=int), slots1: wp.array2d(dtype=int), m: GroupModel,
-                              s: GroupState, c: GroupControl, p: StepParams):
+    def block_kernel(kind: str):
+        """The kernel of ``kind``: "frame" (the whole frame: the flier loaded once, every substep
+        and sweep in the block, stored once) or, for the frame cut at its sweeps (step.sweep_kernels'
+        launches, each loading its fliers and storing them, a flier's state between sweeps in
+        p.turn and p.turn_last as the generic design keeps it), "substep", "sweep" (sweep ``it``
+        of the substep) or "end"."""
+
+        def kernel(slots0: wp.array2d(dtype=int), slots1: wp.array2d(dtype=int), m: GroupModel, s: GroupState,
+                   c: GroupControl, p: StepParams, it: int):
             f, lane = wp.tid()
             if not stepping(s, f):  # an empty slot, or asleep: the whole block leaves together
                 return
+            t = wp.vec2i(0, 0)
+            now = bool(False)  # frame.py: the later sweeps' directions
+            last = float(1.0e30)
+            if wp.static(kind == "sweep"):
+                t = p.turn[f]
+                if t[0] != 0:  # this substep's sweeps are done
+                    return
+                now = t[1] != 0
+                last = p.turn_last[f]  # read by every lane before the sweep's barriers, written after them by lane 0
             state = s.active[f]
             bd = wp.block_dim()  # the slots' width on CUDA (one thread per slot), 1 on the CPU
             tx = wp.tile_zeros(shape=n_pad, dtype=wp.vec3, storage="shared")
@@ -933,109 +947,49 @@ def tiled_step_kernel(n_pad: int, flags: StepFlags, families: tuple, lam_pad: in
             tb = wp.tile_zeros(shape=b_pad, dtype=wp.vec3, storage="shared")
             tg = wp.tile_zeros(shape=g_pad, dtype=float, storage="shared")
             tk = wp.tile_zeros(shape=k_pad, dtype=wp.vec3, storage="shared")
-            load_flier(f, lane, bd, m, s, p, tx, tq, tw, tr, tc, tg, True)  # the flier once
-            for _sub in range(p.substeps):
+            load_flier(f, lane, bd, m, s, p, tx, tq, tw, tr, tc, tg, wp.static(kind in ("frame", "substep")))
+            if wp.static(kind == "frame"):
+                for _sub in range(p.substeps):
+                    wp.static(substep)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc, tb, tg, tk)
+                    now = bool(False)
+                    last = float(1.0e30)
+                    for k in range(p.sweeps_max):
+                        one_sweep(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc, tb, tg, tk, now)
+                        if wp.static(flags.converge):  # the same value in every lane: the block leaves together
+                            res = p.residual[f]
+                            if sweeps_done(k, p.iterations, p.sweeps_tight, state == AWAKE, res, p.tol2, p.tol2_loose):
+                                break
+                            if wp.static(later):
+                                now = sweeps_turn(now, k, p.iterations, res, last)
+                                last = res
+            if wp.static(kind == "substep"):
                 wp.static(substep)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc, tb, tg, tk)
-                now = bool(False)  # frame.py: the later sweeps' directions
-                last = float(1.0e30)
-                for it in range(p.sweeps_max):
-                    one_sweep(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc, tb, tg, tk, now)
-                    if wp.static(flags.converge):  # the same value in every lane: the block leaves together
-                        res = p.residual[f]
-                        if sweeps_done(it, p.iterations, p.sweeps_tight, state == AWAKE, res, p.tol2, p.tol2_loose):
-                            break
-                        if wp.static(later):
-                            now = sweeps_turn(now, it, p.iterations, res, last)
-                            last = res
-            wp.static(end)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc, tb, tg, tk)
-            store_flier(f, lane, bd, s, tx, tq, tc, True)  # the flier once
-
-        return step_fliers_tiled
-
-    # the frame cut at its sweeps (step.sweep_kernels' launches, a block per flier): each launch
-    # loads its fliers and stores them, and a flier's state between sweeps is in p.turn and
-    # p.turn_last as the generic design keeps it
-
-    @wp.kernel(module="unique", enable_backward=False, cuda_max_registers=MAX_REGISTERS)
-    def substep_fliers_tiled(slots0: wp.array2d(dtype=int), slots1: wp.array2d(dtype=int), m: GroupModel,
-                             s: GroupState, c: GroupControl, p: StepParams):
-        f, lane = wp.tid()
-        if not stepping(s, f):
-            return
-        bd = wp.block_dim()
-        tx = wp.tile_zeros(shape=n_pad, dtype=wp.vec3, storage="shared")
-        tq = wp.tile_zeros(shape=n_pad, dtype=wp.vec3, storage="shared")
-        tw = wp.tile_zeros(shape=n_pad, dtype=float, storage="shared")
-        tr = wp.tile_zeros(shape=r_pad, dtype=float, storage="shared")
-        tl = wp.tile_zeros(shape=l_pad, dtype=float, storage="shared")
-        tc = wp.tile_zeros(shape=c_pad, dtype=wp.vec3, storage="shared")
-        tb = wp.tile_zeros(shape=b_pad, dtype=wp.vec3, storage="shared")
-        tg = wp.tile_zeros(shape=g_pad, dtype=float, storage="shared")
-        tk = wp.tile_zeros(shape=k_pad, dtype=wp.vec3, storage="shared")
-        load_flier(f, lane, bd, m, s, p, tx, tq, tw, tr, tc, tg, True)
-        wp.static(substep)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc, tb, tg, tk)
-        store_flier(f, lane, bd, s, tx, tq, tc, True)
-        if lane == 0:
-            p.turn[f] = wp.vec2i(0, 0)
-            p.turn_last[f] = 1.0e30
-
-    @wp.kernel(module="unique", enable_backward=False, cuda_max_registers=MAX_REGISTERS)
-    def sweep_fliers_tiled(slots0: wp.array2d(dtype=int), slots1: wp.array2d(dtype=int), m: GroupModel,
-                           s: GroupState, c: GroupControl, p: StepParams, it: int):
-        f, lane = wp.tid()
-        if not stepping(s, f):
-            return
-        t = p.turn[f]
-        if t[0] != 0:  # this substep's sweeps are done
-            return
-        last = p.turn_last[f]  # read by every lane before the sweep's barriers, written after them by lane 0
-        now = t[1] != 0
-        bd = wp.block_dim()
-        tx = wp.tile_zeros(shape=n_pad, dtype=wp.vec3, storage="shared")
-        tq = wp.tile_zeros(shape=n_pad, dtype=wp.vec3, storage="shared")
-        tw = wp.tile_zeros(shape=n_pad, dtype=float, storage="shared")
-        tr = wp.tile_zeros(shape=r_pad, dtype=float, storage="shared")
-        tl = wp.tile_zeros(shape=l_pad, dtype=float, storage="shared")
-        tc = wp.tile_zeros(shape=c_pad, dtype=wp.vec3, storage="shared")
-        tb = wp.tile_zeros(shape=b_pad, dtype=wp.vec3, storage="shared")
-        tg = wp.tile_zeros(shape=g_pad, dtype=float, storage="shared")
-        tk = wp.tile_zeros(shape=k_pad, dtype=wp.vec3, storage="shared")
-        load_flier(f, lane, bd, m, s, p, tx, tq, tw, tr, tc, tg, False)
-        one_sweep(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc, tb, tg, tk, now)
-        store_flier(f, lane, bd, s, tx, tq, tc, False)
-        if wp.static(flags.converge):
-            res = p.residual[f]
-            if sweeps_done(it, p.iterations, p.sweeps_tight, s.active[f] == AWAKE, res, p.tol2, p.tol2_loose):
-                t[0] = 1
-            elif wp.static(later):
-                now = sweeps_turn(now, it, p.iterations, res, last)
                 if lane == 0:
-                    p.turn_last[f] = res
-                t[1] = wp.where(now, 1, 0)
-            if lane == 0:
-                p.turn[f] = t
+                    p.turn[f] = wp.vec2i(0, 0)
+                    p.turn_last[f] = 1.0e30
+            if wp.static(kind == "sweep"):
+                one_sweep(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc, tb, tg, tk, now)
+                if wp.static(flags.converge):
+                    res = p.residual[f]
+                    if sweeps_done(it, p.iterations, p.sweeps_tight, state == AWAKE, res, p.tol2, p.tol2_loose):
+                        t[0] = 1
+                    elif wp.static(later):
+                        now = sweeps_turn(now, it, p.iterations, res, last)
+                        if lane == 0:
+                            p.turn_last[f] = res
+                        t[1] = wp.where(now, 1, 0)
+                    if lane == 0:
+                        p.turn[f] = t
+            if wp.static(kind in ("frame", "end")):
+                wp.static(end)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc, tb, tg, tk)
+            store_flier(f, lane, bd, s, tx, tq, tc, wp.static(kind != "sweep"))
 
-    @wp.kernel(module="unique", enable_backward=False, cuda_max_registers=MAX_REGISTERS)
-    def end_fliers_tiled(slots0: wp.array2d(dtype=int), slots1: wp.array2d(dtype=int), m: GroupModel,
-                         s: GroupState, c: GroupControl, p: StepParams):
-        f, lane = wp.tid()
-        if not stepping(s, f):
-            return
-        bd = wp.block_dim()
-        tx = wp.tile_zeros(shape=n_pad, dtype=wp.vec3, storage="shared")
-        tq = wp.tile_zeros(shape=n_pad, dtype=wp.vec3, storage="shared")
-        tw = wp.tile_zeros(shape=n_pad, dtype=float, storage="shared")
-        tr = wp.tile_zeros(shape=r_pad, dtype=float, storage="shared")
-        tl = wp.tile_zeros(shape=l_pad, dtype=float, storage="shared")
-        tc = wp.tile_zeros(shape=c_pad, dtype=wp.vec3, storage="shared")
-        tb = wp.tile_zeros(shape=b_pad, dtype=wp.vec3, storage="shared")
-        tg = wp.tile_zeros(shape=g_pad, dtype=float, storage="shared")
-        tk = wp.tile_zeros(shape=k_pad, dtype=wp.vec3, storage="shared")
-        load_flier(f, lane, bd, m, s, p, tx, tq, tw, tr, tc, tg, False)
-        wp.static(end)(f, lane, bd, m, s, c, p, slots0, slots1, tx, tq, tw, tr, tl, tc, tb, tg, tk)
-        store_flier(f, lane, bd, s, tx, tq, tc, True)
+        kernel.__name__ = kernel.__qualname__ = "step_fliers_tiled" if kind == "frame" else f"{kind}_fliers_tiled"
+        return wp.kernel(kernel, module="unique", enable_backward=False, cuda_max_registers=MAX_REGISTERS)
 
-    return substep_fliers_tiled, sweep_fliers_tiled, end_fliers_tiled
+    if not split:
+        return block_kernel("frame")
+    return block_kernel("substep"), block_kernel("sweep"), block_kernel("end")
 
 
 def contact_table(topo, lanes: int, device) -> wp.array:
