@@ -309,6 +309,36 @@ def test_the_collider_s_recorded_launches_give_the_bits_of_plain_ones(monkeypatc
     assert recorded.tobytes() == plain.tobytes()
 
 
+@pytest.mark.parametrize("n", [7, 11, 18])
+def test_the_tiled_contact_rows_hold_every_triangle_and_edge_once_in_the_generic_order(n):
+    """step_tiled.contact_table: each triangle and edge of the grid in exactly one row of at most
+    a block's lanes, no two items of a row sharing a particle, and each item in a row after those
+    of the items before it (triangles, then edges) that share a particle with it: the rows in
+    turn, each in parallel, are the generic loop's order for every particle."""
+    from warpboard.families import families_for
+    from warpboard.kernels import step_tiled
+    from warpboard.model import topology
+
+    topo = topology(n, n, tuple(families_for(wb.SimConfig())), False)
+    table = step_tiled.contact_table(topo, topo.lanes, "cpu").numpy()
+    items = [set(t) for t in np.asarray(topo.triangles).tolist()] + [set(e) for e in np.asarray(topo.edges).tolist()]
+    assert table.shape[1] == topo.lanes
+    row_of = {}
+    for r, row in enumerate(table):
+        members = [int(i) for i in row if i >= 0]
+        for a in range(len(members)):
+            for b in range(a + 1, len(members)):
+                assert not (items[members[a]] & items[members[b]])
+        for i in members:
+            assert i not in row_of
+            row_of[i] = r
+    assert sorted(row_of) == list(range(len(items)))
+    for i in range(len(items)):
+        for j in range(i):
+            if items[i] & items[j]:
+                assert row_of[j] < row_of[i]
+
+
 @pytest.mark.parametrize("scene,frames", [("gust_overlap", 24), ("crumple", 60)])
 def test_contact_frames_on_the_tiled_design_give_the_generic_design_s_bits(scene, frames):
     """A frame with paper-paper contacts on the tiled design (step_tiled.tiled_step_kernel's

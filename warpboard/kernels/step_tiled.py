@@ -20,8 +20,8 @@
 # frame's end, each loading and storing its fliers), the contacts' stage in the generic design's
 # order on the flier in memory (a lane per particle; the triangles and edges in the dependency
 # rows of contact_table), with the generic design's bits. A scene asks for it with
-# ``SimConfig(kernel="tiled")``; ``kernel="auto"`` takes it on CUDA in colour order only
-# (solver.designs: grid order has not been timed on a card).
+# ``SimConfig(kernel="tiled")``; ``kernel="auto"`` takes it on CUDA for the paper model in
+# either order, and for the chords in colour order (solver.designs).
 # On the CPU a block runs as one lane (Warp's CPU tile semantics), which loops over every slot;
 # with wp.config.enable_cpu_blocks it runs a lane per slot as CUDA does, fibers that switch at each
 # barrier (a test runs it so, which proves the barriers).
