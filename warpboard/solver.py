@@ -51,9 +51,10 @@ from .state import creasing_families
 AUTO_TILED_MAX_FLIERS = 4500
 
 #: a frame with paper-paper contacts runs the tiled design cut at its sweeps where the group's
-#: other frames run tiled (the contacts' stage by one lane of the block, in the generic design's
-#: order: the same bits); False: the generic design's split kernels (a thread per flier), as
-#: every contact frame ran before 2026-12-21 (benchmarks/collisions.py --contact-designs compares)
+#: other frames run tiled (the contacts' stage in the generic design's order, a lane per particle
+#: and per row of step_tiled.contact_table: the same bits); False: the generic design's split
+#: kernels (a thread per flier), as every contact frame ran before 2026-12-21
+#: (benchmarks/collisions.py --contact-designs compares)
 TILED_CONTACTS = True
 
 #: paper-paper contacts (SimConfig.collisions): a particle further behind a candidate triangle's
@@ -197,13 +198,8 @@ class _GroupPlan:
         args = [self.m, self.s, self.c, self.params]
         if self.tiled:
             kernels = dict(zip(("substep", "sweep", "end"), self.split_kernels))
-            self._split = {kind: wp.launch_tiled(kernel, dim=[gm.capacity], block_dim=self.tiled_lanes(),
-                                                 device=gm.device, record_cmd=True,
-                                                 inputs=[*self.slots, *args, 0])
-                           for kind, kernel in kernels.items()}
-            self._split["start"] = (wp.launch(wind_particles_kernel(gm.scalar), dim=(gm.n, gm.capacity),
-                                              device=gm.device, inputs=args, record_cmd=True)
-                                    if self.flags.has_wind else None)
+            self._split = {kind: self._launch_tiled(kernel, record=True) for kind, kernel in kernels.items()}
+            self._split["start"] = self._launch_wind(record=True) if self.flags.has_wind else None
         else:
             kernels = dict(zip(("start", "substep", "sweep", "end"), self.split_kernels))
             self._split = {kind: wp.launch(kernel, dim=gm.capacity, device=gm.device,
@@ -232,15 +228,26 @@ class _GroupPlan:
         stepping = (active == sleep_kernels.AWAKE) | (active == sleep_kernels.HELD)
         return bool((self.params.turn.numpy()[:, 0][stepping] != 0).all())
 
+    def _launch_wind(self, record: bool = False):
+        """The frame's air impulse, a thread per particle (the tiled design's frame start)."""
+        gm = self.model
+        return wp.launch(wind_particles_kernel(gm.scalar), dim=(gm.n, gm.capacity), device=gm.device,
+                         inputs=[self.m, self.s, self.c, self.params], record_cmd=record)
+
+    def _launch_tiled(self, kernel, record: bool = False):
+        """A tiled kernel over the group's slots, a block each (sweep index 0: launch_split sets it)."""
+        gm = self.model
+        return wp.launch_tiled(kernel, dim=[gm.capacity], block_dim=self.tiled_lanes(), device=gm.device,
+                               inputs=[*self.slots, self.m, self.s, self.c, self.params, 0], record_cmd=record)
+
     def run(self) -> None:
         """The step kernel."""
         gm = self.model
         args = [self.m, self.s, self.c, self.params]
         if self.tiled:
             if self.flags.has_wind:  # the tiled kernel has no wind stage: the impulse goes first
-                wp.launch(wind_particles_kernel(gm.scalar), dim=(gm.n, gm.capacity), device=gm.device, inputs=args)
-            wp.launch_tiled(self.kernel, dim=[gm.capacity], block_dim=self.tiled_lanes(), device=gm.device,
-                            inputs=[*self.slots, *args, 0])
+                self._launch_wind()
+            self._launch_tiled(self.kernel)
         elif self.unrolled:
             wp.launch(self.kernel, dim=gm.capacity, block_dim=step_unrolled.BLOCK_DIM, device=gm.device, inputs=args)
         else:

@@ -433,12 +433,14 @@ def contact_bodies(scalar, types):
     _, vec3, _ = vec_types(scalar)
 
     @wp.func
+    def constants(p: StepParams):
+        """(gap, depth, mu, zero): the contacts' settings in float64."""
+        return wp.float64(p.contact_gap), wp.float64(p.contact_depth), wp.float64(p.contact_mu), wp.float64(0.0)
+
+    @wp.func
     def particle(f: int, q: int, g: int, m: GroupModel, s: GroupState, c: GroupControl, p: StepParams):
         base = c.vstart[g]
-        gap = wp.float64(p.contact_gap)
-        depth = wp.float64(p.contact_depth)
-        mu = wp.float64(p.contact_mu)
-        zero = wp.float64(0.0)
+        gap, depth, mu, zero = constants(p)
         zf = wp.float64(m.z_floor[f])
         wq = wp.float64(m.inv_mass[q, f])
         for k in range(wp.static(MAX_CANDIDATES)):
@@ -479,10 +481,7 @@ def contact_bodies(scalar, types):
     @wp.func
     def triangle(f: int, t: int, g: int, m: GroupModel, s: GroupState, c: GroupControl, p: StepParams):
         base = c.vstart[g]
-        gap = wp.float64(p.contact_gap)
-        depth = wp.float64(p.contact_depth)
-        mu = wp.float64(p.contact_mu)
-        zero = wp.float64(0.0)
+        gap, depth, mu, zero = constants(p)
         tri = c.tris[t]
         ia = tri[0] - base
         ib = tri[1] - base
@@ -512,9 +511,7 @@ def contact_bodies(scalar, types):
     @wp.func
     def edge(f: int, k: int, g: int, m: GroupModel, s: GroupState, c: GroupControl, p: StepParams):
         base = c.vstart[g]
-        gap = wp.float64(p.contact_gap)
-        depth = wp.float64(p.contact_depth)
-        zero = wp.float64(0.0)
+        gap, depth, _mu, zero = constants(p)
         ed = c.edges[k]
         i0 = ed[0] - base
         i1 = ed[1] - base
